@@ -1,0 +1,338 @@
+!> Dormand–Prince 5(4): explicit Runge–Kutta of order 5 with an embedded
+!> order-4 error estimate, FSAL, and the order-4 continuous extension of
+!> Hairer, Norsett & Wanner (Solving ODEs I, II.5 and II.6).
+!>
+!> The integrator owns its stage vectors (allocated once in `init`): a step
+!> allocates nothing. It advances one accepted step at a time; dense output
+!> is valid on [t_old, t] until the next call to `step`.
+module pynet_dopri5
+   use pynet_kinds, only : dp
+   use pynet_error, only : error_type, fatal_error, code_step_underflow, code_nonfinite
+   use pynet_ode, only : ode_system
+   use pynet_integrator, only : controller_type, integrator_stats
+   use pynet_text, only : real_text
+   use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
+   implicit none
+   private
+   public :: dopri5_type
+
+   ! Butcher tableau
+   real(dp), parameter :: c2 = 1.0_dp/5, c3 = 3.0_dp/10, c4 = 4.0_dp/5, c5 = 8.0_dp/9
+   real(dp), parameter :: a21 = 1.0_dp/5
+   real(dp), parameter :: a31 = 3.0_dp/40, a32 = 9.0_dp/40
+   real(dp), parameter :: a41 = 44.0_dp/45, a42 = -56.0_dp/15, a43 = 32.0_dp/9
+   real(dp), parameter :: a51 = 19372.0_dp/6561, a52 = -25360.0_dp/2187, &
+      & a53 = 64448.0_dp/6561, a54 = -212.0_dp/729
+   real(dp), parameter :: a61 = 9017.0_dp/3168, a62 = -355.0_dp/33, a63 = 46732.0_dp/5247, &
+      & a64 = 49.0_dp/176, a65 = -5103.0_dp/18656
+   real(dp), parameter :: a71 = 35.0_dp/384, a73 = 500.0_dp/1113, a74 = 125.0_dp/192, &
+      & a75 = -2187.0_dp/6784, a76 = 11.0_dp/84
+   ! difference between the 5th- and 4th-order weights
+   real(dp), parameter :: e1 = 71.0_dp/57600, e3 = -71.0_dp/16695, e4 = 71.0_dp/1920, &
+      & e5 = -17253.0_dp/339200, e6 = 22.0_dp/525, e7 = -1.0_dp/40
+   ! continuous extension
+   real(dp), parameter :: d1 = -12715105075.0_dp/11282082432.0_dp, &
+      & d3 = 87487479700.0_dp/32700410799.0_dp, d4 = -10690763975.0_dp/1880347072.0_dp, &
+      & d5 = 701980252875.0_dp/199316789632.0_dp, d6 = -1453857185.0_dp/822651844.0_dp, &
+      & d7 = 69997945.0_dp/29380423.0_dp
+   !> order of the error estimate, sets the controller exponent
+   real(dp), parameter :: estimate_order = 4.0_dp
+
+   !> the integrator's state between steps
+   type :: dopri5_type
+      !> step-size controller knobs
+      type(controller_type) :: controller
+      !> counters
+      type(integrator_stats) :: stats
+      !> time at the end of the last accepted step [s]
+      real(dp) :: t = 0.0_dp
+      !> time at its start [s]
+      real(dp) :: t_old = 0.0_dp
+      !> size of the last accepted step [s]
+      real(dp) :: h_done = 0.0_dp
+      !> size of the next step to try [s]
+      real(dp) :: h = 0.0_dp
+      !> no step may end past this time [s]
+      real(dp) :: t_stop = huge(1.0_dp)
+      !> number of leading components that enter the error norm
+      integer :: n_error = 0
+      !> state at t and at t_old
+      real(dp), allocatable :: y(:), y_old(:)
+      !> stage derivatives; k1 = f(t, y) once a step is accepted (FSAL)
+      real(dp), allocatable :: k1(:), k2(:), k3(:), k4(:), k5(:), k6(:), k7(:)
+      !> stage state
+      real(dp), allocatable :: y_stage(:)
+      !> previous scaled error, for PI control
+      real(dp), private :: err_old = 1.0e-4_dp
+      !> the last attempt was rejected
+      logical, private :: last_rejected = .false.
+      !> k1 must be recomputed before the next step (start, or the state was changed)
+      logical, private :: need_k1 = .true.
+   contains
+      procedure :: init
+      procedure :: restart
+      procedure :: step
+      procedure :: dense
+      procedure :: dense_component
+   end type dopri5_type
+
+contains
+
+   !> allocate workspace and set the initial state
+   subroutine init(self, controller, t0, y0, n_error)
+      class(dopri5_type), intent(inout) :: self
+      !> step-size controller knobs (already validated)
+      type(controller_type), intent(in) :: controller
+      !> initial time [s]
+      real(dp), intent(in) :: t0
+      !> initial state
+      real(dp), intent(in) :: y0(:)
+      !> leading components of y that enter the error norm (the rest are quadratures)
+      integer, intent(in) :: n_error
+      integer :: n
+
+      n = size(y0)
+      self%controller = controller
+      self%stats = integrator_stats()
+      self%n_error = n_error
+      if (allocated(self%y)) deallocate(self%y, self%y_old, self%k1, self%k2, self%k3, &
+         & self%k4, self%k5, self%k6, self%k7, self%y_stage)
+      allocate(self%y(n), self%y_old(n), self%k1(n), self%k2(n), self%k3(n), self%k4(n), &
+         & self%k5(n), self%k6(n), self%k7(n), self%y_stage(n))
+      self%y = y0
+      self%y_old = y0
+      self%k7 = 0.0_dp
+      self%t = t0
+      self%t_old = t0
+      self%h_done = 0.0_dp
+      self%h = controller%h_init
+      call self%restart()
+   end subroutine init
+
+   !> forget the derivative at the current point: call after changing y
+   !> (an event that releases nodes makes the right-hand side jump)
+   subroutine restart(self)
+      class(dopri5_type), intent(inout) :: self
+
+      self%need_k1 = .true.
+      self%err_old = 1.0e-4_dp
+      self%last_rejected = .false.
+   end subroutine restart
+
+   !> attempt steps until one is accepted; on return [t_old, t] is the new step
+   subroutine step(self, system, error)
+      class(dopri5_type), intent(inout) :: self
+      !> the right-hand side
+      class(ode_system), intent(in) :: system
+      !> step-size underflow or a state that stays non-finite
+      type(error_type), allocatable, intent(out) :: error
+      real(dp) :: h, err, factor, alpha, h_max
+      logical :: finite
+
+      if (self%need_k1) then
+         call system%rhs(self%t, self%y, self%k1)
+         self%stats%n_rhs = self%stats%n_rhs + 1
+         if (self%h <= 0.0_dp) self%h = initial_step(self, system)
+         self%need_k1 = .false.
+      end if
+      h_max = self%controller%h_max
+      if (h_max <= 0.0_dp) h_max = huge(1.0_dp)
+      alpha = 1.0_dp/(estimate_order + 1.0_dp) - 0.75_dp*self%controller%beta
+
+      do
+         h = min(self%h, h_max, self%t_stop - self%t)
+         if (h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))) then
+            call fatal_error(error, "step size underflow at t = "//real_text(self%t)// &
+               & " s: h = "//real_text(h)//" s is below the resolution of t; the problem is too stiff "// &
+               & "or singular for this tolerance", code_step_underflow)
+            return
+         end if
+         call attempt(self, system, h, err, finite)
+         if (.not. finite) then
+            ! a NaN or Inf in a trial step: shrink hard and retry
+            self%stats%n_rejected = self%stats%n_rejected + 1
+            self%h = h*self%controller%fac_min
+            self%last_rejected = .true.
+            if (self%h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))) then
+               call fatal_error(error, "non-finite state (NaN or Inf) at t = "//real_text(self%t)// &
+                  & " s that no smaller step avoids: the model diverged", code_nonfinite)
+               return
+            end if
+            cycle
+         end if
+         if (err <= 1.0_dp) then
+            factor = self%controller%safety*err**(-alpha)*self%err_old**self%controller%beta
+            factor = min(self%controller%fac_max, max(self%controller%fac_min, factor))
+            if (self%last_rejected) factor = min(factor, 1.0_dp)
+            self%err_old = max(err, 1.0e-4_dp)
+            self%stats%n_accepted = self%stats%n_accepted + 1
+            self%stats%h_last = h
+            self%t_old = self%t
+            self%y_old = self%y
+            self%t = self%t + h
+            if (self%t_stop - self%t <= 4.0_dp*epsilon(1.0_dp)*abs(self%t_stop)) self%t = self%t_stop
+            self%h_done = self%t - self%t_old
+            self%y = self%y_stage
+            self%h = h*factor
+            self%last_rejected = .false.
+            ! FSAL: k1 of the next step is k7 of this one; swap by copy-free exchange
+            call swap(self%k1, self%k7)
+            return
+         end if
+         factor = max(self%controller%fac_min, self%controller%safety*err**(-alpha))
+         self%h = h*factor
+         self%stats%n_rejected = self%stats%n_rejected + 1
+         self%last_rejected = .true.
+      end do
+   end subroutine step
+
+   !> one trial step of size h from (t, y); leaves y_new in y_stage, f(t+h, y_new) in k7
+   subroutine attempt(self, system, h, err, finite)
+      type(dopri5_type), intent(inout) :: self
+      class(ode_system), intent(in) :: system
+      !> step [s]
+      real(dp), intent(in) :: h
+      !> scaled RMS error estimate [-]; <= 1 accepts
+      real(dp), intent(out) :: err
+      !> the trial state is finite
+      logical, intent(out) :: finite
+      real(dp) :: t
+
+      t = self%t
+      associate (y => self%y, ys => self%y_stage, k1 => self%k1, k2 => self%k2, k3 => self%k3, &
+         & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7)
+         ys = y + h*(a21*k1)
+         call system%rhs(t + c2*h, ys, k2)
+         ys = y + h*(a31*k1 + a32*k2)
+         call system%rhs(t + c3*h, ys, k3)
+         ys = y + h*(a41*k1 + a42*k2 + a43*k3)
+         call system%rhs(t + c4*h, ys, k4)
+         ys = y + h*(a51*k1 + a52*k2 + a53*k3 + a54*k4)
+         call system%rhs(t + c5*h, ys, k5)
+         ys = y + h*(a61*k1 + a62*k2 + a63*k3 + a64*k4 + a65*k5)
+         call system%rhs(t + h, ys, k6)
+         ys = y + h*(a71*k1 + a73*k3 + a74*k4 + a75*k5 + a76*k6)
+         call system%rhs(t + h, ys, k7)
+         self%stats%n_rhs = self%stats%n_rhs + 6
+         err = error_norm(self, h)
+         ! a non-finite quadrature component (not in the norm) must reject the step too
+         finite = ieee_is_finite(err) .and. all(ieee_is_finite(ys(self%n_error + 1:)))
+      end associate
+   end subroutine attempt
+
+   !> RMS over the controlled components of the embedded error, scaled by atol + rtol |y|
+   function error_norm(self, h) result(err)
+      type(dopri5_type), intent(in) :: self
+      real(dp), intent(in) :: h
+      real(dp) :: err
+      real(dp) :: local, scale, rtol, atol
+      integer :: i
+
+      rtol = self%controller%rtol
+      atol = self%controller%atol
+      err = 0.0_dp
+      associate (y => self%y, ys => self%y_stage, k1 => self%k1, k3 => self%k3, &
+         & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7)
+         do i = 1, self%n_error
+            local = h*(e1*k1(i) + e3*k3(i) + e4*k4(i) + e5*k5(i) + e6*k6(i) + e7*k7(i))
+            scale = atol + rtol*max(abs(y(i)), abs(ys(i)))
+            err = err + (local/scale)**2
+         end do
+      end associate
+      err = sqrt(err/max(self%n_error, 1))
+   end function error_norm
+
+   !> first step from the derivative and its change (Hairer's HINIT)
+   function initial_step(self, system) result(h)
+      type(dopri5_type), intent(inout) :: self
+      class(ode_system), intent(in) :: system
+      real(dp) :: h
+      real(dp) :: norm_y, norm_f, norm_df, h0, h1, span, scale
+      integer :: i, n
+
+      n = self%n_error
+      norm_y = 0.0_dp
+      norm_f = 0.0_dp
+      do i = 1, n
+         scale = self%controller%atol + self%controller%rtol*abs(self%y(i))
+         norm_y = norm_y + (self%y(i)/scale)**2
+         norm_f = norm_f + (self%k1(i)/scale)**2
+      end do
+      norm_y = sqrt(norm_y/max(n, 1))
+      norm_f = sqrt(norm_f/max(n, 1))
+      span = self%t_stop - self%t
+      if (norm_y <= 1.0e-5_dp .or. norm_f <= 1.0e-5_dp) then
+         h0 = 1.0e-6_dp
+      else
+         h0 = 0.01_dp*norm_y/norm_f
+      end if
+      h0 = min(h0, span)
+      if (self%controller%h_max > 0.0_dp) h0 = min(h0, self%controller%h_max)
+      self%y_stage = self%y + h0*self%k1
+      call system%rhs(self%t + h0, self%y_stage, self%k2)
+      self%stats%n_rhs = self%stats%n_rhs + 1
+      norm_df = 0.0_dp
+      do i = 1, n
+         scale = self%controller%atol + self%controller%rtol*abs(self%y(i))
+         norm_df = norm_df + ((self%k2(i) - self%k1(i))/scale)**2
+      end do
+      norm_df = sqrt(norm_df/max(n, 1))/h0
+      if (max(norm_f, norm_df) <= 1.0e-15_dp) then
+         h1 = max(1.0e-6_dp, h0*1.0e-3_dp)
+      else
+         h1 = (0.01_dp/max(norm_f, norm_df))**(1.0_dp/(estimate_order + 1.0_dp))
+      end if
+      h = min(100.0_dp*h0, h1, span)
+      if (.not. ieee_is_finite(h) .or. h <= 0.0_dp) h = h0
+   end function initial_step
+
+   !> state at time t_out in [t_old, t] from the continuous extension (order 4)
+   subroutine dense(self, t_out, y_out)
+      class(dopri5_type), intent(in) :: self
+      !> output time [s]
+      real(dp), intent(in) :: t_out
+      !> interpolated state
+      real(dp), intent(out) :: y_out(:)
+      integer :: i
+
+      do i = 1, size(y_out)
+         y_out(i) = self%dense_component(i, t_out)
+      end do
+   end subroutine dense
+
+   !> one component of the continuous extension at t_out in [t_old, t]
+   pure function dense_component(self, i, t_out) result(value)
+      class(dopri5_type), intent(in) :: self
+      !> component index
+      integer, intent(in) :: i
+      !> output time [s]
+      real(dp), intent(in) :: t_out
+      real(dp) :: value
+      real(dp) :: h, theta, theta1, diff, bspl, r4, r5
+
+      h = self%h_done
+      if (h <= 0.0_dp) then
+         value = self%y(i)
+         return
+      end if
+      theta = (t_out - self%t_old)/h
+      theta1 = 1.0_dp - theta
+      ! after the FSAL swap, k7 holds f(t_old, y_old) and k1 holds f(t, y)
+      diff = self%y(i) - self%y_old(i)
+      bspl = h*self%k7(i) - diff
+      r4 = diff - h*self%k1(i) - bspl
+      r5 = h*(d1*self%k7(i) + d3*self%k3(i) + d4*self%k4(i) + d5*self%k5(i) + d6*self%k6(i) &
+         & + d7*self%k1(i))
+      value = self%y_old(i) + theta*(diff + theta1*(bspl + theta*(r4 + theta1*r5)))
+   end function dense_component
+
+   !> exchange two allocatable arrays without copying
+   subroutine swap(a, b)
+      real(dp), allocatable, intent(inout) :: a(:), b(:)
+      real(dp), allocatable :: tmp(:)
+
+      call move_alloc(a, tmp)
+      call move_alloc(b, a)
+      call move_alloc(tmp, b)
+   end subroutine swap
+end module pynet_dopri5

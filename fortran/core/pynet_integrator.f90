@@ -1,0 +1,88 @@
+!> What every integrator shares: the step-size controller's knobs and the
+!> step statistics.
+module pynet_integrator
+   use pynet_kinds, only : dp
+   use pynet_error, only : error_type, fatal_error
+   use pynet_text, only : real_text
+   implicit none
+   private
+   public :: controller_type, integrator_stats, validate_controller
+
+   !> knobs of the error-per-step controller (Hairer, Norsett & Wanner, II.4)
+   !>
+   !> After a step with scaled error err, the next step is
+   !> h_new = h * clamp(safety * err**(-alpha) * err_old**beta, fac_min, fac_max),
+   !> alpha = 1/(q+1) - 0.75 beta, q the order of the error estimate.
+   type :: controller_type
+      !> relative tolerance per component [-]
+      real(dp) :: rtol = 1.0e-6_dp
+      !> absolute tolerance per component [m for positions, m/s for velocities]
+      real(dp) :: atol = 1.0e-6_dp
+      !> safety factor on the optimal step [-], in (0, 1)
+      real(dp) :: safety = 0.9_dp
+      !> smallest step-change factor [-], in (0, 1)
+      real(dp) :: fac_min = 0.2_dp
+      !> largest step-change factor [-], > 1
+      real(dp) :: fac_max = 10.0_dp
+      !> PI-control exponent on the previous error [-], in [0, 0.2]; 0 = plain I control
+      real(dp) :: beta = 0.04_dp
+      !> first step [s]; 0 = chosen automatically
+      real(dp) :: h_init = 0.0_dp
+      !> largest step [s]; 0 = no limit
+      real(dp) :: h_max = 0.0_dp
+      !> most steps (accepted + rejected) in one run
+      integer :: max_steps = 10000000
+   end type controller_type
+
+   !> counters kept by every integrator
+   type :: integrator_stats
+      !> accepted steps
+      integer :: n_accepted = 0
+      !> rejected steps
+      integer :: n_rejected = 0
+      !> right-hand-side evaluations
+      integer :: n_rhs = 0
+      !> last accepted step size [s]
+      real(dp) :: h_last = 0.0_dp
+   end type integrator_stats
+
+contains
+
+   !> check every knob against its allowed range
+   subroutine validate_controller(controller, error)
+      !> the knobs to check
+      type(controller_type), intent(in) :: controller
+      !> allocated when a knob is out of range
+      type(error_type), allocatable, intent(out) :: error
+
+      associate (c => controller)
+         if (.not. (c%rtol > 0.0_dp .and. c%rtol < 1.0_dp)) then
+            call fatal_error(error, "solver: rtol must be in (0, 1), got "//real_text(c%rtol)); return
+         end if
+         if (.not. (c%atol > 0.0_dp .and. c%atol < huge(1.0_dp))) then
+            call fatal_error(error, "solver: atol must be > 0 and finite, got "//real_text(c%atol)); return
+         end if
+         if (.not. (c%safety > 0.0_dp .and. c%safety < 1.0_dp)) then
+            call fatal_error(error, "solver: safety must be in (0, 1), got "//real_text(c%safety)); return
+         end if
+         if (.not. (c%fac_min > 0.0_dp .and. c%fac_min < 1.0_dp)) then
+            call fatal_error(error, "solver: fac_min must be in (0, 1), got "//real_text(c%fac_min)); return
+         end if
+         if (.not. (c%fac_max > 1.0_dp .and. c%fac_max < huge(1.0_dp))) then
+            call fatal_error(error, "solver: fac_max must be > 1 and finite, got "//real_text(c%fac_max)); return
+         end if
+         if (.not. (c%beta >= 0.0_dp .and. c%beta <= 0.2_dp)) then
+            call fatal_error(error, "solver: beta must be in [0, 0.2], got "//real_text(c%beta)); return
+         end if
+         if (.not. (c%h_init >= 0.0_dp .and. c%h_init < huge(1.0_dp))) then
+            call fatal_error(error, "solver: h_init must be >= 0 (0 = automatic), got "//real_text(c%h_init)); return
+         end if
+         if (.not. (c%h_max >= 0.0_dp .and. c%h_max < huge(1.0_dp))) then
+            call fatal_error(error, "solver: h_max must be >= 0 (0 = no limit), got "//real_text(c%h_max)); return
+         end if
+         if (c%max_steps < 1) then
+            call fatal_error(error, "solver: max_steps must be >= 1"); return
+         end if
+      end associate
+   end subroutine validate_controller
+end module pynet_integrator

@@ -1,0 +1,487 @@
+!> The lumped-parameter net (paper §3, SPEC §2) as an ODE system.
+!>
+!> State layout, length 6 n + 2: positions (3, n) [m], velocities (3, n) [m/s],
+!> then two quadratures, the energy dissipated by damping [J] and the work done
+!> by air on the system [J], which close the energy budget.
+!>
+!> Which force terms exist is decided once, when the model is built; the hot
+!> loops carry no branch on the scene.
+module pynet_net_model
+   use pynet_kinds, only : dp
+   use pynet_error, only : error_type, fatal_error
+   use pynet_ode, only : ode_system
+   use pynet_mesh, only : mesh_type, validate_mesh, hold_free
+   use pynet_scene, only : scene_type, trigger_type, validate_scene, validate_triggers, &
+      & scene_vacuum, scene_ground, scene_orbit
+   use pynet_text, only : int_text
+   implicit none
+   private
+   public :: net_model, build_net_model, energy_type
+   public :: crossflow_skin_friction, crossflow_normal
+
+   real(dp), parameter :: pi = acos(-1.0_dp)
+   !> skin-friction coefficient of the cross-flow principle (paper eq. 4) [-]
+   real(dp), parameter :: crossflow_skin_friction = 0.022_dp
+   !> cross-flow drag coefficient of a cylinder (paper eq. 4) [-]
+   real(dp), parameter :: crossflow_normal = 1.1_dp
+
+   !> energies of one state [J]
+   type :: energy_type
+      !> kinetic (orbit: inertial, minus that of the reference orbit)
+      real(dp) :: kinetic = 0.0_dp
+      !> elastic, stored in taut elements
+      real(dp) :: elastic = 0.0_dp
+      !> gravitational potential (ground: -m g.r; orbit: relative to the reference radius)
+      real(dp) :: gravity = 0.0_dp
+      !> dissipated by damping since t = 0
+      real(dp) :: damping = 0.0_dp
+      !> work done by air on the system since t = 0
+      real(dp) :: air = 0.0_dp
+   end type energy_type
+
+   !> the net, its point masses and its scene
+   type, extends(ode_system) :: net_model
+      !> number of nodes and elements
+      integer :: n_node = 0, n_element = 0
+      !> end nodes of each element, (2, n_element)
+      integer, allocatable :: element_node(:, :)
+      !> rest length [m] and its inverse [1/m]
+      real(dp), allocatable :: rest_length(:), inverse_rest_length(:)
+      !> cross-section area [m^2]
+      real(dp), allocatable :: area(:)
+      !> damping coefficient 2 zeta sqrt(lambda E A) [N s/m]
+      real(dp), allocatable :: damping_coefficient(:)
+      !> stress polynomial, (4, n_element) [Pa]
+      real(dp), allocatable :: stress_coefficients(:, :)
+      !> 1/2 rho_air d l0 of each element [kg/m]; only with air
+      real(dp), allocatable :: air_factor(:)
+      !> lumped node mass: half of each element's mass plus the point mass [kg]
+      real(dp), allocatable :: node_mass(:)
+      !> 1/mass for free nodes, 0 for held ones [1/kg]
+      real(dp), allocatable :: inverse_mass_free(:)
+      !> 0 free, k held until trigger k, -1 held for the whole run
+      integer, allocatable :: hold_group(:)
+      !> velocity given to a node when its trigger fires [m/s], (3, n_node)
+      real(dp), allocatable :: release_velocity(:, :)
+      !> nodes with a bluff-body drag and their 1/2 rho_air Cd A [kg/m]
+      integer, allocatable :: drag_node(:)
+      real(dp), allocatable :: drag_factor(:)
+      !> triggers and the initial position of each watched node [m]
+      type(trigger_type), allocatable :: trigger(:)
+      real(dp), allocatable :: trigger_origin(:, :)
+      !> the scene's kind and constants
+      integer :: scene = scene_vacuum
+      logical :: has_air = .false.
+      real(dp) :: gravity(3) = 0.0_dp, wind(3) = 0.0_dp
+      real(dp) :: mu = 0.0_dp, orbit_radius = 1.0_dp, mean_motion = 0.0_dp
+   contains
+      procedure :: rhs => net_rhs
+      procedure :: n_state
+      procedure :: initial_state
+      procedure :: tensions
+      procedure :: energies
+      procedure :: trigger_value
+      procedure :: fire_trigger
+      procedure :: reference_orbit
+   end type net_model
+
+contains
+
+   !> build the model from a validated mesh, a scene and triggers
+   subroutine build_net_model(mesh, scene, triggers, model, error)
+      !> nodes and elements
+      type(mesh_type), intent(in) :: mesh
+      !> environment
+      type(scene_type), intent(in) :: scene
+      !> triggers that release held nodes
+      type(trigger_type), intent(in) :: triggers(:)
+      !> the model
+      type(net_model), intent(out) :: model
+      !> invalid mesh, scene or triggers
+      type(error_type), allocatable, intent(out) :: error
+      real(dp), allocatable :: linear_density(:), element_mass(:)
+      integer :: e, i, k, n, m
+
+      call validate_mesh(mesh, error); if (allocated(error)) return
+      call validate_scene(scene, error); if (allocated(error)) return
+      n = size(mesh%position, 2)
+      m = size(mesh%element_node, 2)
+      call validate_triggers(triggers, n, error); if (allocated(error)) return
+      do i = 1, n
+         if (mesh%hold_group(i) > size(triggers)) then
+            call fatal_error(error, "mesh: node_hold_group of node "//int_text(i - 1)//" is "// &
+               & int_text(mesh%hold_group(i))//", but only "//int_text(size(triggers))// &
+               & " triggers are defined in &launch")
+            return
+         end if
+      end do
+
+      model%n_node = n
+      model%n_element = m
+      model%element_node = mesh%element_node
+      model%rest_length = mesh%rest_length
+      model%inverse_rest_length = 1.0_dp/mesh%rest_length
+      model%area = 0.25_dp*pi*mesh%diameter**2
+      linear_density = mesh%density*model%area
+      model%damping_coefficient = 2.0_dp*mesh%damping_ratio*sqrt(linear_density*mesh%modulus*model%area)
+      model%stress_coefficients = mesh%stress_coefficients
+
+      element_mass = linear_density*mesh%rest_length
+      model%node_mass = mesh%point_mass
+      do e = 1, m
+         do k = 1, 2
+            model%node_mass(mesh%element_node(k, e)) = model%node_mass(mesh%element_node(k, e)) &
+               & + 0.5_dp*element_mass(e)
+         end do
+      end do
+      do i = 1, n
+         if (.not. model%node_mass(i) > 0.0_dp) then
+            call fatal_error(error, "mesh: node "//int_text(i - 1)//" has no mass: it joins no element "// &
+               & "and node_point_mass is 0")
+            return
+         end if
+      end do
+      model%hold_group = mesh%hold_group
+      model%release_velocity = mesh%release_velocity
+      model%inverse_mass_free = merge(1.0_dp/model%node_mass, 0.0_dp, mesh%hold_group == hold_free)
+
+      model%scene = scene%kind
+      model%gravity = 0.0_dp
+      model%wind = 0.0_dp
+      model%has_air = scene%kind == scene_ground .and. scene%air_density > 0.0_dp
+      if (scene%kind == scene_ground) model%gravity = scene%gravity
+      if (model%has_air) then
+         model%wind = scene%wind
+         model%air_factor = 0.5_dp*scene%air_density*mesh%diameter*mesh%rest_length
+         model%drag_node = pack([(i, i = 1, n)], mesh%drag_area > 0.0_dp)
+         model%drag_factor = 0.5_dp*scene%air_density*mesh%drag_area(model%drag_node)
+      else
+         allocate(model%air_factor(0), model%drag_node(0), model%drag_factor(0))
+      end if
+      model%mu = scene%mu
+      model%orbit_radius = scene%orbit_radius
+      model%mean_motion = sqrt(scene%mu/scene%orbit_radius**3)
+
+      model%trigger = triggers
+      allocate(model%trigger_origin(3, size(triggers)))
+      do k = 1, size(triggers)
+         model%trigger(k)%axis = triggers(k)%axis/norm2(triggers(k)%axis)
+         model%trigger_origin(:, k) = mesh%position(:, triggers(k)%node)
+      end do
+   end subroutine build_net_model
+
+   !> length of the state vector
+   pure integer function n_state(self)
+      class(net_model), intent(in) :: self
+
+      n_state = 6*self%n_node + 2
+   end function n_state
+
+   !> state vector from initial positions and velocities; quadratures start at 0
+   pure subroutine initial_state(self, position, velocity, y)
+      class(net_model), intent(in) :: self
+      !> node positions [m] and velocities [m/s], (3, n_node)
+      real(dp), intent(in) :: position(:, :), velocity(:, :)
+      !> the state
+      real(dp), intent(out) :: y(:)
+      integer :: n
+
+      n = self%n_node
+      y(1:3*n) = reshape(position, [3*n])
+      y(3*n + 1:6*n) = reshape(velocity, [3*n])
+      y(6*n + 1:) = 0.0_dp
+   end subroutine initial_state
+
+   !> dy/dt of the whole system
+   subroutine net_rhs(self, t, y, dydt)
+      class(net_model), intent(in) :: self
+      real(dp), intent(in) :: t
+      real(dp), contiguous, intent(in) :: y(:)
+      real(dp), contiguous, intent(out) :: dydt(:)
+      integer :: n
+
+      n = self%n_node
+      call net_derivative(self, t, n, y(1:3*n), y(3*n + 1:6*n), dydt(1:3*n), dydt(3*n + 1:6*n), &
+         & dydt(6*n + 1), dydt(6*n + 2))
+   end subroutine net_rhs
+
+   !> forces on every node, then accelerations; held nodes get zero
+   subroutine net_derivative(self, t, n, position, velocity, dposition, acceleration, &
+         & damping_power, air_power)
+      type(net_model), intent(in) :: self
+      real(dp), intent(in) :: t
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
+      !> power dissipated by damping and power of air on the system [W]
+      real(dp), intent(out) :: damping_power, air_power
+      integer :: i
+
+      ! held nodes carry zero velocity in the state, so dx/dt = v holds for all
+      dposition = velocity
+      call body_forces(self, t, n, position, acceleration)
+      call tether_forces(self, n, position, velocity, acceleration, damping_power)
+      air_power = 0.0_dp
+      if (self%has_air) then
+         call element_air_forces(self, n, position, velocity, acceleration, air_power)
+         call bluff_drag_forces(self, n, velocity, acceleration, air_power)
+      end if
+      do i = 1, n
+         acceleration(:, i) = acceleration(:, i)*self%inverse_mass_free(i)
+      end do
+   end subroutine net_derivative
+
+   !> gravity on every node's whole mass (the sum of half element weights, eq. 1)
+   pure subroutine body_forces(self, t, n, position, force)
+      type(net_model), intent(in) :: self
+      real(dp), intent(in) :: t
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(3, n)
+      real(dp), intent(out) :: force(3, n)
+      real(dp) :: reference(3), velocity_ref(3)
+      integer :: i
+
+      select case (self%scene)
+      case (scene_ground)
+         do i = 1, n
+            force(:, i) = self%node_mass(i)*self%gravity
+         end do
+      case (scene_orbit)
+         call self%reference_orbit(t, reference, velocity_ref)
+         do i = 1, n
+            force(:, i) = self%node_mass(i)*tidal_acceleration(self%mu, reference, position(:, i))
+         end do
+      case default
+         force = 0.0_dp
+      end select
+   end subroutine body_forces
+
+   !> -mu r/|r|^3 + mu R/|R|^3 for r = R + rho, without the cancellation of the
+   !> textbook difference (Battin's f(q)): a = -mu/|r|^3 (rho - f(q) R)
+   pure function tidal_acceleration(mu, reference, relative) result(acceleration)
+      real(dp), intent(in) :: mu, reference(3), relative(3)
+      real(dp) :: acceleration(3)
+      real(dp) :: q, f, r(3), r_norm
+
+      q = dot_product(relative, 2.0_dp*reference + relative)/dot_product(reference, reference)
+      f = q*(3.0_dp + q*(3.0_dp + q))/(1.0_dp + (1.0_dp + q)**1.5_dp)
+      r = reference + relative
+      r_norm = norm2(r)
+      acceleration = -mu/r_norm**3*(relative - f*reference)
+   end function tidal_acceleration
+
+   !> position and velocity of the reference point on its circular orbit [m, m/s];
+   !> non-rotating frame, x radial at t = 0, y along-track, z orbit normal
+   pure subroutine reference_orbit(self, t, position, velocity)
+      class(net_model), intent(in) :: self
+      real(dp), intent(in) :: t
+      real(dp), intent(out) :: position(3), velocity(3)
+      real(dp) :: angle
+
+      angle = self%mean_motion*t
+      position = self%orbit_radius*[cos(angle), sin(angle), 0.0_dp]
+      velocity = self%orbit_radius*self%mean_motion*[-sin(angle), cos(angle), 0.0_dp]
+   end subroutine reference_orbit
+
+   !> tension of one element (eq. 2), clamped at >= 0, and its elastic part [N]
+   elemental subroutine element_tension(length, length_rate, rest_length, inverse_rest_length, &
+         & area, damping_coefficient, c1, c2, c3, c4, tension, elastic_tension)
+      !> current length [m] and its rate [m/s]
+      real(dp), intent(in) :: length, length_rate
+      !> rest length [m], its inverse [1/m], area [m^2], damping coefficient [N s/m]
+      real(dp), intent(in) :: rest_length, inverse_rest_length, area, damping_coefficient
+      !> stress polynomial [Pa]
+      real(dp), intent(in) :: c1, c2, c3, c4
+      !> total tension and its elastic part A sigma(eps) [N]; both 0 when slack
+      real(dp), intent(out) :: tension, elastic_tension
+      real(dp) :: strain
+      logical :: taut
+
+      taut = length > rest_length
+      strain = (length - rest_length)*inverse_rest_length
+      elastic_tension = merge(area*strain*(c1 + strain*(c2 + strain*(c3 + strain*c4))), 0.0_dp, taut)
+      ! a tether never pushes: clamp also when damping would make T negative
+      tension = merge(max(0.0_dp, elastic_tension + damping_coefficient*length_rate), 0.0_dp, taut)
+   end subroutine element_tension
+
+   !> tension forces on the end nodes and the power dissipated by damping
+   pure subroutine tether_forces(self, n, position, velocity, force, damping_power)
+      type(net_model), intent(in) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(inout) :: force(3, n)
+      real(dp), intent(out) :: damping_power
+      real(dp) :: axis(3), length, inverse_length, length_rate, tension, elastic, f(3)
+      integer :: e, i, j
+
+      damping_power = 0.0_dp
+      do e = 1, self%n_element
+         i = self%element_node(1, e)
+         j = self%element_node(2, e)
+         axis = position(:, j) - position(:, i)
+         length = norm2(axis)
+         inverse_length = 1.0_dp/max(length, tiny(1.0_dp))
+         length_rate = dot_product(velocity(:, j) - velocity(:, i), axis)*inverse_length
+         call element_tension(length, length_rate, self%rest_length(e), self%inverse_rest_length(e), &
+            & self%area(e), self%damping_coefficient(e), self%stress_coefficients(1, e), &
+            & self%stress_coefficients(2, e), self%stress_coefficients(3, e), &
+            & self%stress_coefficients(4, e), tension, elastic)
+         ! power of the force actually applied minus its elastic part (SPEC §2)
+         damping_power = damping_power + (tension - elastic)*length_rate
+         f = (tension*inverse_length)*axis
+         force(:, i) = force(:, i) + f
+         force(:, j) = force(:, j) - f
+      end do
+   end subroutine tether_forces
+
+   !> cross-flow drag and lift (eqs. 4-5), half to each end node, in the form
+   !> F = 1/2 rho d l0 (0.022 |v_r| v_r + 1.1 |v_n| v_n), v_n the part of v_r normal
+   !> to the element; it equals CD along v_r plus CL across it with a in [0, 90 deg].
+   !> A zero-length element has no axis: it is taken as fully cross-flow (a = 90 deg).
+   pure subroutine element_air_forces(self, n, position, velocity, force, air_power)
+      type(net_model), intent(in) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(inout) :: force(3, n)
+      real(dp), intent(inout) :: air_power
+      real(dp) :: axis(3), length2, mean_velocity(3), relative(3), normal(3), f(3), inverse_length2
+      integer :: e, i, j
+
+      do e = 1, self%n_element
+         i = self%element_node(1, e)
+         j = self%element_node(2, e)
+         axis = position(:, j) - position(:, i)
+         length2 = dot_product(axis, axis)
+         inverse_length2 = merge(1.0_dp/length2, 0.0_dp, length2 > 0.0_dp)
+         mean_velocity = 0.5_dp*(velocity(:, i) + velocity(:, j))
+         relative = self%wind - mean_velocity
+         normal = relative - (dot_product(relative, axis)*inverse_length2)*axis
+         f = self%air_factor(e)*(crossflow_skin_friction*norm2(relative)*relative &
+            & + crossflow_normal*norm2(normal)*normal)
+         air_power = air_power + dot_product(f, mean_velocity)
+         force(:, i) = force(:, i) + 0.5_dp*f
+         force(:, j) = force(:, j) + 0.5_dp*f
+      end do
+   end subroutine element_air_forces
+
+   !> bluff-body drag 1/2 rho Cd A |w - v| (w - v) on the point masses that have one
+   pure subroutine bluff_drag_forces(self, n, velocity, force, air_power)
+      type(net_model), intent(in) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: velocity(3, n)
+      real(dp), intent(inout) :: force(3, n)
+      real(dp), intent(inout) :: air_power
+      real(dp) :: relative(3), f(3)
+      integer :: k, i
+
+      do k = 1, size(self%drag_node)
+         i = self%drag_node(k)
+         relative = self%wind - velocity(:, i)
+         f = self%drag_factor(k)*norm2(relative)*relative
+         air_power = air_power + dot_product(f, velocity(:, i))
+         force(:, i) = force(:, i) + f
+      end do
+   end subroutine bluff_drag_forces
+
+   !> tension of every element at state y [N]
+   pure subroutine tensions(self, y, tension)
+      class(net_model), intent(in) :: self
+      real(dp), intent(in) :: y(:)
+      real(dp), intent(out) :: tension(:)
+      real(dp) :: axis(3), length, length_rate, elastic
+      integer :: e, i, j, n
+
+      n = self%n_node
+      do e = 1, self%n_element
+         i = self%element_node(1, e)
+         j = self%element_node(2, e)
+         axis = y(3*j - 2:3*j) - y(3*i - 2:3*i)
+         length = norm2(axis)
+         length_rate = dot_product(y(3*n + 3*j - 2:3*n + 3*j) - y(3*n + 3*i - 2:3*n + 3*i), axis) &
+            & /max(length, tiny(1.0_dp))
+         call element_tension(length, length_rate, self%rest_length(e), self%inverse_rest_length(e), &
+            & self%area(e), self%damping_coefficient(e), self%stress_coefficients(1, e), &
+            & self%stress_coefficients(2, e), self%stress_coefficients(3, e), &
+            & self%stress_coefficients(4, e), tension(e), elastic)
+      end do
+   end subroutine tensions
+
+   !> kinetic, elastic and gravitational energy of state y at time t, and the
+   !> two quadratures (damping, air) carried in the state [J]
+   pure function energies(self, t, y) result(energy)
+      class(net_model), intent(in) :: self
+      real(dp), intent(in) :: t
+      real(dp), intent(in) :: y(:)
+      type(energy_type) :: energy
+      real(dp) :: r(3), v(3), axis(3), strain, reference(3), velocity_ref(3), q, radius
+      integer :: i, e, n, a, b
+      real(dp) :: c(4)
+
+      n = self%n_node
+      call self%reference_orbit(t, reference, velocity_ref)
+      do i = 1, n
+         r = y(3*i - 2:3*i)
+         v = y(3*n + 3*i - 2:3*n + 3*i)
+         select case (self%scene)
+         case (scene_orbit)
+            ! inertial kinetic energy minus the reference point's: m (V.v + v^2/2)
+            energy%kinetic = energy%kinetic + self%node_mass(i)*(dot_product(velocity_ref, v) &
+               & + 0.5_dp*dot_product(v, v))
+            ! m mu (1/R - 1/|r|) with |r| - R = R q/(1 + sqrt(1 + q)), free of cancellation
+            q = dot_product(r, 2.0_dp*reference + r)/self%orbit_radius**2
+            radius = self%orbit_radius*sqrt(1.0_dp + q)
+            energy%gravity = energy%gravity + self%node_mass(i)*self%mu &
+               & *(q/(1.0_dp + sqrt(1.0_dp + q)))/radius
+         case (scene_ground)
+            energy%kinetic = energy%kinetic + 0.5_dp*self%node_mass(i)*dot_product(v, v)
+            energy%gravity = energy%gravity - self%node_mass(i)*dot_product(self%gravity, r)
+         case default
+            energy%kinetic = energy%kinetic + 0.5_dp*self%node_mass(i)*dot_product(v, v)
+         end select
+      end do
+      do e = 1, self%n_element
+         a = self%element_node(1, e)
+         b = self%element_node(2, e)
+         axis = y(3*b - 2:3*b) - y(3*a - 2:3*a)
+         strain = (norm2(axis) - self%rest_length(e))*self%inverse_rest_length(e)
+         if (strain > 0.0_dp) then
+            c = self%stress_coefficients(:, e)
+            energy%elastic = energy%elastic + self%rest_length(e)*self%area(e)*strain**2 &
+               & *(c(1)/2 + strain*(c(2)/3 + strain*(c(3)/4 + strain*c(4)/5)))
+         end if
+      end do
+      energy%damping = y(6*n + 1)
+      energy%air = y(6*n + 2)
+   end function energies
+
+   !> event function of trigger k: distance travelled along the axis minus the
+   !> firing distance [m]; it crosses zero upwards when the trigger fires
+   pure function trigger_value(self, k, y) result(value)
+      class(net_model), intent(in) :: self
+      integer, intent(in) :: k
+      real(dp), intent(in) :: y(:)
+      real(dp) :: value
+      integer :: i
+
+      i = self%trigger(k)%node
+      value = dot_product(self%trigger(k)%axis, y(3*i - 2:3*i) - self%trigger_origin(:, k)) &
+         & - self%trigger(k)%distance
+   end function trigger_value
+
+   !> release the nodes held by trigger k: their velocity is set (not added)
+   pure subroutine fire_trigger(self, k, y)
+      class(net_model), intent(inout) :: self
+      integer, intent(in) :: k
+      real(dp), intent(inout) :: y(:)
+      integer :: i, n
+
+      n = self%n_node
+      do i = 1, n
+         if (self%hold_group(i) == k) then
+            self%hold_group(i) = hold_free
+            self%inverse_mass_free(i) = 1.0_dp/self%node_mass(i)
+            y(3*n + 3*i - 2:3*n + 3*i) = self%release_velocity(:, i)
+         end if
+      end do
+   end subroutine fire_trigger
+end module pynet_net_model

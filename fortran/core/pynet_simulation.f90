@@ -1,0 +1,182 @@
+!> A run in progress: the model, its integrator and the triggers still to fire.
+!>
+!> `advance_to` integrates up to an output time, locating trigger events
+!> inside steps from the dense output, and returns the interpolated state.
+!> Callers (the executable, the Python API) decide what to write and when.
+module pynet_simulation
+   use pynet_kinds, only : dp
+   use pynet_error, only : error_type, fatal_error, code_max_steps, code_nonfinite
+   use pynet_integrator, only : controller_type, validate_controller
+   use pynet_dopri5, only : dopri5_type
+   use pynet_net_model, only : net_model
+   use pynet_text, only : real_text, int_text
+   use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
+   implicit none
+   private
+   public :: simulation_type
+
+   !> most bisection/secant iterations when locating an event
+   integer, parameter :: max_event_iterations = 200
+
+   !> everything a run carries between output times
+   type :: simulation_type
+      !> the net
+      type(net_model) :: model
+      !> its integrator
+      type(dopri5_type) :: integrator
+      !> triggers that have fired
+      logical, allocatable :: fired(:)
+      !> time at which each trigger fired [s]; -1 if not yet
+      real(dp), allocatable :: fired_time(:)
+      !> a trigger located at the end of the last step, to apply before the next one
+      integer :: pending = 0
+      !> end time of the run [s]
+      real(dp) :: t_end = 0.0_dp
+   contains
+      procedure :: start
+      procedure :: advance_to
+   end type simulation_type
+
+contains
+
+   !> take ownership of a built model and set up the integrator
+   subroutine start(self, model, controller, y0, t_end, error)
+      class(simulation_type), intent(inout) :: self
+      !> the model (moved in)
+      type(net_model), intent(inout) :: model
+      !> step-size controller knobs
+      type(controller_type), intent(in) :: controller
+      !> initial state, from model%initial_state
+      real(dp), intent(in) :: y0(:)
+      !> end time [s]
+      real(dp), intent(in) :: t_end
+      !> invalid knobs or end time
+      type(error_type), allocatable, intent(out) :: error
+
+      call validate_controller(controller, error); if (allocated(error)) return
+      if (.not. (t_end > 0.0_dp .and. ieee_is_finite(t_end))) then
+         call fatal_error(error, "output: t_end must be > 0 and finite, got "//real_text(t_end)); return
+      end if
+      self%model = model
+      self%t_end = t_end
+      call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node)
+      self%integrator%t_stop = t_end
+      if (allocated(self%fired)) deallocate(self%fired, self%fired_time)
+      allocate(self%fired(size(model%trigger)), self%fired_time(size(model%trigger)))
+      self%fired = .false.
+      self%fired_time = -1.0_dp
+      self%pending = 0
+   end subroutine start
+
+   !> integrate to t_target (<= t_end) and return the state there
+   subroutine advance_to(self, t_target, y_out, error)
+      class(simulation_type), intent(inout) :: self
+      !> output time [s], not before the previous one
+      real(dp), intent(in) :: t_target
+      !> state at t_target
+      real(dp), intent(out) :: y_out(:)
+      !> step-size underflow, divergence, too many steps
+      type(error_type), allocatable, intent(out) :: error
+      integer :: steps
+
+      associate (ode => self%integrator)
+         do while (ode%t < t_target)
+            if (self%pending > 0) then
+               call self%model%fire_trigger(self%pending, ode%y)
+               call ode%restart()
+               self%pending = 0
+            end if
+            steps = ode%stats%n_accepted + ode%stats%n_rejected
+            if (steps >= ode%controller%max_steps) then
+               call fatal_error(error, "too many steps: max_steps = "//int_text(ode%controller%max_steps)// &
+                  & " reached at t = "//real_text(ode%t)//" s (last step "//real_text(ode%stats%h_last)// &
+                  & " s); raise max_steps or loosen rtol/atol", code_max_steps)
+               return
+            end if
+            call ode%step(self%model, error)
+            if (allocated(error)) return
+            call locate_triggers(self)
+         end do
+         if (t_target >= ode%t) then
+            y_out = ode%y
+         else
+            call ode%dense(t_target, y_out)
+         end if
+      end associate
+      if (.not. all(ieee_is_finite(y_out))) then
+         call fatal_error(error, "non-finite state at t = "//real_text(t_target)//" s", code_nonfinite)
+      end if
+   end subroutine advance_to
+
+   !> find the earliest trigger that crossed zero in the last step; cut the step there
+   subroutine locate_triggers(self)
+      type(simulation_type), intent(inout) :: self
+      real(dp) :: t_event, t_first
+      integer :: k, first
+
+      first = 0
+      t_first = huge(1.0_dp)
+      do k = 1, size(self%fired)
+         if (self%fired(k)) cycle
+         if (self%model%trigger_value(k, self%integrator%y) < 0.0_dp) cycle
+         t_event = crossing_time(self, k)
+         if (t_event < t_first) then
+            first = k
+            t_first = t_event
+         end if
+      end do
+      if (first == 0) return
+      ! the dense output stays valid on [t_old, t_event]; the state moves to the event
+      associate (ode => self%integrator)
+         call ode%dense(t_first, ode%y)
+         ode%t = t_first
+      end associate
+      self%fired(first) = .true.
+      self%fired_time(first) = t_first
+      self%pending = first
+   end subroutine locate_triggers
+
+   !> zero of trigger k's event function in [t_old, t], by the Illinois variant
+   !> of regula falsi on the dense output; the function is a smooth polynomial there
+   function crossing_time(self, k) result(t_event)
+      type(simulation_type), intent(in) :: self
+      integer, intent(in) :: k
+      real(dp) :: t_event
+      real(dp) :: ta, tb, ga, gb, gm, tm, tolerance
+      real(dp), allocatable :: y(:)
+      integer :: iteration, side
+
+      allocate(y(size(self%integrator%y)))
+      ta = self%integrator%t_old
+      tb = self%integrator%t
+      ga = self%model%trigger_value(k, self%integrator%y_old)
+      gb = self%model%trigger_value(k, self%integrator%y)
+      if (ga >= 0.0_dp) then
+         ! already at or past the threshold at the start of the step (e.g. t = 0)
+         t_event = ta
+         return
+      end if
+      tolerance = 4.0_dp*epsilon(1.0_dp)*max(abs(tb), 1.0_dp)
+      side = 0
+      tm = tb
+      do iteration = 1, max_event_iterations
+         tm = (ta*gb - tb*ga)/(gb - ga)
+         call self%integrator%dense(tm, y)
+         gm = self%model%trigger_value(k, y)
+         if (gm >= 0.0_dp) then
+            tb = tm
+            gb = gm
+            if (side == 1) ga = 0.5_dp*ga
+            side = 1
+         else
+            ta = tm
+            ga = gm
+            if (side == -1) gb = 0.5_dp*gb
+            side = -1
+         end if
+         if (tb - ta <= tolerance .or. .not. gm < 0.0_dp .and. .not. gm > 0.0_dp) exit
+      end do
+      ! the first time at which the trigger reads >= 0
+      t_event = tb
+   end function crossing_time
+end module pynet_simulation

@@ -1,0 +1,358 @@
+!> A case: everything a run needs, read from a namelist file and the mesh
+!> file it names. The namelist groups and their keys are documented in
+!> docs/namelist.md; the defaults are those of the declarations below.
+module pynet_case
+   use pynet_kinds, only : dp
+   use pynet_error, only : error_type, fatal_error, code_io, code_invalid_input
+   use pynet_text, only : real_text, int_text
+   use pynet_scene, only : scene_type, trigger_type, scene_kind_id, standard_gravity, earth_mu, &
+      & default_orbit_radius
+   use pynet_integrator, only : controller_type
+   use pynet_mesh, only : mesh_type
+   use pynet_mesh_file, only : read_mesh_file, material_type
+   use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
+   implicit none
+   private
+   public :: case_type, output_options, read_case, max_triggers
+
+   !> most triggers a namelist can define
+   integer, parameter :: max_triggers = 16
+   integer, parameter :: path_length = 4096
+
+   !> what is written and when
+   type :: output_options
+      !> NetCDF file to write
+      character(len=:), allocatable :: file
+      !> end time of the run [s]
+      real(dp) :: t_end = 1.0_dp
+      !> time between output records [s]
+      real(dp) :: interval = 0.01_dp
+      !> write node velocities
+      logical :: write_velocity = .true.
+      !> write element tensions
+      logical :: write_tension = .true.
+      !> replace an existing output file
+      logical :: overwrite = .false.
+   end type output_options
+
+   !> a whole case
+   type :: case_type
+      type(scene_type) :: scene
+      type(mesh_type) :: mesh
+      type(trigger_type), allocatable :: trigger(:)
+      type(controller_type) :: controller
+      !> integrator name
+      character(len=:), allocatable :: method
+      type(output_options) :: output
+      !> the mesh file as given and as opened
+      character(len=:), allocatable :: mesh_file, mesh_path
+      !> the effective namelist, recorded in the output file
+      character(len=:), allocatable :: namelist_text
+   end type case_type
+
+contains
+
+   !> read a namelist file and its mesh file into a validated case
+   subroutine read_case(path, case, error)
+      !> namelist file
+      character(len=*), intent(in) :: path
+      !> the case
+      type(case_type), intent(out) :: case
+      !> unreadable file, unknown key, bad value, bad mesh
+      type(error_type), allocatable, intent(out) :: error
+
+      ! &scene
+      character(len=16) :: kind
+      real(dp) :: gravity(3), air_density, wind(3), mu, orbit_radius
+      ! &mesh
+      character(len=path_length) :: file
+      ! &tether
+      real(dp) :: density, modulus, damping_ratio, stress_coefficients(4)
+      ! &launch
+      integer :: trigger_node(max_triggers)
+      real(dp) :: trigger_axis(3, max_triggers), trigger_distance(max_triggers)
+      ! &solver
+      character(len=16) :: method
+      real(dp) :: rtol, atol, safety, fac_min, fac_max, beta, h_init, h_max
+      integer :: max_steps
+      ! &output
+      real(dp) :: t_end, interval
+      logical :: write_velocity, write_tension, overwrite
+
+      namelist /scene/ kind, gravity, air_density, wind, mu, orbit_radius
+      namelist /mesh/ file
+      namelist /tether/ density, modulus, damping_ratio, stress_coefficients
+      namelist /launch/ trigger_node, trigger_axis, trigger_distance
+      namelist /solver/ method, rtol, atol, safety, fac_min, fac_max, beta, h_init, h_max, max_steps
+      namelist /output/ file, t_end, interval, write_velocity, write_tension, overwrite
+
+      type(material_type) :: material
+      type(controller_type) :: defaults
+      character(len=path_length) :: mesh_file
+      character(len=512) :: message
+      integer :: unit, stat, k, n_trigger
+
+      kind = "vacuum"
+      gravity = [0.0_dp, 0.0_dp, -standard_gravity]
+      air_density = 1.225_dp
+      wind = 0.0_dp
+      mu = earth_mu
+      orbit_radius = default_orbit_radius
+      density = 1440.0_dp
+      modulus = 200.0e9_dp
+      damping_ratio = 0.1_dp
+      stress_coefficients = 0.0_dp
+      trigger_node = -1
+      trigger_axis = 0.0_dp
+      trigger_axis(3, :) = 1.0_dp
+      trigger_distance = 0.0_dp
+      method = "dopri5"
+      rtol = defaults%rtol
+      atol = defaults%atol
+      safety = defaults%safety
+      fac_min = defaults%fac_min
+      fac_max = defaults%fac_max
+      beta = defaults%beta
+      h_init = defaults%h_init
+      h_max = defaults%h_max
+      max_steps = defaults%max_steps
+      t_end = 1.0_dp
+      interval = 0.01_dp
+      write_velocity = .true.
+      write_tension = .true.
+      overwrite = .false.
+
+      open(newunit=unit, file=path, status="old", action="read", iostat=stat, iomsg=message)
+      if (stat /= 0) then
+         call fatal_error(error, "cannot open namelist file '"//path//"': "//trim(message), code_io); return
+      end if
+      call check_groups(unit, error)
+      if (allocated(error)) then
+         close(unit); return
+      end if
+      ! a missing group keeps its defaults; each read starts from the top
+      rewind(unit); read(unit, nml=scene, iostat=stat, iomsg=message)
+      if (failed("scene")) return
+      file = ""
+      rewind(unit); read(unit, nml=mesh, iostat=stat, iomsg=message)
+      if (failed("mesh")) return
+      mesh_file = file
+      rewind(unit); read(unit, nml=tether, iostat=stat, iomsg=message)
+      if (failed("tether")) return
+      rewind(unit); read(unit, nml=launch, iostat=stat, iomsg=message)
+      if (failed("launch")) return
+      rewind(unit); read(unit, nml=solver, iostat=stat, iomsg=message)
+      if (failed("solver")) return
+      file = "pynet.nc"
+      rewind(unit); read(unit, nml=output, iostat=stat, iomsg=message)
+      if (failed("output")) return
+      close(unit)
+
+      ! scene
+      case%scene%kind = scene_kind_id(kind)
+      if (case%scene%kind < 0) then
+         call fatal_error(error, "scene: kind must be 'vacuum', 'ground' or 'orbit', got '"//trim(kind)//"'")
+         return
+      end if
+      case%scene%gravity = gravity
+      case%scene%air_density = air_density
+      case%scene%wind = wind
+      case%scene%mu = mu
+      case%scene%orbit_radius = orbit_radius
+
+      ! triggers: the leading entries with trigger_node >= 0
+      n_trigger = 0
+      do k = 1, max_triggers
+         if (trigger_node(k) < 0) exit
+         n_trigger = k
+      end do
+      if (any(trigger_node(n_trigger + 1:) >= 0)) then
+         call fatal_error(error, "launch: triggers must be numbered 1, 2, ... without gaps: trigger_node("// &
+            & int_text(n_trigger + 1)//") is unset but a later one is set")
+         return
+      end if
+      allocate(case%trigger(n_trigger))
+      do k = 1, n_trigger
+         case%trigger(k)%node = trigger_node(k) + 1
+         case%trigger(k)%axis = trigger_axis(:, k)
+         case%trigger(k)%distance = trigger_distance(k)
+      end do
+
+      ! solver
+      case%method = trim(method)
+      if (case%method /= "dopri5") then
+         call fatal_error(error, "solver: method must be 'dopri5', got '"//case%method//"'"); return
+      end if
+      case%controller%rtol = rtol
+      case%controller%atol = atol
+      case%controller%safety = safety
+      case%controller%fac_min = fac_min
+      case%controller%fac_max = fac_max
+      case%controller%beta = beta
+      case%controller%h_init = h_init
+      case%controller%h_max = h_max
+      case%controller%max_steps = max_steps
+
+      ! output
+      case%output%file = trim(file)
+      case%output%t_end = t_end
+      case%output%interval = interval
+      case%output%write_velocity = write_velocity
+      case%output%write_tension = write_tension
+      case%output%overwrite = overwrite
+      if (len(case%output%file) == 0) then
+         call fatal_error(error, "output: file must not be empty"); return
+      end if
+      if (.not. (t_end > 0.0_dp .and. ieee_is_finite(t_end))) then
+         call fatal_error(error, "output: t_end must be > 0 and finite, got "//real_text(t_end)); return
+      end if
+      if (.not. (interval > 0.0_dp .and. interval <= t_end)) then
+         call fatal_error(error, "output: interval must be in (0, t_end], got "//real_text(interval)); return
+      end if
+      if (t_end/interval > 1.0e7_dp) then
+         call fatal_error(error, "output: t_end/interval must be at most 1e7 records, got "// &
+            & real_text(t_end/interval)); return
+      end if
+
+      ! tether material, for the elements whose mesh file does not set it
+      material%density = density
+      material%modulus = modulus
+      material%damping_ratio = damping_ratio
+      material%stress_coefficients = stress_coefficients
+      if (all(stress_coefficients == 0.0_dp)) material%stress_coefficients = [modulus, 0.0_dp, 0.0_dp, 0.0_dp]
+      if (.not. (density > 0.0_dp .and. ieee_is_finite(density))) then
+         call fatal_error(error, "tether: density must be > 0 and finite [kg/m^3], got "//real_text(density))
+         return
+      end if
+      if (.not. (modulus > 0.0_dp .and. ieee_is_finite(modulus))) then
+         call fatal_error(error, "tether: modulus must be > 0 and finite [Pa], got "//real_text(modulus)); return
+      end if
+      if (.not. (damping_ratio >= 0.0_dp .and. ieee_is_finite(damping_ratio))) then
+         call fatal_error(error, "tether: damping_ratio must be >= 0 and finite, got "//real_text(damping_ratio))
+         return
+      end if
+      if (.not. all(ieee_is_finite(stress_coefficients))) then
+         call fatal_error(error, "tether: stress_coefficients must be finite"); return
+      end if
+
+      ! mesh, relative to the namelist's folder
+      case%mesh_file = trim(mesh_file)
+      if (len(case%mesh_file) == 0) then
+         call fatal_error(error, "mesh: file must name the mesh NetCDF file (written by pynet)"); return
+      end if
+      case%mesh_path = relative_to(path, case%mesh_file)
+      call read_mesh_file(case%mesh_path, material, case%mesh, error)
+      if (allocated(error)) return
+
+      case%namelist_text = effective_namelist()
+
+   contains
+
+      !> turn a namelist read status into an error naming the group
+      logical function failed(group)
+         character(len=*), intent(in) :: group
+
+         failed = .false.
+         if (is_iostat_end(stat)) then
+            ! the group is absent: keep the defaults
+            stat = 0
+            return
+         end if
+         if (stat /= 0) then
+            call fatal_error(error, "namelist file '"//path//"', group &"//group//": "//trim(message))
+            close(unit)
+            failed = .true.
+         end if
+      end function failed
+
+      !> every group in the file must be one of ours, and appear once
+      subroutine check_groups(unit, error)
+         integer, intent(in) :: unit
+         type(error_type), allocatable, intent(out) :: error
+         character(len=1024) :: line
+         character(len=64) :: name
+         character(len=*), parameter :: known = " scene mesh tether launch solver output "
+         character(len=512) :: seen
+         integer :: ios, start, finish
+
+         seen = " "
+         do
+            read(unit, '(a)', iostat=ios) line
+            if (ios /= 0) exit
+            line = adjustl(line)
+            if (line(1:1) /= "&") cycle
+            start = 2
+            finish = scan(line(start:), " ,/!") + start - 2
+            if (finish < start) finish = len_trim(line)
+            name = to_lower(line(start:finish))
+            if (len_trim(name) == 0 .or. name == "end") cycle
+            if (index(known, " "//trim(name)//" ") == 0) then
+               call fatal_error(error, "namelist file '"//path//"': unknown group &"//trim(name)// &
+                  & "; groups are &scene, &mesh, &tether, &launch, &solver, &output")
+               return
+            end if
+            if (index(seen, " "//trim(name)//" ") > 0) then
+               call fatal_error(error, "namelist file '"//path//"': group &"//trim(name)//" appears twice")
+               return
+            end if
+            seen = trim(seen)//" "//trim(name)//" "
+         end do
+      end subroutine check_groups
+
+      !> the namelist with every value in effect, as text
+      function effective_namelist() result(text)
+         character(len=:), allocatable :: text
+         character(len=4096) :: line
+         integer :: scratch, ios
+
+         file = case%mesh_file
+         open(newunit=scratch, status="scratch", action="readwrite", form="formatted", delim="apostrophe")
+         write(scratch, nml=scene)
+         write(scratch, nml=mesh)
+         write(scratch, nml=tether)
+         write(scratch, nml=launch)
+         write(scratch, nml=solver)
+         file = case%output%file
+         write(scratch, nml=output)
+         rewind(scratch)
+         text = ""
+         do
+            read(scratch, '(a)', iostat=ios) line
+            if (ios /= 0) exit
+            text = text//trim(line)//new_line("a")
+         end do
+         close(scratch)
+      end function effective_namelist
+   end subroutine read_case
+
+   !> path of `file` relative to the folder of `anchor`, unless absolute
+   pure function relative_to(anchor, file) result(path)
+      character(len=*), intent(in) :: anchor, file
+      character(len=:), allocatable :: path
+      integer :: slash
+
+      if (file(1:1) == "/") then
+         path = file
+         return
+      end if
+      slash = index(anchor, "/", back=.true.)
+      if (slash == 0) then
+         path = file
+      else
+         path = anchor(1:slash)//file
+      end if
+   end function relative_to
+
+   !> lower-case copy of ASCII text
+   pure function to_lower(text) result(lower)
+      character(len=*), intent(in) :: text
+      character(len=len(text)) :: lower
+      integer :: i, code
+
+      lower = text
+      do i = 1, len(text)
+         code = iachar(text(i:i))
+         if (code >= iachar("A") .and. code <= iachar("Z")) lower(i:i) = achar(code + 32)
+      end do
+   end function to_lower
+end module pynet_case

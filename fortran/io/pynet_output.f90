@@ -1,0 +1,299 @@
+!> The trajectory file: one writer for the executable and for Python.
+!>
+!> A netCDF-4 file following CF-1.8 where it fits: a `time` record dimension,
+!> every variable with `units` and `long_name`, the input namelist and the
+!> solver's statistics as global attributes. Records are written and synced as
+!> the run goes, so a run that stops midway (error or kill) leaves a valid
+!> file with every complete record; the `status` attribute says how it ended.
+module pynet_output
+   use netcdf
+   use pynet_kinds, only : dp
+   use pynet_error, only : error_type, fatal_error, code_io
+   use pynet_net_model, only : net_model, energy_type
+   use pynet_mesh, only : mesh_type
+   use pynet_integrator, only : integrator_stats
+   use pynet_version, only : pynet_version_string
+   implicit none
+   private
+   public :: output_file_type
+
+   character(len=*), parameter :: paper_reference = "Study on launch scheme of space-net capturing "// &
+      & "system, PLOS ONE 12(8): e0183770 (2017), doi:10.1371/journal.pone.0183770"
+
+   !> an open trajectory file
+   type :: output_file_type
+      integer :: ncid = -1
+      integer :: record = 0
+      logical :: with_velocity = .true., with_tension = .true.
+      integer, private :: time_id, position_id, velocity_id, tension_id
+      integer, private :: kinetic_id, elastic_id, gravity_id, damping_id, air_id
+      integer, private :: accepted_id, rejected_id, rhs_id, trigger_time_id = -1
+   contains
+      procedure :: create
+      procedure :: write_record
+      procedure :: write_trigger_times
+      procedure :: finish
+   end type output_file_type
+
+contains
+
+   !> create the file, define the schema, write the static node and element data
+   subroutine create(self, path, overwrite, model, mesh, scene_name, method, namelist_text, mesh_file, &
+         & with_velocity, with_tension, error)
+      class(output_file_type), intent(inout) :: self
+      !> file to create
+      character(len=*), intent(in) :: path
+      !> replace an existing file
+      logical, intent(in) :: overwrite
+      !> the built model (masses, damping coefficients)
+      type(net_model), intent(in) :: model
+      !> the mesh as read (materials, hold groups)
+      type(mesh_type), intent(in) :: mesh
+      !> scene kind and integrator names
+      character(len=*), intent(in) :: scene_name, method
+      !> the effective input namelist and the mesh file name
+      character(len=*), intent(in) :: namelist_text, mesh_file
+      !> which optional variables to write
+      logical, intent(in) :: with_velocity, with_tension
+      !> the file cannot be created
+      type(error_type), allocatable, intent(out) :: error
+      integer :: stat, mode, time_dim, node_dim, element_dim, spatial_dim, end_dim, coefficient_dim
+      integer :: trigger_dim, varid, static_id(15)
+      logical :: exists
+
+      inquire(file=path, exist=exists)
+      if (exists .and. .not. overwrite) then
+         call fatal_error(error, "output: file '"//path//"' exists; set overwrite = .true. in &output "// &
+            & "(or pass --overwrite / overwrite=True) to replace it", code_io)
+         return
+      end if
+      mode = ior(nf90_netcdf4, nf90_clobber)
+      stat = nf90_create(path, mode, self%ncid)
+      if (stat /= nf90_noerr) then
+         call fatal_error(error, "output: cannot create '"//path//"': "//trim(nf90_strerror(stat)), code_io)
+         return
+      end if
+      self%with_velocity = with_velocity
+      self%with_tension = with_tension
+      self%record = 0
+
+      associate (ncid => self%ncid)
+         call check(nf90_def_dim(ncid, "time", nf90_unlimited, time_dim))
+         call check(nf90_def_dim(ncid, "node", model%n_node, node_dim))
+         call check(nf90_def_dim(ncid, "element", model%n_element, element_dim))
+         call check(nf90_def_dim(ncid, "spatial", 3, spatial_dim))
+         call check(nf90_def_dim(ncid, "end", 2, end_dim))
+         call check(nf90_def_dim(ncid, "coefficient", 4, coefficient_dim))
+
+         call put_global("Conventions", "CF-1.8")
+         call put_global("title", "pynet space-net deployment trajectory")
+         call put_global("source", "pynet "//pynet_version_string)
+         call put_global("references", paper_reference)
+         call put_global("featureType", "trajectory")
+         call put_global("scene", scene_name)
+         call put_global("integrator", method)
+         call put_global("mesh_file", mesh_file)
+         call put_global("input_namelist", namelist_text)
+         call put_global("node_index_base", "0")
+         call put_global("status", "running")
+
+         self%time_id = define("time", nf90_double, [time_dim], "s", "time since the start of the launch")
+         call check(nf90_put_att(ncid, self%time_id, "standard_name", "time"))
+         call check(nf90_put_att(ncid, self%time_id, "axis", "T"))
+         self%position_id = define("position", nf90_double, [spatial_dim, node_dim, time_dim], "m", &
+            & "node position (canister frame; orbit: relative to the reference point)")
+         call check(nf90_def_var_chunking(ncid, self%position_id, nf90_chunked, [3, model%n_node, 1]))
+         if (with_velocity) then
+            self%velocity_id = define("velocity", nf90_double, [spatial_dim, node_dim, time_dim], "m s-1", &
+               & "node velocity")
+            call check(nf90_def_var_chunking(ncid, self%velocity_id, nf90_chunked, [3, model%n_node, 1]))
+         end if
+         if (with_tension) then
+            self%tension_id = define("tension", nf90_double, [element_dim, time_dim], "N", &
+               & "element tension (clamped at >= 0)")
+            if (model%n_element > 0) call check(nf90_def_var_chunking(ncid, self%tension_id, nf90_chunked, &
+               & [model%n_element, 1]))
+         end if
+         self%kinetic_id = define("energy_kinetic", nf90_double, [time_dim], "J", &
+            & "kinetic energy (orbit: inertial, minus the reference orbit's)")
+         self%elastic_id = define("energy_elastic", nf90_double, [time_dim], "J", &
+            & "elastic energy stored in taut elements")
+         self%gravity_id = define("energy_gravity", nf90_double, [time_dim], "J", &
+            & "gravitational potential energy (ground: -m g.r; orbit: relative to the reference radius)")
+         self%damping_id = define("energy_damping", nf90_double, [time_dim], "J", &
+            & "energy dissipated by tether damping since t = 0")
+         self%air_id = define("energy_air", nf90_double, [time_dim], "J", &
+            & "work done by air on the system since t = 0 (negative when air takes energy)")
+         self%accepted_id = define("steps_accepted", nf90_int, [time_dim], "1", &
+            & "integrator steps accepted since t = 0")
+         self%rejected_id = define("steps_rejected", nf90_int, [time_dim], "1", &
+            & "integrator steps rejected since t = 0")
+         self%rhs_id = define("rhs_evaluations", nf90_int, [time_dim], "1", &
+            & "right-hand-side evaluations since t = 0")
+
+         static_id(1) = define("node_mass", nf90_double, [node_dim], "kg", &
+            & "lumped node mass: half of each element's mass plus the point mass")
+         static_id(2) = define("node_point_mass", nf90_double, [node_dim], "kg", "point mass on the node (bullet, cap)")
+         static_id(3) = define("node_drag_area", nf90_double, [node_dim], "m2", "bluff-body drag area Cd*A of the node")
+         static_id(4) = define("node_hold_group", nf90_int, [node_dim], "1", &
+            & "0 free; k > 0 held until trigger k fires; -1 held for the whole run")
+         static_id(5) = define("node_release_velocity", nf90_double, [spatial_dim, node_dim], "m s-1", &
+            & "velocity set on a held node when its trigger fires")
+         static_id(6) = define("element_node", nf90_int, [end_dim, element_dim], "1", &
+            & "end nodes of each element, counted from 0")
+         static_id(7) = define("element_rest_length", nf90_double, [element_dim], "m", "element rest length")
+         static_id(8) = define("element_diameter", nf90_double, [element_dim], "m", "tether diameter")
+         static_id(9) = define("element_density", nf90_double, [element_dim], "kg m-3", "tether material density")
+         static_id(10) = define("element_modulus", nf90_double, [element_dim], "Pa", &
+            & "Young's modulus in the damping term")
+         static_id(11) = define("element_stress_coefficients", nf90_double, [coefficient_dim, element_dim], "Pa", &
+            & "stress polynomial sigma = c1 e + c2 e^2 + c3 e^3 + c4 e^4")
+         static_id(12) = define("element_damping_ratio", nf90_double, [element_dim], "1", "damping ratio zeta")
+         static_id(13) = define("element_damping_coefficient", nf90_double, [element_dim], "N s m-1", &
+            & "damping coefficient 2 zeta sqrt(lambda E A)")
+         if (size(model%trigger) > 0) then
+            call check(nf90_def_dim(ncid, "trigger", size(model%trigger), trigger_dim))
+            self%trigger_time_id = define("trigger_time", nf90_double, [trigger_dim], "s", &
+               & "time at which each trigger fired; -1 if it has not")
+         end if
+         call check(nf90_enddef(ncid))
+         ! static data only after enddef: netCDF-4 refuses definitions once data is written
+         call check(nf90_put_var(ncid, static_id(1), model%node_mass))
+         call check(nf90_put_var(ncid, static_id(2), mesh%point_mass))
+         call check(nf90_put_var(ncid, static_id(3), mesh%drag_area))
+         call check(nf90_put_var(ncid, static_id(4), mesh%hold_group))
+         call check(nf90_put_var(ncid, static_id(5), mesh%release_velocity))
+         if (model%n_element > 0) then
+            call check(nf90_put_var(ncid, static_id(6), mesh%element_node - 1))
+            call check(nf90_put_var(ncid, static_id(7), mesh%rest_length))
+            call check(nf90_put_var(ncid, static_id(8), mesh%diameter))
+            call check(nf90_put_var(ncid, static_id(9), mesh%density))
+            call check(nf90_put_var(ncid, static_id(10), mesh%modulus))
+            call check(nf90_put_var(ncid, static_id(11), mesh%stress_coefficients))
+            call check(nf90_put_var(ncid, static_id(12), mesh%damping_ratio))
+            call check(nf90_put_var(ncid, static_id(13), model%damping_coefficient))
+         end if
+         if (self%trigger_time_id >= 0) call check(nf90_put_var(ncid, self%trigger_time_id, &
+            & [(-1.0_dp, varid = 1, size(model%trigger))]))
+         call check(nf90_sync(ncid))
+      end associate
+
+   contains
+
+      integer function define(name, xtype, dims, units, long_name) result(id)
+         character(len=*), intent(in) :: name, units, long_name
+         integer, intent(in) :: xtype, dims(:)
+
+         id = -1
+         if (allocated(error)) return
+         call check(nf90_def_var(self%ncid, name, xtype, dims, id))
+         call check(nf90_put_att(self%ncid, id, "units", units))
+         call check(nf90_put_att(self%ncid, id, "long_name", long_name))
+      end function define
+
+      subroutine put_global(name, text)
+         character(len=*), intent(in) :: name, text
+
+         call check(nf90_put_att(self%ncid, nf90_global, name, text))
+      end subroutine put_global
+
+      subroutine check(status)
+         integer, intent(in) :: status
+
+         if (status /= nf90_noerr .and. .not. allocated(error)) then
+            call fatal_error(error, "output: writing '"//path//"' failed: "//trim(nf90_strerror(status)), code_io)
+         end if
+      end subroutine check
+   end subroutine create
+
+   !> append one record and flush it to disk
+   subroutine write_record(self, t, y, tension, energy, stats, error)
+      class(output_file_type), intent(inout) :: self
+      !> time [s]
+      real(dp), intent(in) :: t
+      !> state (positions, velocities, quadratures)
+      real(dp), intent(in) :: y(:)
+      !> element tensions [N]
+      real(dp), intent(in) :: tension(:)
+      !> energies [J]
+      type(energy_type), intent(in) :: energy
+      !> solver counters so far
+      type(integrator_stats), intent(in) :: stats
+      !> the write failed
+      type(error_type), allocatable, intent(out) :: error
+      integer :: n, r
+
+      n = (size(y) - 2)/6
+      r = self%record + 1
+      associate (ncid => self%ncid)
+         call check(nf90_put_var(ncid, self%position_id, y(1:3*n), start=[1, 1, r], count=[3, n, 1]))
+         if (self%with_velocity) call check(nf90_put_var(ncid, self%velocity_id, y(3*n + 1:6*n), &
+            & start=[1, 1, r], count=[3, n, 1]))
+         if (self%with_tension .and. size(tension) > 0) call check(nf90_put_var(ncid, self%tension_id, &
+            & tension, start=[1, r], count=[size(tension), 1]))
+         call check(nf90_put_var(ncid, self%kinetic_id, energy%kinetic, start=[r]))
+         call check(nf90_put_var(ncid, self%elastic_id, energy%elastic, start=[r]))
+         call check(nf90_put_var(ncid, self%gravity_id, energy%gravity, start=[r]))
+         call check(nf90_put_var(ncid, self%damping_id, energy%damping, start=[r]))
+         call check(nf90_put_var(ncid, self%air_id, energy%air, start=[r]))
+         call check(nf90_put_var(ncid, self%accepted_id, stats%n_accepted, start=[r]))
+         call check(nf90_put_var(ncid, self%rejected_id, stats%n_rejected, start=[r]))
+         call check(nf90_put_var(ncid, self%rhs_id, stats%n_rhs, start=[r]))
+         ! time last: a reader that sees the time sees the whole record
+         call check(nf90_put_var(ncid, self%time_id, t, start=[r]))
+         call check(nf90_sync(ncid))
+      end associate
+      if (.not. allocated(error)) self%record = r
+
+   contains
+
+      subroutine check(status)
+         integer, intent(in) :: status
+
+         if (status /= nf90_noerr .and. .not. allocated(error)) then
+            call fatal_error(error, "output: writing record failed: "//trim(nf90_strerror(status)), code_io)
+         end if
+      end subroutine check
+   end subroutine write_record
+
+   !> record the times at which the triggers fired (-1: not fired)
+   subroutine write_trigger_times(self, times)
+      class(output_file_type), intent(inout) :: self
+      real(dp), intent(in) :: times(:)
+      integer :: stat
+
+      if (self%trigger_time_id < 0 .or. size(times) == 0) return
+      stat = nf90_put_var(self%ncid, self%trigger_time_id, times)
+      stat = nf90_sync(self%ncid)
+   end subroutine write_trigger_times
+
+   !> write how the run ended and its statistics, then close
+   subroutine finish(self, status, message, stats, wall_time, t_reached)
+      class(output_file_type), intent(inout) :: self
+      !> 'completed' or 'failed'
+      character(len=*), intent(in) :: status
+      !> diagnosis when failed, else empty
+      character(len=*), intent(in) :: message
+      !> solver counters
+      type(integrator_stats), intent(in) :: stats
+      !> wall time of the run [s]
+      real(dp), intent(in) :: wall_time
+      !> time reached by the integrator [s]
+      real(dp), intent(in) :: t_reached
+      integer :: stat
+
+      if (self%ncid < 0) return
+      stat = nf90_redef(self%ncid)
+      stat = nf90_put_att(self%ncid, nf90_global, "status", status)
+      stat = nf90_put_att(self%ncid, nf90_global, "status_message", message)
+      stat = nf90_put_att(self%ncid, nf90_global, "steps_accepted", stats%n_accepted)
+      stat = nf90_put_att(self%ncid, nf90_global, "steps_rejected", stats%n_rejected)
+      stat = nf90_put_att(self%ncid, nf90_global, "rhs_evaluations", stats%n_rhs)
+      stat = nf90_put_att(self%ncid, nf90_global, "last_step_s", stats%h_last)
+      stat = nf90_put_att(self%ncid, nf90_global, "wall_time_s", wall_time)
+      stat = nf90_put_att(self%ncid, nf90_global, "t_reached_s", t_reached)
+      stat = nf90_enddef(self%ncid)
+      stat = nf90_close(self%ncid)
+      self%ncid = -1
+   end subroutine finish
+end module pynet_output

@@ -1,0 +1,167 @@
+!> A run from a case file to a trajectory file, one output record at a time.
+!>
+!> Both doors use this: the executable loops over records printing progress;
+!> the Python API advances a handle so that Python can show a progress bar and
+!> react to Ctrl-C between records. Whatever stops a run, `close_session`
+!> leaves a valid file holding every record written.
+module pynet_session
+   use pynet_kinds, only : dp
+   use pynet_error, only : error_type, fatal_error, code_internal
+   use pynet_case, only : case_type, read_case
+   use pynet_net_model, only : net_model, build_net_model, energy_type
+   use pynet_simulation, only : simulation_type
+   use pynet_output, only : output_file_type
+   use pynet_scene, only : scene_vacuum, scene_ground, scene_orbit
+   implicit none
+   private
+   public :: session_type, open_session, advance_session, close_session
+
+   !> a run in progress
+   type :: session_type
+      type(case_type) :: case
+      type(simulation_type) :: simulation
+      type(output_file_type) :: output
+      !> output records in all, and written so far
+      integer :: n_records = 0, records_done = 0
+      !> the state and tensions at the last record
+      real(dp), allocatable :: y(:), tension(:)
+      !> wall-clock start [s]
+      real(dp) :: wall_start = 0.0_dp
+      !> 'running', 'completed' or 'failed'
+      character(len=:), allocatable :: status
+      !> diagnosis of a failed run
+      character(len=:), allocatable :: message
+   end type session_type
+
+contains
+
+   !> read the case, build the model, create the file and write the t = 0 record
+   subroutine open_session(session, namelist_path, output_path, overwrite, error)
+      !> the new session
+      type(session_type), intent(out) :: session
+      !> the case's namelist file
+      character(len=*), intent(in) :: namelist_path
+      !> output file; empty = the namelist's &output file
+      character(len=*), intent(in) :: output_path
+      !> replace an existing output file (or the namelist's overwrite is .true.)
+      logical, intent(in) :: overwrite
+      !> bad case, bad mesh, file not creatable
+      type(error_type), allocatable, intent(out) :: error
+      type(net_model) :: model
+      integer :: count, rate
+
+      call system_clock(count, rate)
+      session%wall_start = real(count, dp)/real(rate, dp)
+      session%status = "running"
+      session%message = ""
+      call read_case(namelist_path, session%case, error); if (allocated(error)) return
+      if (len(output_path) > 0) session%case%output%file = output_path
+      associate (c => session%case)
+         call build_net_model(c%mesh, c%scene, c%trigger, model, error); if (allocated(error)) return
+         allocate(session%y(model%n_state()), session%tension(model%n_element))
+         call model%initial_state(c%mesh%position, c%mesh%velocity, session%y)
+         call session%simulation%start(model, c%controller, session%y, c%output%t_end, error)
+         if (allocated(error)) return
+         session%n_records = nint(c%output%t_end/c%output%interval) + 1
+         if (c%output%interval*(session%n_records - 1) < c%output%t_end*(1.0_dp - 1.0e-12_dp)) &
+            & session%n_records = session%n_records + 1
+         call session%output%create(c%output%file, overwrite .or. c%output%overwrite, &
+            & session%simulation%model, c%mesh, scene_name(c%scene%kind), c%method, c%namelist_text, &
+            & c%mesh_file, c%output%write_velocity, c%output%write_tension, error)
+         if (allocated(error)) return
+      end associate
+      call write_current(session, 0.0_dp, error)
+   end subroutine open_session
+
+   !> compute and write up to `max_records` more records; stop early at the end
+   subroutine advance_session(session, max_records, error)
+      type(session_type), intent(inout) :: session
+      !> records to add at most
+      integer, intent(in) :: max_records
+      !> the run failed: the file is closed with the diagnosis
+      type(error_type), allocatable, intent(out) :: error
+      integer :: k
+
+      if (session%status /= "running") then
+         call fatal_error(error, "session: the run has already "//session%status, code_internal); return
+      end if
+      do k = 1, max_records
+         if (session%records_done >= session%n_records) exit
+         call session%simulation%advance_to(record_time(session, session%records_done), session%y, error)
+         if (allocated(error)) then
+            call close_session(session, error%message)
+            return
+         end if
+         call write_current(session, record_time(session, session%records_done), error)
+         if (allocated(error)) then
+            call close_session(session, error%message)
+            return
+         end if
+      end do
+      if (session%records_done >= session%n_records) call close_session(session, "")
+   end subroutine advance_session
+
+   !> close the file with the run's status; an empty message means success
+   !> if every record was written, otherwise "interrupted"
+   subroutine close_session(session, message)
+      type(session_type), intent(inout) :: session
+      !> diagnosis of a failure, or ""
+      character(len=*), intent(in) :: message
+      integer :: count, rate
+
+      if (session%status /= "running") return
+      if (len(message) > 0) then
+         session%status = "failed"
+         session%message = message
+      else if (session%records_done >= session%n_records) then
+         session%status = "completed"
+      else
+         session%status = "interrupted"
+         session%message = "the run was stopped before t_end"
+      end if
+      call system_clock(count, rate)
+      call session%output%write_trigger_times(session%simulation%fired_time)
+      call session%output%finish(session%status, session%message, session%simulation%integrator%stats, &
+         & real(count, dp)/real(rate, dp) - session%wall_start, session%simulation%integrator%t)
+   end subroutine close_session
+
+   !> time of record k (0-based); the last record is at t_end
+   pure real(dp) function record_time(session, k) result(t)
+      type(session_type), intent(in) :: session
+      integer, intent(in) :: k
+
+      t = min(k*session%case%output%interval, session%case%output%t_end)
+   end function record_time
+
+   !> diagnostics of the current state, appended to the file
+   subroutine write_current(session, t, error)
+      type(session_type), intent(inout) :: session
+      real(dp), intent(in) :: t
+      type(error_type), allocatable, intent(out) :: error
+      type(energy_type) :: energy
+
+      associate (model => session%simulation%model)
+         if (session%case%output%write_tension) call model%tensions(session%y, session%tension)
+         energy = model%energies(t, session%y)
+      end associate
+      call session%output%write_record(t, session%y, session%tension, energy, &
+         & session%simulation%integrator%stats, error)
+      if (allocated(error)) return
+      session%records_done = session%records_done + 1
+      if (any(session%simulation%fired)) call session%output%write_trigger_times(session%simulation%fired_time)
+   end subroutine write_current
+
+   pure function scene_name(kind) result(name)
+      integer, intent(in) :: kind
+      character(len=:), allocatable :: name
+
+      select case (kind)
+      case (scene_ground)
+         name = "ground"
+      case (scene_orbit)
+         name = "orbit"
+      case default
+         name = "vacuum"
+      end select
+   end function scene_name
+end module pynet_session

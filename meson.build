@@ -1,0 +1,94 @@
+project('pynet', 'c', 'fortran',
+  version : '0.1.0',
+  license : 'MIT',
+  meson_version : '>= 1.4.0',
+  default_options : ['buildtype=release', 'fortran_std=f2008', 'warning_level=2'],
+)
+
+py = import('python').find_installation(pure : false)
+fc = meson.get_compiler('fortran')
+
+# netcdf-fortran's .pc lists -I/usr/include, which pkg-config drops as a system
+# path; gfortran does not search it for .mod files, so say it again.
+netcdf_fortran = dependency('netcdf-fortran')
+netcdf_moddir = netcdf_fortran.get_variable(pkgconfig : 'fmoddir', default_value : '')
+
+fortran_args = fc.get_supported_arguments('-fno-range-check', '-Wno-compare-reals')
+if netcdf_moddir != ''
+  fortran_args += '-I' + netcdf_moddir
+endif
+if get_option('buildtype') == 'release'
+  fortran_args += fc.get_supported_arguments('-march=native', '-funroll-loops')
+endif
+
+version_source = configure_file(
+  input : 'fortran/core/pynet_version.f90.in',
+  output : 'pynet_version.f90',
+  configuration : {'VERSION' : meson.project_version()},
+)
+
+core_sources = files(
+  'fortran/core/pynet_kinds.f90',
+  'fortran/core/pynet_error.f90',
+  'fortran/core/pynet_text.f90',
+  'fortran/core/pynet_ode.f90',
+  'fortran/core/pynet_integrator.f90',
+  'fortran/core/pynet_dopri5.f90',
+  'fortran/core/pynet_mesh.f90',
+  'fortran/core/pynet_scene.f90',
+  'fortran/core/pynet_net_model.f90',
+  'fortran/core/pynet_simulation.f90',
+  'fortran/io/pynet_mesh_file.f90',
+  'fortran/io/pynet_case.f90',
+  'fortran/io/pynet_output.f90',
+  'fortran/io/pynet_session.f90',
+)
+
+pynet_lib = static_library('pynet',
+  core_sources, version_source,
+  fortran_args : fortran_args,
+  dependencies : netcdf_fortran,
+  pic : true,
+)
+pynet_dep = declare_dependency(link_with : pynet_lib, dependencies : netcdf_fortran)
+
+executable('pynet-run', 'fortran/app/pynet_run.f90',
+  fortran_args : fortran_args,
+  dependencies : pynet_dep,
+  link_language : 'fortran',
+  install : true,
+)
+
+# f2py bindings: the api module only, flat C-kind arguments
+numpy_dep = dependency('numpy')
+incdir_f2py = run_command(py,
+  ['-c', 'import numpy.f2py; print(numpy.f2py.get_include())'], check : true).stdout().strip()
+f2py_inc = include_directories(incdir_f2py)
+f2py_source = custom_target('_pynetmodule.c',
+  input : 'fortran/api/pynet_api.f90',
+  output : ['_pynetmodule.c', '_pynet-f2pywrappers2.f90'],
+  command : [py, '-m', 'numpy.f2py', '@INPUT@', '-m', '_pynet', '--lower', '--build-dir', '@OUTDIR@'],
+)
+py.extension_module('_pynet',
+  'fortran/api/pynet_api.f90', f2py_source, incdir_f2py / 'fortranobject.c',
+  fortran_args : fortran_args,
+  include_directories : f2py_inc,
+  dependencies : [pynet_dep, numpy_dep, py.dependency()],
+  link_language : 'fortran',
+  subdir : 'pynet',
+  install : true,
+)
+
+py.install_sources(
+  'pynet/__init__.py',
+  'pynet/__main__.py',
+  'pynet/_core.py',
+  'pynet/exceptions.py',
+  'pynet/mesh.py',
+  'pynet/case.py',
+  'pynet/dataset.py',
+  'pynet/reference.py',
+  'pynet/plot.py',
+  'pynet/cli.py',
+  subdir : 'pynet',
+)

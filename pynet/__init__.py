@@ -1,0 +1,22 @@
+"""pynet: space-net deployment simulator.
+
+A lumped-parameter tether net (Fortran 2008 core, Dormand–Prince 5(4)),
+driven from Python or from the ``pynet-run`` namelist executable, writing
+NetCDF trajectories analysed with xarray. See README.md.
+"""
+
+from ._core import Session, version as _core_version
+from .case import Case, Output, Scene, Solver, Trigger
+from .dataset import energy_budget, momentum, open_dataset
+from .exceptions import InputError, OutputError, PynetError, SolverError
+from .mesh import KEVLAR_49, Material, Mesh, read_mesh, square_net, write_mesh
+
+__version__ = _core_version()
+
+__all__ = [
+    "Case", "Scene", "Solver", "Output", "Trigger", "Session",
+    "Mesh", "Material", "KEVLAR_49", "square_net", "read_mesh", "write_mesh",
+    "open_dataset", "energy_budget", "momentum",
+    "PynetError", "InputError", "OutputError", "SolverError",
+    "__version__",
+]

@@ -1,0 +1,156 @@
+"""The only module that imports the compiled extension.
+
+It converts Fortran status codes and messages into typed exceptions and runs a
+case file one output record at a time, so that a progress bar can advance and
+Ctrl-C closes the output file cleanly before KeyboardInterrupt propagates.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+
+from . import _pynet
+from .exceptions import SolverError, from_status
+
+__all__ = ["run_namelist", "Session", "version", "executable"]
+
+
+def _text(raw) -> str:
+    if isinstance(raw, (bytes, np.bytes_)):
+        raw = bytes(raw).decode("utf-8", "replace")
+    elif isinstance(raw, np.ndarray):
+        raw = raw.tobytes().decode("utf-8", "replace")
+    return str(raw).strip().rstrip("\x00").strip()
+
+
+def _check(stat: int, errmsg) -> None:
+    if stat != 0:
+        raise from_status(int(stat), _text(errmsg))
+
+
+def version() -> str:
+    """The version compiled into the Fortran core."""
+    return _text(_pynet.pynet_api.api_version())
+
+
+class Session:
+    """A run inside the Fortran core, behind an integer handle.
+
+    Use as a context manager: leaving the block closes the file, marking it
+    ``interrupted`` if the run had not reached ``t_end``.
+    """
+
+    def __init__(self, namelist_path: str | os.PathLike, output_path: str | os.PathLike = "",
+                 overwrite: bool = False):
+        handle, n_records, stat, errmsg = _pynet.pynet_api.api_open(
+            os.fspath(namelist_path), os.fspath(output_path), int(bool(overwrite)))
+        _check(stat, errmsg)
+        self.handle = int(handle)
+        self.n_records = int(n_records)
+        self.output_path = os.fspath(output_path)
+        self.done = False
+
+    def advance(self, max_records: int = 1) -> bool:
+        """Compute up to ``max_records`` records; True when the run has ended."""
+        done, stat, errmsg = _pynet.pynet_api.api_advance(self.handle, int(max_records))
+        if stat != 0:
+            self.done = True
+            error = from_status(int(stat), _text(errmsg))
+            if isinstance(error, SolverError):
+                error.path = self.output_path or None
+            raise error
+        self.done = bool(done)
+        return self.done
+
+    def progress(self) -> tuple[int, int, float]:
+        """(records written, records in all, integrator time [s])."""
+        done, total, t, stat, errmsg = _pynet.pynet_api.api_progress(self.handle)
+        _check(stat, errmsg)
+        return int(done), int(total), float(t)
+
+    def statistics(self) -> dict[str, int]:
+        """Accepted and rejected steps and right-hand-side evaluations so far."""
+        accepted, rejected, rhs, stat, errmsg = _pynet.pynet_api.api_statistics(self.handle)
+        _check(stat, errmsg)
+        return {"steps_accepted": int(accepted), "steps_rejected": int(rejected),
+                "rhs_evaluations": int(rhs)}
+
+    def state_size(self) -> int:
+        n, stat, errmsg = _pynet.pynet_api.api_state_size(self.handle)
+        _check(stat, errmsg)
+        return int(n)
+
+    def rhs(self, t: float, y: np.ndarray, repeat: int = 1) -> np.ndarray:
+        """The model's right-hand side at (t, y) (state layout: see docs/architecture.md)."""
+        y = np.ascontiguousarray(y, dtype=np.float64)
+        dydt, stat, errmsg = _pynet.pynet_api.api_evaluate_rhs(self.handle, float(t), y, int(repeat))
+        _check(stat, errmsg)
+        return dydt
+
+    def close(self) -> None:
+        if self.handle:
+            stat, errmsg = _pynet.pynet_api.api_close(self.handle)
+            self.handle = 0
+            _check(stat, errmsg)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def run_namelist(namelist_path, output_path="", overwrite=False, progress=True) -> dict[str, int]:
+    """Run a case file to its end, writing the NetCDF output.
+
+    Returns the solver statistics. A failure raises (SolverError keeps the
+    partial file); Ctrl-C closes the file as ``interrupted`` and re-raises.
+    """
+    with Session(namelist_path, output_path, overwrite) as session:
+        bar = _progress_bar(session.n_records, progress)
+        try:
+            done = False
+            while not done:
+                done = session.advance(1)
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(t=f"{session.progress()[2]:.4g} s", refresh=False)
+        finally:
+            if bar is not None:
+                bar.close()
+        return session.statistics()
+
+
+def _progress_bar(total, enabled):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=1, unit="record", desc="pynet", file=sys.stderr)
+
+
+def executable() -> str:
+    """Path of the installed ``pynet-run`` executable."""
+    names = ["pynet-run"]
+    for folder in (sysconfig.get_path("scripts"), str(Path(sys.executable).parent)):
+        for name in names:
+            candidate = Path(folder) / name
+            if candidate.is_file() and os.access(candidate, os.X_OK):
+                return str(candidate)
+    found = shutil.which("pynet-run")
+    if found:
+        return found
+    raise FileNotFoundError("pynet-run is not installed (pip install . installs it beside python)")

@@ -1,0 +1,246 @@
+"""A case: a mesh, a scene, a tether material, triggers, solver and output
+options; written as the namelist + mesh file pair that the Fortran core runs,
+from Python in-process or by the ``pynet-run`` executable.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .dataset import open_dataset
+from .exceptions import InputError, SolverError
+from .mesh import KEVLAR_49, Material, Mesh, read_mesh, write_mesh
+
+__all__ = ["Scene", "Trigger", "Solver", "Output", "Case", "STANDARD_GRAVITY", "EARTH_MU"]
+
+STANDARD_GRAVITY = 9.80665
+EARTH_MU = 3.986004418e14
+#: most triggers a namelist holds (fortran/io/pynet_case.f90)
+MAX_TRIGGERS = 16
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Which forces act. ``vacuum``: none; ``ground``: uniform gravity and air;
+    ``orbit``: central gravity relative to a circular reference orbit."""
+
+    kind: str = "vacuum"
+    #: uniform gravity (ground) [m/s^2]
+    gravity: tuple[float, float, float] = (0.0, 0.0, -STANDARD_GRAVITY)
+    #: air density (ground); 0 switches air off [kg/m^3]
+    air_density: float = 1.225
+    #: wind velocity (ground) [m/s]
+    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: gravitational parameter (orbit) [m^3/s^2]
+    mu: float = EARTH_MU
+    #: radius of the circular reference orbit (orbit) [m]
+    orbit_radius: float = 6378137.0 + 500.0e3
+
+    def __post_init__(self):
+        if self.kind not in ("vacuum", "ground", "orbit"):
+            raise InputError(f"scene: kind must be 'vacuum', 'ground' or 'orbit', got {self.kind!r}")
+
+
+@dataclass(frozen=True)
+class Trigger:
+    """Fires when ``node`` has moved ``distance`` [m] along ``axis`` from its
+    initial position; releases the nodes whose hold_group is its number (1-based
+    position in Case.triggers)."""
+
+    node: int
+    distance: float
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Solver:
+    """Integrator and step-size controller knobs (docs/namelist.md, &solver)."""
+
+    method: str = "dopri5"
+    rtol: float = 1.0e-6
+    atol: float = 1.0e-6
+    safety: float = 0.9
+    fac_min: float = 0.2
+    fac_max: float = 10.0
+    beta: float = 0.04
+    h_init: float = 0.0
+    h_max: float = 0.0
+    max_steps: int = 10_000_000
+
+
+@dataclass(frozen=True)
+class Output:
+    """What is written and when (docs/namelist.md, &output)."""
+
+    t_end: float = 1.0
+    interval: float = 0.01
+    write_velocity: bool = True
+    write_tension: bool = True
+    file: str = "pynet.nc"
+    overwrite: bool = False
+
+
+def _group(obj, exclude=()) -> list[tuple[str, object]]:
+    pairs = []
+    for f in fields(obj):
+        if f.name in exclude:
+            continue
+        value = getattr(obj, f.name)
+        if isinstance(value, tuple):
+            value = [float(v) for v in value]
+        elif isinstance(value, (np.floating, np.integer)):
+            value = value.item()
+        pairs.append((f.name, value))
+    return pairs
+
+
+@dataclass
+class Case:
+    """Everything one run needs."""
+
+    mesh: Mesh
+    scene: Scene | str = field(default_factory=Scene)
+    material: Material = KEVLAR_49
+    triggers: tuple[Trigger, ...] = ()
+    solver: Solver = field(default_factory=Solver)
+    output: Output = field(default_factory=Output)
+
+    def __post_init__(self):
+        if isinstance(self.scene, str):
+            self.scene = Scene(kind=self.scene)
+        self.triggers = tuple(self.triggers)
+        if len(self.triggers) > MAX_TRIGGERS:
+            raise InputError(f"launch: at most {MAX_TRIGGERS} triggers, got {len(self.triggers)}")
+        for k, trigger in enumerate(self.triggers, start=1):
+            if not 0 <= int(trigger.node) < self.mesh.n_node:
+                raise InputError(f"launch: trigger {k} watches node {trigger.node}, "
+                                 f"but nodes are 0 to {self.mesh.n_node - 1}")
+        if self.mesh.hold_group.max(initial=0) > len(self.triggers):
+            raise InputError(f"mesh: hold_group reaches {self.mesh.hold_group.max()}, but only "
+                             f"{len(self.triggers)} triggers are defined")
+
+    # ------------------------------------------------------------------ files
+    def to_namelist(self, mesh_file: str = "mesh.nc"):
+        """The case's namelist as an f90nml.Namelist (groups in a fixed order)."""
+        import f90nml
+
+        material = self.material
+        launch = []
+        if self.triggers:
+            launch = [("trigger_node", [int(t.node) for t in self.triggers]),
+                      ("trigger_axis", [float(a) for t in self.triggers for a in t.axis]),
+                      ("trigger_distance", [float(t.distance) for t in self.triggers])]
+        groups = [
+            ("scene", _group(self.scene)),
+            ("mesh", [("file", mesh_file)]),
+            ("tether", [("density", float(material.density)), ("modulus", float(material.modulus)),
+                        ("damping_ratio", float(material.damping_ratio)),
+                        ("stress_coefficients", [float(c) for c in material.coefficients()])]),
+            ("launch", launch),
+            ("solver", _group(self.solver)),
+            ("output", _group(self.output)),
+        ]
+        return f90nml.Namelist([(name, f90nml.Namelist(pairs)) for name, pairs in groups])
+
+    def write(self, folder: str | os.PathLike, name: str = "case") -> Path:
+        """Write ``<name>.nml`` and ``<name>_mesh.nc`` into ``folder``; return the namelist path."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        mesh_file = f"{name}_mesh.nc"
+        write_mesh(self.mesh, folder / mesh_file)
+        path = folder / f"{name}.nml"
+        self.to_namelist(mesh_file).write(path, force=True)
+        return path
+
+    @classmethod
+    def from_namelist(cls, path: str | os.PathLike) -> "Case":
+        """Read a case file and its mesh file (the executable's input) into a Case."""
+        import f90nml
+
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(f"cannot open namelist file '{path}'")
+        nml = f90nml.read(path)
+        known = {"scene", "mesh", "tether", "launch", "solver", "output"}
+        unknown = set(nml) - known
+        if unknown:
+            raise InputError(f"namelist file '{path}': unknown group &{sorted(unknown)[0]}")
+
+        def take(group, cls_, rename=()):
+            values = dict(nml.get(group, {}))
+            names = {f.name for f in fields(cls_)}
+            bad = set(values) - names
+            if bad:
+                raise InputError(f"namelist file '{path}', group &{group}: unknown key {sorted(bad)[0]!r}")
+            return cls_(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+        scene = take("scene", Scene)
+        solver = take("solver", Solver)
+        output = take("output", Output)
+        tether = dict(nml.get("tether", {}))
+        coefficients = tether.pop("stress_coefficients", None)
+        if coefficients is not None and not any(coefficients):
+            coefficients = None
+        material = Material(stress_coefficients=None if coefficients is None else tuple(coefficients),
+                            **tether)
+        mesh_file = nml.get("mesh", {}).get("file")
+        if not mesh_file:
+            raise InputError("mesh: file must name the mesh NetCDF file")
+        mesh = read_mesh(path.parent / mesh_file)
+        launch = nml.get("launch", {})
+        triggers = ()
+        if "trigger_node" in launch:
+            nodes = np.atleast_1d(launch["trigger_node"])
+            axes = np.asarray(launch.get("trigger_axis", [0.0, 0.0, 1.0] * len(nodes)), dtype=float)
+            axes = axes.reshape(-1)[: 3 * len(nodes)].reshape(len(nodes), 3)
+            distances = np.atleast_1d(launch["trigger_distance"])
+            triggers = tuple(Trigger(int(n), float(d), tuple(a)) for n, d, a in zip(nodes, distances, axes)
+                             if n is not None and n >= 0)
+        return cls(mesh=mesh, scene=scene, material=material, triggers=triggers, solver=solver, output=output)
+
+    # -------------------------------------------------------------------- run
+    def run(self, path: str | os.PathLike | None = None, *, overwrite: bool = False,
+            progress: bool = False):
+        """Run in-process and return the trajectory as an xarray.Dataset.
+
+        With ``path`` the NetCDF file is written there and opened lazily;
+        without, it goes to a temporary file that is loaded into memory and
+        removed. A failed run raises SolverError, whose ``path`` is the kept
+        partial file. Ctrl-C closes the file and raises KeyboardInterrupt.
+        """
+        keep = path is not None
+        if path is None:
+            handle, path = tempfile.mkstemp(prefix="pynet-", suffix=".nc")
+            os.close(handle)
+            os.unlink(path)
+        path = os.fspath(path)
+        with tempfile.TemporaryDirectory(prefix="pynet-case-") as folder:
+            namelist = self.write(folder)
+            try:
+                _core.run_namelist(namelist, path, overwrite=overwrite, progress=progress)
+            except SolverError as error:
+                error.path = path
+                raise
+        dataset = open_dataset(path)
+        if not keep:
+            dataset.load()
+            dataset.close()
+            os.unlink(path)
+        return dataset
+
+    def session(self, folder: str | os.PathLike, path: str | os.PathLike | None = None,
+                overwrite: bool = True) -> _core.Session:
+        """An open run handle (for stepping record by record, or evaluating the RHS)."""
+        namelist = self.write(folder)
+        return _core.Session(namelist, path or Path(folder) / "session.nc", overwrite)
+
+    def replace(self, **changes) -> "Case":
+        """A copy with some fields changed (dataclasses.replace)."""
+        return replace(self, **changes)

@@ -1,0 +1,129 @@
+"""Command line: ``python -m pynet demo | run | info`` (also installed as ``pynet``)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def default_case():
+    """The README's default case: a 10 m square net with four 1.5 kg bullets,
+    compacted to a tenth of its size (every element slack), fired at 15 m/s,
+    25 degrees off the downward axis, in the ground scene with air."""
+    from .case import Case, Output, Scene, Solver
+    from .mesh import square_net
+
+    mesh = square_net(diameter=10.0, grid=0.5, mass=0.064, corner_mass=1.5)
+    centre = mesh.position[mesh.attributes["centre_node"]]
+    position = centre + 0.1 * (mesh.position - centre)
+    velocity = np.zeros_like(position)
+    alpha = math.radians(25.0)
+    for corner in mesh.attributes["corner_nodes"]:
+        radial = position[corner] - centre
+        radial /= np.linalg.norm(radial)
+        velocity[corner] = 15.0 * (math.sin(alpha) * radial + math.cos(alpha) * np.array([0, 0, -1.0]))
+    mesh.position = position
+    mesh.velocity = velocity
+    mesh.validate()
+    return Case(mesh=mesh, scene=Scene(kind="ground"), solver=Solver(rtol=1e-6, atol=1e-6),
+                output=Output(t_end=1.0, interval=0.02))
+
+
+def summarise(dataset, wall_time=None) -> str:
+    """A few lines about a run: size, solver effort, tension, energy budget."""
+    from .dataset import energy_budget
+
+    budget = energy_budget(dataset)
+    scale = float(np.abs(budget.mechanical).max()) or 1.0
+    corners = np.flatnonzero(dataset.node_point_mass.values > 0)
+    lines = [
+        f"nodes {dataset.sizes['node']}, elements {dataset.sizes['element']}, "
+        f"records {dataset.sizes['time']} to t = {float(dataset.time[-1]):.4g} s ({dataset.attrs.get('status')})",
+        f"steps accepted {dataset.attrs.get('steps_accepted')}, rejected {dataset.attrs.get('steps_rejected')}, "
+        f"rhs evaluations {dataset.attrs.get('rhs_evaluations')}, wall time "
+        f"{dataset.attrs.get('wall_time_s', float('nan')):.3f} s",
+    ]
+    if "tension" in dataset:
+        lines.append(f"max tension {float(dataset.tension.max()):.4g} N")
+    if len(corners) >= 4:
+        xy = dataset.position.isel(node=corners).sel(spatial=["x", "y"]).values
+        spans = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1).max(axis=(1, 2))
+        lines.append(f"largest distance between point masses (plan view): max {spans.max():.4g} m "
+                     f"at t = {float(dataset.time[spans.argmax()]):.4g} s, final {spans[-1]:.4g} m")
+    lines.append(f"energy: initial mechanical {float(budget.mechanical[0]):.6g} J, dissipated by damping "
+                 f"{float(dataset.energy_damping[-1]):.6g} J, work by air {float(dataset.energy_air[-1]):.6g} J, "
+                 f"budget closure {float(np.abs(budget.closure).max()) / scale:.2e} (relative)")
+    return "\n".join(lines)
+
+
+def _demo(args) -> int:
+    from .plot import net_snapshots
+
+    folder = Path(args.output_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    case = default_case()
+    case.write(folder, "demo")
+    out = folder / "demo.nc"
+    print(f"pynet demo: {case.mesh.n_node} nodes, {case.mesh.n_element} elements, scene {case.scene.kind}, "
+          f"t_end {case.output.t_end} s -> {out}")
+    dataset = case.run(out, overwrite=True, progress=not args.quiet)
+    print(summarise(dataset))
+    figure = folder / "demo.png"
+    net_snapshots(dataset, path=figure, title="pynet default case: 10 m square net, one-step launch")
+    print(f"wrote {out} and {figure} (case files: {folder / 'demo.nml'}, {folder / 'demo_mesh.nc'})")
+    return 0
+
+
+def _run(args) -> int:
+    from ._core import run_namelist
+    from .dataset import open_dataset
+
+    stats = run_namelist(args.case, args.output or "", overwrite=args.overwrite, progress=not args.quiet)
+    if not args.quiet:
+        print(stats)
+    if args.output:
+        print(summarise(open_dataset(args.output)))
+    return 0
+
+
+def _info(args) -> int:
+    from .dataset import open_dataset
+
+    print(summarise(open_dataset(args.file)))
+    return 0
+
+
+def main(argv=None) -> int:
+    from . import __version__
+    from .exceptions import PynetError
+
+    parser = argparse.ArgumentParser(prog="pynet", description="space-net deployment simulator")
+    parser.add_argument("--version", action="version", version=f"pynet {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True)
+    demo = commands.add_parser("demo", help="run the default case: summary, NetCDF file, figure")
+    demo.add_argument("--output-dir", default="pynet-demo", help="folder for the files (default pynet-demo)")
+    demo.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    demo.set_defaults(func=_demo)
+    run = commands.add_parser("run", help="run a namelist case in-process (same as pynet-run)")
+    run.add_argument("case", help="namelist file")
+    run.add_argument("-o", "--output", help="output file (default: the namelist's &output file)")
+    run.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_run)
+    info = commands.add_parser("info", help="summarise a trajectory file")
+    info.add_argument("file")
+    info.set_defaults(func=_info)
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except PynetError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted: the output file was closed with every record written so far", file=sys.stderr)
+        return 130

@@ -1,0 +1,51 @@
+"""Opening trajectory files as xarray Datasets, and quantities every analysis needs."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import xarray as xr
+
+__all__ = ["open_dataset", "energy_budget", "momentum"]
+
+
+def open_dataset(path: str | os.PathLike, **kwargs) -> xr.Dataset:
+    """Open a pynet trajectory file with labelled coordinates.
+
+    Always the netCDF4 engine; no time decoding (``time`` is seconds since the
+    launch, not a calendar date). ``spatial`` gets the labels x, y, z.
+    """
+    kwargs.setdefault("engine", "netcdf4")
+    kwargs.setdefault("decode_times", False)
+    kwargs.setdefault("decode_timedelta", False)
+    dataset = xr.open_dataset(os.fspath(path), **kwargs)
+    coords = {"spatial": ["x", "y", "z"], "node": np.arange(dataset.sizes["node"]),
+              "element": np.arange(dataset.sizes["element"])}
+    return dataset.assign_coords(coords)
+
+
+def energy_budget(dataset: xr.Dataset) -> xr.Dataset:
+    """Energy terms and the budget's closure over time [J].
+
+    ``mechanical`` = kinetic + elastic + gravity; ``closure`` = mechanical +
+    dissipated by damping - work by air - its value at t = 0, which is zero
+    for an exact solution.
+    """
+    mechanical = dataset.energy_kinetic + dataset.energy_elastic + dataset.energy_gravity
+    total = mechanical + dataset.energy_damping - dataset.energy_air
+    closure = total - total.isel(time=0)
+    out = xr.Dataset({"mechanical": mechanical, "total": total, "closure": closure})
+    for name in out:
+        out[name].attrs = {"units": "J"}
+    out.mechanical.attrs["long_name"] = "kinetic + elastic + gravitational energy"
+    out.total.attrs["long_name"] = "mechanical energy + dissipated by damping - work by air"
+    out.closure.attrs["long_name"] = "change of the total since t = 0 (zero if the budget closes)"
+    return out
+
+
+def momentum(dataset: xr.Dataset) -> xr.DataArray:
+    """Linear momentum of the system [kg m/s] over time (needs velocity)."""
+    result = (dataset.node_mass * dataset.velocity).sum("node")
+    result.attrs = {"units": "kg m s-1", "long_name": "linear momentum"}
+    return result

@@ -1,0 +1,299 @@
+"""Nets as arrays, their NetCDF mesh file, and the square rhombic net.
+
+A :class:`Mesh` holds nodes (initial state, point masses, hold groups) and
+tether elements (geometry, optionally per-element material). It is what the
+Fortran core reads from a mesh file; any mesh a user brings fits here.
+Python arrays are ``(n_node, 3)``; node indices count from 0 everywhere,
+in memory and in files.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .exceptions import InputError, OutputError
+
+__all__ = ["Mesh", "Material", "KEVLAR_49", "square_net", "write_mesh", "read_mesh"]
+
+
+@dataclass(frozen=True)
+class Material:
+    """Tether material.
+
+    The damping ratio's default 0.1 is our assumption: the paper fits it to a
+    ball-falling test (its S2) that we do not have.
+    """
+
+    #: density [kg/m^3]
+    density: float = 1440.0
+    #: Young's modulus, used in the damping term and as c1 when no polynomial is given [Pa]
+    modulus: float = 200.0e9
+    #: damping ratio zeta of each element, relative to its own mass [-]
+    damping_ratio: float = 0.1
+    #: stress polynomial c1..c4 [Pa]; None = linear, c1 = modulus
+    stress_coefficients: tuple[float, float, float, float] | None = None
+
+    def coefficients(self) -> np.ndarray:
+        if self.stress_coefficients is None:
+            return np.array([self.modulus, 0.0, 0.0, 0.0])
+        return np.asarray(self.stress_coefficients, dtype=float)
+
+
+#: Kevlar 49 as in the paper (§4.4): 1440 kg/m^3, 200 GPa
+KEVLAR_49 = Material()
+
+
+def _array(name, value, shape, dtype=float):
+    try:
+        array = np.array(value, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"mesh: {name} must be an array of numbers: {exc}") from None
+    if shape is not None and array.shape != shape:
+        raise InputError(f"mesh: {name} has shape {array.shape}, expected {shape}")
+    return array
+
+
+@dataclass
+class Mesh:
+    """Nodes and tether elements of a net.
+
+    Per-element material arrays left as None take the case's tether material.
+    """
+
+    #: initial node positions [m], (n, 3)
+    position: np.ndarray
+    #: end nodes of each element, 0-based, (m, 2)
+    element_nodes: np.ndarray
+    #: rest length of each element [m], (m,)
+    rest_length: np.ndarray
+    #: tether diameter of each element [m], (m,)
+    diameter: np.ndarray
+    #: initial node velocities [m/s], (n, 3); default 0
+    velocity: np.ndarray | None = None
+    #: point mass on each node (bullets, cap) [kg], (n,); default 0
+    point_mass: np.ndarray | None = None
+    #: bluff-body drag area Cd*A of each node [m^2], (n,); default 0
+    drag_area: np.ndarray | None = None
+    #: 0 free, k > 0 held until trigger k fires, -1 held for the whole run; default 0
+    hold_group: np.ndarray | None = None
+    #: velocity set on a held node when its trigger fires [m/s], (n, 3); default 0
+    release_velocity: np.ndarray | None = None
+    #: optional per-element material [kg/m^3], [Pa], [Pa] (m, 4), [-]
+    density: np.ndarray | None = None
+    modulus: np.ndarray | None = None
+    stress_coefficients: np.ndarray | None = None
+    damping_ratio: np.ndarray | None = None
+    #: free-form description carried into files
+    attributes: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.position = _array("position", self.position, None)
+        if self.position.ndim != 2 or self.position.shape[1] != 3 or len(self.position) < 1:
+            raise InputError(f"mesh: position must have shape (n_node, 3) with n_node >= 1, "
+                             f"got {self.position.shape}")
+        n = len(self.position)
+        self.element_nodes = _array("element_nodes", self.element_nodes, None, dtype=np.int64)
+        if self.element_nodes.size == 0:
+            self.element_nodes = self.element_nodes.reshape(0, 2)
+        if self.element_nodes.ndim != 2 or self.element_nodes.shape[1] != 2:
+            raise InputError(f"mesh: element_nodes must have shape (n_element, 2), got "
+                             f"{self.element_nodes.shape}")
+        m = len(self.element_nodes)
+        self.rest_length = _array("rest_length", np.broadcast_to(self.rest_length, (m,)), (m,))
+        self.diameter = _array("diameter", np.broadcast_to(self.diameter, (m,)), (m,))
+        self.velocity = _array("velocity", np.zeros((n, 3)) if self.velocity is None else self.velocity, (n, 3))
+        self.point_mass = _array("point_mass", np.zeros(n) if self.point_mass is None else self.point_mass, (n,))
+        self.drag_area = _array("drag_area", np.zeros(n) if self.drag_area is None else self.drag_area, (n,))
+        self.hold_group = _array("hold_group", np.zeros(n) if self.hold_group is None else self.hold_group,
+                                 (n,), dtype=np.int64)
+        self.release_velocity = _array(
+            "release_velocity", np.zeros((n, 3)) if self.release_velocity is None else self.release_velocity,
+            (n, 3))
+        for name, shape in (("density", (m,)), ("modulus", (m,)), ("damping_ratio", (m,)),
+                            ("stress_coefficients", (m, 4))):
+            value = getattr(self, name)
+            if value is not None:
+                setattr(self, name, _array(name, np.broadcast_to(value, shape), shape))
+        self.validate()
+
+    @property
+    def n_node(self) -> int:
+        return len(self.position)
+
+    @property
+    def n_element(self) -> int:
+        return len(self.element_nodes)
+
+    def validate(self) -> None:
+        """Raise InputError naming the first bad array (the Fortran core checks again)."""
+        n, m = self.n_node, self.n_element
+        for name in ("position", "velocity", "release_velocity", "point_mass", "drag_area",
+                     "rest_length", "diameter", "density", "modulus", "stress_coefficients",
+                     "damping_ratio"):
+            value = getattr(self, name)
+            if value is not None and not np.all(np.isfinite(value)):
+                bad = int(np.flatnonzero(~np.isfinite(np.asarray(value).ravel()))[0])
+                raise InputError(f"mesh: {name} holds a NaN or infinite value (flat entry {bad})")
+        for name in ("rest_length", "diameter", "density", "modulus"):
+            value = getattr(self, name)
+            if value is not None and np.any(value <= 0):
+                bad = int(np.flatnonzero(value <= 0)[0])
+                raise InputError(f"mesh: {name} must be > 0, got {value[bad]!r} at element {bad}")
+        for name in ("point_mass", "drag_area", "damping_ratio"):
+            value = getattr(self, name)
+            if value is not None and np.any(value < 0):
+                bad = int(np.flatnonzero(value < 0)[0])
+                raise InputError(f"mesh: {name} must be >= 0, got {value[bad]!r} at entry {bad}")
+        if m and (self.element_nodes.min() < 0 or self.element_nodes.max() >= n):
+            bad = int(np.flatnonzero((self.element_nodes < 0).any(1) | (self.element_nodes >= n).any(1))[0])
+            raise InputError(f"mesh: element {bad} points to node {self.element_nodes[bad].tolist()}, "
+                             f"but nodes are 0 to {n - 1}")
+        if m and np.any(self.element_nodes[:, 0] == self.element_nodes[:, 1]):
+            bad = int(np.flatnonzero(self.element_nodes[:, 0] == self.element_nodes[:, 1])[0])
+            raise InputError(f"mesh: element {bad} joins node {self.element_nodes[bad, 0]} to itself")
+        if np.any(self.hold_group < -1):
+            raise InputError("mesh: hold_group must be >= -1 (-1 fixed, 0 free, k > 0 held until trigger k)")
+        held = self.hold_group != 0
+        if np.any(held & np.any(self.velocity != 0, axis=1)):
+            bad = int(np.flatnonzero(held & np.any(self.velocity != 0, axis=1))[0])
+            raise InputError(f"mesh: node {bad} is held (hold_group {self.hold_group[bad]}) so its velocity "
+                             "must be 0")
+
+    def total_tether_length(self) -> float:
+        """Sum of rest lengths [m]."""
+        return float(self.rest_length.sum())
+
+    def tether_mass(self, material: Material = KEVLAR_49) -> float:
+        """Mass of the tethers [kg] (per-element density where set)."""
+        density = material.density if self.density is None else self.density
+        return float(np.sum(density * math.pi / 4 * self.diameter**2 * self.rest_length))
+
+
+def square_net(diameter: float, grid: float, *, mass: float | None = None,
+               tether_diameter: float | None = None, material: Material = KEVLAR_49,
+               corner_mass: float = 0.0, centre_mass: float = 0.0, z: float = 0.0) -> Mesh:
+    """A square net with a rhombic (square-cell) mesh, diagonals along x and y.
+
+    ``diameter`` is the design diameter D_d, corner to opposite corner [m]. The
+    cells' sides are parallel to the outline's edges; their count per edge is
+    the even number closest to edge/grid, so that the centre is a node (the
+    cap attaches there) and every element has the same rest length. Give
+    either the net ``mass`` [kg] (the tether diameter follows) or the
+    ``tether_diameter`` [m] (the mass follows). ``corner_mass`` and
+    ``centre_mass`` [kg] are point masses added to the 4 corners and the centre.
+    Node ``attributes`` record the corner and centre indices.
+    """
+    if not (diameter > 0 and math.isfinite(diameter)):
+        raise InputError(f"square_net: diameter must be > 0 and finite [m], got {diameter!r}")
+    if not (grid > 0 and grid <= diameter):
+        raise InputError(f"square_net: grid must be in (0, diameter] [m], got {grid!r}")
+    if (mass is None) == (tether_diameter is None):
+        raise InputError("square_net: give exactly one of mass [kg] or tether_diameter [m]")
+    edge = diameter / math.sqrt(2.0)
+    cells = max(2, 2 * round(edge / (2 * grid)))
+    if cells > 4000:
+        raise InputError(f"square_net: {cells} cells per edge is too many (at most 4000): raise grid")
+    step = edge / cells
+    half = diameter / 2
+    u = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
+    w = np.array([-1.0, 1.0, 0.0]) / math.sqrt(2.0)
+    i, j = np.meshgrid(np.arange(cells + 1), np.arange(cells + 1), indexing="ij")
+    index = i * (cells + 1) + j
+    position = (np.array([0.0, -half, z]) + step * (i.reshape(-1, 1) * u + j.reshape(-1, 1) * w))
+    along_i = np.stack([index[:-1, :].ravel(), index[1:, :].ravel()], axis=1)
+    along_j = np.stack([index[:, :-1].ravel(), index[:, 1:].ravel()], axis=1)
+    elements = np.concatenate([along_i, along_j])
+    rest = np.full(len(elements), step)
+    total_length = rest.sum()
+    if mass is not None:
+        if not (mass > 0 and math.isfinite(mass)):
+            raise InputError(f"square_net: mass must be > 0 and finite [kg], got {mass!r}")
+        tether_diameter = math.sqrt(4 * mass / (math.pi * material.density * total_length))
+    elif not (tether_diameter > 0 and math.isfinite(tether_diameter)):
+        raise InputError(f"square_net: tether_diameter must be > 0 and finite [m], got {tether_diameter!r}")
+    corners = [int(index[0, 0]), int(index[cells, 0]), int(index[cells, cells]), int(index[0, cells])]
+    centre = int(index[cells // 2, cells // 2])
+    point_mass = np.zeros(len(position))
+    point_mass[corners] += corner_mass
+    point_mass[centre] += centre_mass
+    return Mesh(position=position, element_nodes=elements, rest_length=rest,
+                diameter=np.full(len(elements), tether_diameter), point_mass=point_mass,
+                attributes={"outline": "square", "design_diameter": diameter, "grid": step,
+                            "corner_nodes": corners, "centre_node": centre})
+
+
+_NODE_VARIABLES = {
+    "node_position": ("position", ("node", "spatial"), "m", "initial node position"),
+    "node_velocity": ("velocity", ("node", "spatial"), "m s-1", "initial node velocity"),
+    "node_point_mass": ("point_mass", ("node",), "kg", "point mass on the node (bullet, cap)"),
+    "node_drag_area": ("drag_area", ("node",), "m2", "bluff-body drag area Cd*A of the node"),
+    "node_hold_group": ("hold_group", ("node",), "1",
+                        "0 free; k > 0 held until trigger k fires; -1 held for the whole run"),
+    "node_release_velocity": ("release_velocity", ("node", "spatial"), "m s-1",
+                              "velocity set on a held node when its trigger fires"),
+    "element_node": ("element_nodes", ("element", "end"), "1", "end nodes of each element, counted from 0"),
+    "element_rest_length": ("rest_length", ("element",), "m", "element rest length"),
+    "element_diameter": ("diameter", ("element",), "m", "tether diameter"),
+    "element_density": ("density", ("element",), "kg m-3", "tether material density"),
+    "element_modulus": ("modulus", ("element",), "Pa", "Young's modulus in the damping term"),
+    "element_stress_coefficients": ("stress_coefficients", ("element", "coefficient"), "Pa",
+                                    "stress polynomial sigma = c1 e + c2 e^2 + c3 e^3 + c4 e^4"),
+    "element_damping_ratio": ("damping_ratio", ("element",), "1", "damping ratio zeta"),
+}
+
+
+def write_mesh(mesh: Mesh, path: str | os.PathLike) -> None:
+    """Write the mesh file the Fortran core reads (schema: docs/namelist.md)."""
+    import netCDF4
+
+    path = os.fspath(path)
+    with netCDF4.Dataset(path, "w", format="NETCDF4") as nc:
+        nc.Conventions = "CF-1.8"
+        nc.title = "pynet mesh"
+        nc.node_index_base = "0"
+        for key, value in mesh.attributes.items():
+            nc.setncattr(key, np.asarray(value) if isinstance(value, (list, tuple)) else value)
+        nc.createDimension("node", mesh.n_node)
+        nc.createDimension("element", mesh.n_element)
+        nc.createDimension("spatial", 3)
+        nc.createDimension("end", 2)
+        nc.createDimension("coefficient", 4)
+        for name, (attribute, dims, units, long_name) in _NODE_VARIABLES.items():
+            value = getattr(mesh, attribute)
+            if value is None:
+                continue
+            dtype = "i4" if np.issubdtype(np.asarray(value).dtype, np.integer) else "f8"
+            variable = nc.createVariable(name, dtype, dims)
+            variable.units = units
+            variable.long_name = long_name
+            variable[...] = value
+
+
+def read_mesh(path: str | os.PathLike) -> Mesh:
+    """Read a mesh file written by :func:`write_mesh` (or by hand, same schema)."""
+    import netCDF4
+
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise OutputError(f"mesh: file '{path}' does not exist")
+    try:
+        nc = netCDF4.Dataset(path, "r")
+    except OSError as exc:
+        raise OutputError(f"mesh: cannot read '{path}' as NetCDF: {exc}") from None
+    with nc:
+        values = {}
+        for name, (attribute, _, _, _) in _NODE_VARIABLES.items():
+            if name in nc.variables:
+                values[attribute] = np.asarray(nc.variables[name][...])
+        missing = [n for n in ("node_position", "element_node", "element_rest_length", "element_diameter")
+                   if _NODE_VARIABLES[n][0] not in values]
+        if missing:
+            raise OutputError(f"mesh: file '{path}' has no variable '{missing[0]}'")
+        attributes = {k: nc.getncattr(k) for k in nc.ncattrs()
+                      if k not in ("Conventions", "title", "node_index_base")}
+    return Mesh(attributes=attributes, **values)
+
