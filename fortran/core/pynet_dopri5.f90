@@ -123,7 +123,7 @@ contains
    subroutine step(self, system, error)
       class(dopri5_type), intent(inout) :: self
       !> the right-hand side
-      class(ode_system), intent(in) :: system
+      class(ode_system), intent(inout) :: system
       !> step-size underflow or a state that stays non-finite
       type(error_type), allocatable, intent(out) :: error
       real(dp) :: h, err, factor, alpha, h_max
@@ -189,7 +189,7 @@ contains
    !> one trial step of size h from (t, y); leaves y_new in y_stage, f(t+h, y_new) in k7
    subroutine attempt(self, system, h, err, finite)
       type(dopri5_type), intent(inout) :: self
-      class(ode_system), intent(in) :: system
+      class(ode_system), intent(inout) :: system
       !> step [s]
       real(dp), intent(in) :: h
       !> scaled RMS error estimate [-]; <= 1 accepts
@@ -245,7 +245,7 @@ contains
    !> first step from the derivative and its change (Hairer's HINIT)
    function initial_step(self, system) result(h)
       type(dopri5_type), intent(inout) :: self
-      class(ode_system), intent(in) :: system
+      class(ode_system), intent(inout) :: system
       real(dp) :: h
       real(dp) :: norm_y, norm_f, norm_df, h0, h1, span, scale
       integer :: i, n

@@ -20,6 +20,8 @@ module pynet_net_model
    public :: crossflow_skin_friction, crossflow_normal
 
    real(dp), parameter :: pi = acos(-1.0_dp)
+   !> elements per block in the vectorised element loops
+   integer, parameter :: block_size = 64
    !> skin-friction coefficient of the cross-flow principle (paper eq. 4) [-]
    real(dp), parameter :: crossflow_skin_friction = 0.022_dp
    !> cross-flow drag coefficient of a cylinder (paper eq. 4) [-]
@@ -194,7 +196,7 @@ contains
 
    !> dy/dt of the whole system
    subroutine net_rhs(self, t, y, dydt)
-      class(net_model), intent(in) :: self
+      class(net_model), intent(inout) :: self
       real(dp), intent(in) :: t
       real(dp), contiguous, intent(in) :: y(:)
       real(dp), contiguous, intent(out) :: dydt(:)
@@ -266,7 +268,7 @@ contains
       q = dot_product(relative, 2.0_dp*reference + relative)/dot_product(reference, reference)
       f = q*(3.0_dp + q*(3.0_dp + q))/(1.0_dp + (1.0_dp + q)**1.5_dp)
       r = reference + relative
-      r_norm = norm2(r)
+      r_norm = length_of(r)
       acceleration = -mu/r_norm**3*(relative - f*reference)
    end function tidal_acceleration
 
@@ -304,33 +306,67 @@ contains
       tension = merge(max(0.0_dp, elastic_tension + damping_coefficient*length_rate), 0.0_dp, taut)
    end subroutine element_tension
 
-   !> tension forces on the end nodes and the power dissipated by damping
+   !> tension force on each element end, and the power dissipated by damping.
+   !>
+   !> Elements go in blocks: gather the relative positions and velocities into
+   !> short structure-of-arrays buffers, evaluate the tension law on the whole
+   !> block (a loop the compiler vectorises: sqrt and division are the cost),
+   !> then write the end forces.
    pure subroutine tether_forces(self, n, position, velocity, force, damping_power)
       type(net_model), intent(in) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
+      !> node forces, added to [N]
       real(dp), intent(inout) :: force(3, n)
       real(dp), intent(out) :: damping_power
-      real(dp) :: axis(3), length, inverse_length, length_rate, tension, elastic, f(3)
-      integer :: e, i, j
+      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, scale, power
+      real(dp) :: length, inverse_length, length_rate, strain, elastic, tension
+      integer :: first, last, e, k, i, j, count
 
       damping_power = 0.0_dp
-      do e = 1, self%n_element
-         i = self%element_node(1, e)
-         j = self%element_node(2, e)
-         axis = position(:, j) - position(:, i)
-         length = norm2(axis)
-         inverse_length = 1.0_dp/max(length, tiny(1.0_dp))
-         length_rate = dot_product(velocity(:, j) - velocity(:, i), axis)*inverse_length
-         call element_tension(length, length_rate, self%rest_length(e), self%inverse_rest_length(e), &
-            & self%area(e), self%damping_coefficient(e), self%stress_coefficients(1, e), &
-            & self%stress_coefficients(2, e), self%stress_coefficients(3, e), &
-            & self%stress_coefficients(4, e), tension, elastic)
-         ! power of the force actually applied minus its elastic part (SPEC §2)
-         damping_power = damping_power + (tension - elastic)*length_rate
-         f = (tension*inverse_length)*axis
-         force(:, i) = force(:, i) + f
-         force(:, j) = force(:, j) - f
+      do first = 1, self%n_element, block_size
+         last = min(first + block_size - 1, self%n_element)
+         count = last - first + 1
+         do k = 1, count
+            e = first + k - 1
+            i = self%element_node(1, e)
+            j = self%element_node(2, e)
+            dx(k) = position(1, j) - position(1, i)
+            dy(k) = position(2, j) - position(2, i)
+            dz(k) = position(3, j) - position(3, i)
+            du(k) = velocity(1, j) - velocity(1, i)
+            dv(k) = velocity(2, j) - velocity(2, i)
+            dw(k) = velocity(3, j) - velocity(3, i)
+         end do
+         do k = 1, count
+            e = first + k - 1
+            length = sqrt(dx(k)**2 + dy(k)**2 + dz(k)**2)
+            inverse_length = 1.0_dp/merge(length, tiny(1.0_dp), length > tiny(1.0_dp))
+            length_rate = (du(k)*dx(k) + dv(k)*dy(k) + dw(k)*dz(k))*inverse_length
+            strain = (length - self%rest_length(e))*self%inverse_rest_length(e)
+            elastic = self%area(e)*strain*(self%stress_coefficients(1, e) + strain &
+               & *(self%stress_coefficients(2, e) + strain*(self%stress_coefficients(3, e) &
+               & + strain*self%stress_coefficients(4, e))))
+            ! a tether never pushes: clamp also when damping would make T negative
+            tension = elastic + self%damping_coefficient(e)*length_rate
+            tension = merge(tension, 0.0_dp, tension > 0.0_dp .and. strain > 0.0_dp)
+            elastic = merge(elastic, 0.0_dp, strain > 0.0_dp)
+            ! power of the force actually applied minus its elastic part (SPEC §2)
+            power(k) = (tension - elastic)*length_rate
+            scale(k) = tension*inverse_length
+         end do
+         damping_power = damping_power + sum(power(1:count))
+         do k = 1, count
+            e = first + k - 1
+            i = self%element_node(1, e)
+            j = self%element_node(2, e)
+            force(1, i) = force(1, i) + scale(k)*dx(k)
+            force(2, i) = force(2, i) + scale(k)*dy(k)
+            force(3, i) = force(3, i) + scale(k)*dz(k)
+            force(1, j) = force(1, j) - scale(k)*dx(k)
+            force(2, j) = force(2, j) - scale(k)*dy(k)
+            force(3, j) = force(3, j) - scale(k)*dz(k)
+         end do
       end do
    end subroutine tether_forces
 
@@ -342,25 +378,59 @@ contains
       type(net_model), intent(in) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
+      !> node forces, added to [N]
       real(dp), intent(inout) :: force(3, n)
       real(dp), intent(inout) :: air_power
-      real(dp) :: axis(3), length2, mean_velocity(3), relative(3), normal(3), f(3), inverse_length2
-      integer :: e, i, j
+      real(dp), dimension(block_size) :: ax, ay, az, mx, my, mz, fx, fy, fz, power
+      real(dp) :: rx, ry, rz, nx, ny, nz, length2, along, speed, normal_speed, q
+      integer :: first, last, count, k, e, i, j
 
-      do e = 1, self%n_element
-         i = self%element_node(1, e)
-         j = self%element_node(2, e)
-         axis = position(:, j) - position(:, i)
-         length2 = dot_product(axis, axis)
-         inverse_length2 = merge(1.0_dp/length2, 0.0_dp, length2 > 0.0_dp)
-         mean_velocity = 0.5_dp*(velocity(:, i) + velocity(:, j))
-         relative = self%wind - mean_velocity
-         normal = relative - (dot_product(relative, axis)*inverse_length2)*axis
-         f = self%air_factor(e)*(crossflow_skin_friction*norm2(relative)*relative &
-            & + crossflow_normal*norm2(normal)*normal)
-         air_power = air_power + dot_product(f, mean_velocity)
-         force(:, i) = force(:, i) + 0.5_dp*f
-         force(:, j) = force(:, j) + 0.5_dp*f
+      do first = 1, self%n_element, block_size
+         last = min(first + block_size - 1, self%n_element)
+         count = last - first + 1
+         do k = 1, count
+            e = first + k - 1
+            i = self%element_node(1, e)
+            j = self%element_node(2, e)
+            ax(k) = position(1, j) - position(1, i)
+            ay(k) = position(2, j) - position(2, i)
+            az(k) = position(3, j) - position(3, i)
+            mx(k) = 0.5_dp*(velocity(1, i) + velocity(1, j))
+            my(k) = 0.5_dp*(velocity(2, i) + velocity(2, j))
+            mz(k) = 0.5_dp*(velocity(3, i) + velocity(3, j))
+         end do
+         do k = 1, count
+            e = first + k - 1
+            rx = self%wind(1) - mx(k)
+            ry = self%wind(2) - my(k)
+            rz = self%wind(3) - mz(k)
+            length2 = ax(k)**2 + ay(k)**2 + az(k)**2
+            ! zero length: no axis, so no axial part (fully cross-flow)
+            along = merge((rx*ax(k) + ry*ay(k) + rz*az(k))/merge(length2, 1.0_dp, length2 > 0.0_dp), &
+               & 0.0_dp, length2 > 0.0_dp)
+            nx = rx - along*ax(k)
+            ny = ry - along*ay(k)
+            nz = rz - along*az(k)
+            speed = sqrt(rx**2 + ry**2 + rz**2)
+            normal_speed = sqrt(nx**2 + ny**2 + nz**2)
+            q = self%air_factor(e)
+            fx(k) = q*(crossflow_skin_friction*speed*rx + crossflow_normal*normal_speed*nx)
+            fy(k) = q*(crossflow_skin_friction*speed*ry + crossflow_normal*normal_speed*ny)
+            fz(k) = q*(crossflow_skin_friction*speed*rz + crossflow_normal*normal_speed*nz)
+            power(k) = fx(k)*mx(k) + fy(k)*my(k) + fz(k)*mz(k)
+         end do
+         air_power = air_power + sum(power(1:count))
+         do k = 1, count
+            e = first + k - 1
+            i = self%element_node(1, e)
+            j = self%element_node(2, e)
+            force(1, i) = force(1, i) + 0.5_dp*fx(k)
+            force(2, i) = force(2, i) + 0.5_dp*fy(k)
+            force(3, i) = force(3, i) + 0.5_dp*fz(k)
+            force(1, j) = force(1, j) + 0.5_dp*fx(k)
+            force(2, j) = force(2, j) + 0.5_dp*fy(k)
+            force(3, j) = force(3, j) + 0.5_dp*fz(k)
+         end do
       end do
    end subroutine element_air_forces
 
@@ -377,7 +447,7 @@ contains
       do k = 1, size(self%drag_node)
          i = self%drag_node(k)
          relative = self%wind - velocity(:, i)
-         f = self%drag_factor(k)*norm2(relative)*relative
+         f = self%drag_factor(k)*length_of(relative)*relative
          air_power = air_power + dot_product(f, velocity(:, i))
          force(:, i) = force(:, i) + f
       end do
@@ -396,7 +466,7 @@ contains
          i = self%element_node(1, e)
          j = self%element_node(2, e)
          axis = y(3*j - 2:3*j) - y(3*i - 2:3*i)
-         length = norm2(axis)
+         length = length_of(axis)
          length_rate = dot_product(y(3*n + 3*j - 2:3*n + 3*j) - y(3*n + 3*i - 2:3*n + 3*i), axis) &
             & /max(length, tiny(1.0_dp))
          call element_tension(length, length_rate, self%rest_length(e), self%inverse_rest_length(e), &
@@ -443,7 +513,7 @@ contains
          a = self%element_node(1, e)
          b = self%element_node(2, e)
          axis = y(3*b - 2:3*b) - y(3*a - 2:3*a)
-         strain = (norm2(axis) - self%rest_length(e))*self%inverse_rest_length(e)
+         strain = (length_of(axis) - self%rest_length(e))*self%inverse_rest_length(e)
          if (strain > 0.0_dp) then
             c = self%stress_coefficients(:, e)
             energy%elastic = energy%elastic + self%rest_length(e)*self%area(e)*strain**2 &
@@ -484,4 +554,11 @@ contains
          end if
       end do
    end subroutine fire_trigger
+   !> Euclidean length of a 3-vector [same unit]; the intrinsic norm2 rescales
+   !> against overflow, which costs several times more and is never needed here
+   pure real(dp) function length_of(vector)
+      real(dp), intent(in) :: vector(3)
+
+      length_of = sqrt(vector(1)**2 + vector(2)**2 + vector(3)**2)
+   end function length_of
 end module pynet_net_model

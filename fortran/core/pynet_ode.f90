@@ -17,8 +17,8 @@ module pynet_ode
       !> dydt = f(t, y)
       subroutine rhs_interface(self, t, y, dydt)
          import :: ode_system, dp
-         !> the system; intent(in): a right-hand side has no side effects
-         class(ode_system), intent(in) :: self
+         !> the system; inout only for its scratch arrays: f has no other side effect
+         class(ode_system), intent(inout) :: self
          !> time [s]
          real(dp), intent(in) :: t
          !> state
