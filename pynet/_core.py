@@ -143,9 +143,15 @@ def _progress_bar(total, enabled):
 
 
 def executable() -> str:
-    """Path of the installed ``pynet-run`` executable."""
+    """Path of the installed ``pynet-run`` executable.
+
+    Looked for beside the interpreter, on PATH, and (editable installs) in the
+    meson build folder that holds the extension.
+    """
     names = ["pynet-run"]
-    for folder in (sysconfig.get_path("scripts"), str(Path(sys.executable).parent)):
+    folders = (sysconfig.get_path("scripts"), str(Path(sys.executable).parent),
+               str(Path(_pynet.__file__).parent))
+    for folder in folders:
         for name in names:
             candidate = Path(folder) / name
             if candidate.is_file() and os.access(candidate, os.X_OK):

@@ -5,7 +5,7 @@
 !> Prints a progress line per output interval with an ETA (unless --quiet),
 !> a summary at the end, and on failure "error: ..." on stderr with exit code 1.
 program pynet_run
-   use, intrinsic :: iso_fortran_env, only : output_unit, error_unit
+   use, intrinsic :: iso_fortran_env, only : output_unit, error_unit, int64
    use pynet_kinds, only : dp
    use pynet_error, only : error_type
    use pynet_session, only : session_type, open_session, advance_session, close_session
@@ -16,7 +16,7 @@ program pynet_run
    type(error_type), allocatable :: error
    character(len=:), allocatable :: namelist_path, output_path
    logical :: quiet, overwrite
-   real(dp) :: elapsed, eta
+   real(dp) :: elapsed, eta, t_record
 
    call parse_arguments(namelist_path, output_path, quiet, overwrite)
    call open_session(session, namelist_path, output_path, overwrite, error)
@@ -29,10 +29,10 @@ program pynet_run
       if (allocated(error)) call fail(error%message)
       if (.not. quiet) then
          elapsed = wall_now() - session%wall_start
-         eta = elapsed/max(session%simulation%integrator%t, 1.0e-300_dp) &
-            & *(session%case%output%t_end - session%simulation%integrator%t)
+         t_record = min((session%records_done - 1)*session%case%output%interval, session%case%output%t_end)
+         eta = elapsed/max(t_record, 1.0e-300_dp)*(session%case%output%t_end - t_record)
          write(output_unit, '(a, f10.4, a, i0, a, i0, a, i0, a, i0, a, f9.2, a, f9.2, a)') &
-            & "t = ", min(session%simulation%integrator%t, session%case%output%t_end), " s  record ", &
+            & "t = ", t_record, " s  record ", &
             & session%records_done, "/", session%n_records, "  steps ", &
             & session%simulation%integrator%stats%n_accepted, "  rejected ", &
             & session%simulation%integrator%stats%n_rejected, "  elapsed ", elapsed, " s  eta ", eta, " s"
@@ -114,7 +114,7 @@ contains
    end subroutine fail
 
    real(dp) function wall_now()
-      integer :: count, rate
+      integer(int64) :: count, rate
 
       call system_clock(count, rate)
       wall_now = real(count, dp)/real(rate, dp)

@@ -5,6 +5,7 @@
 !> react to Ctrl-C between records. Whatever stops a run, `close_session`
 !> leaves a valid file holding every record written.
 module pynet_session
+   use, intrinsic :: iso_fortran_env, only : int64
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_internal
    use pynet_case, only : case_type, read_case
@@ -48,7 +49,7 @@ contains
       !> bad case, bad mesh, file not creatable
       type(error_type), allocatable, intent(out) :: error
       type(net_model) :: model
-      integer :: count, rate
+      integer(int64) :: count, rate
 
       call system_clock(count, rate)
       session%wall_start = real(count, dp)/real(rate, dp)
@@ -107,7 +108,7 @@ contains
       type(session_type), intent(inout) :: session
       !> diagnosis of a failure, or ""
       character(len=*), intent(in) :: message
-      integer :: count, rate
+      integer(int64) :: count, rate
 
       if (session%status /= "running") return
       if (len(message) > 0) then
