@@ -263,13 +263,14 @@ contains
    pure function tidal_acceleration(mu, reference, relative) result(acceleration)
       real(dp), intent(in) :: mu, reference(3), relative(3)
       real(dp) :: acceleration(3)
-      real(dp) :: q, f, r(3), r_norm
+      real(dp) :: q, f, ratio, r_norm
 
       q = dot_product(relative, 2.0_dp*reference + relative)/dot_product(reference, reference)
-      f = q*(3.0_dp + q*(3.0_dp + q))/(1.0_dp + (1.0_dp + q)**1.5_dp)
-      r = reference + relative
-      r_norm = length_of(r)
-      acceleration = -mu/r_norm**3*(relative - f*reference)
+      ! |r|/|R| = sqrt(1 + q); sqrt is far cheaper than a real power
+      ratio = sqrt(1.0_dp + q)
+      f = q*(3.0_dp + q*(3.0_dp + q))/(1.0_dp + (1.0_dp + q)*ratio)
+      r_norm = ratio*sqrt(dot_product(reference, reference))
+      acceleration = -mu/(r_norm*r_norm*r_norm)*(relative - f*reference)
    end function tidal_acceleration
 
    !> position and velocity of the reference point on its circular orbit [m, m/s];
