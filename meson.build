@@ -39,6 +39,7 @@ core_sources = files(
   'fortran/core/pynet_net_model.f90',
   'fortran/core/pynet_simulation.f90',
   'fortran/io/pynet_mesh_file.f90',
+  'fortran/io/pynet_namelist_text.f90',
   'fortran/io/pynet_case.f90',
   'fortran/io/pynet_output.f90',
   'fortran/io/pynet_session.f90',
@@ -54,6 +55,7 @@ pynet_dep = declare_dependency(link_with : pynet_lib, dependencies : netcdf_fort
 
 executable('pynet-run', 'fortran/app/pynet_run.f90',
   fortran_args : fortran_args,
+  override_options : ['fortran_std=f2018'],
   dependencies : pynet_dep,
   link_language : 'fortran',
   install : true,

@@ -87,6 +87,56 @@ class Output:
     overwrite: bool = False
 
 
+#: keys of each namelist group and their type (fortran/io/pynet_case.f90)
+_NAMELIST_KEYS = {
+    "scene": {"kind": str, "gravity": (float, 3), "air_density": float, "wind": (float, 3), "mu": float,
+              "orbit_radius": float},
+    "mesh": {"file": str},
+    "tether": {"density": float, "modulus": float, "damping_ratio": float, "stress_coefficients": (float, 4)},
+    "launch": {"trigger_node": (int, None), "trigger_axis": (float, None), "trigger_distance": (float, None)},
+    "solver": {"method": str, "rtol": float, "atol": float, "safety": float, "fac_min": float, "fac_max": float,
+               "beta": float, "h_init": float, "h_max": float, "max_steps": int},
+    "output": {"file": str, "t_end": float, "interval": float, "write_velocity": bool, "write_tension": bool,
+               "overwrite": bool},
+}
+
+
+def _typed(path, group, key, value):
+    """A namelist value converted to the key's type, or InputError naming the key."""
+    kind = _NAMELIST_KEYS[group][key]
+    base, length = kind if isinstance(kind, tuple) else (kind, 0)
+
+    def convert(item):
+        if base is str:
+            if not isinstance(item, str):
+                raise TypeError
+            return item.strip()
+        if base is bool:
+            if not isinstance(item, bool):
+                raise TypeError
+            return item
+        if isinstance(item, (bool, str)) or item is None:
+            raise TypeError
+        if base is int and float(item) != int(item):
+            raise TypeError
+        return base(item)
+
+    try:
+        if length == 0:
+            return convert(value)
+        items = value if isinstance(value, list) else [value]
+        converted = [convert(v) for v in items if v is not None]
+        if length and len(converted) != length:
+            raise TypeError
+        return tuple(converted) if length else converted
+    except (TypeError, ValueError):
+        expected = {str: "a string", bool: "a logical", int: "an integer", float: "a real"}[base]
+        if length:
+            expected = f"{length} reals"
+        raise InputError(f"namelist file '{path}', group &{group}: cannot read the value of '{key}' "
+                         f"({value!r}): expected {expected}") from None
+
+
 def _group(obj, exclude=()) -> list[tuple[str, object]]:
     pairs = []
     for f in fields(obj):
@@ -161,48 +211,56 @@ class Case:
 
     @classmethod
     def from_namelist(cls, path: str | os.PathLike) -> "Case":
-        """Read a case file and its mesh file (the executable's input) into a Case."""
+        """Read a case file and its mesh file (the executable's input) into a Case.
+
+        The same checks as the executable: unknown groups or keys, a group
+        given twice and values of the wrong type raise InputError naming them.
+        """
         import f90nml
 
         path = Path(path)
         if not path.is_file():
             raise InputError(f"cannot open namelist file '{path}'")
-        nml = f90nml.read(path)
-        known = {"scene", "mesh", "tether", "launch", "solver", "output"}
-        unknown = set(nml) - known
-        if unknown:
-            raise InputError(f"namelist file '{path}': unknown group &{sorted(unknown)[0]}")
+        try:
+            nml = f90nml.read(path)
+        except Exception as exc:  # f90nml raises plain ValueError/IndexError on bad syntax
+            raise InputError(f"namelist file '{path}': cannot parse: {exc}") from None
+        groups = {}
+        for name, group in nml.items():
+            if name not in _NAMELIST_KEYS:
+                raise InputError(f"namelist file '{path}': unknown group &{name}; groups are "
+                                 + ", ".join(f"&{g}" for g in _NAMELIST_KEYS))
+            if name in groups:
+                raise InputError(f"namelist file '{path}': group &{name} appears twice")
+            unknown = set(group) - set(_NAMELIST_KEYS[name])
+            if unknown:
+                raise InputError(f"namelist file '{path}', group &{name}: unknown key '{sorted(unknown)[0]}'; "
+                                 f"the keys of &{name} are: {' '.join(_NAMELIST_KEYS[name])}")
+            groups[name] = {key: _typed(path, name, key, value) for key, value in group.items()}
 
-        def take(group, cls_, rename=()):
-            values = dict(nml.get(group, {}))
-            names = {f.name for f in fields(cls_)}
-            bad = set(values) - names
-            if bad:
-                raise InputError(f"namelist file '{path}', group &{group}: unknown key {sorted(bad)[0]!r}")
-            return cls_(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
-
-        scene = take("scene", Scene)
-        solver = take("solver", Solver)
-        output = take("output", Output)
-        tether = dict(nml.get("tether", {}))
+        scene = Scene(**groups.get("scene", {}))
+        solver = Solver(**groups.get("solver", {}))
+        output = Output(**groups.get("output", {}))
+        tether = dict(groups.get("tether", {}))
         coefficients = tether.pop("stress_coefficients", None)
         if coefficients is not None and not any(coefficients):
             coefficients = None
-        material = Material(stress_coefficients=None if coefficients is None else tuple(coefficients),
-                            **tether)
-        mesh_file = nml.get("mesh", {}).get("file")
+        material = Material(stress_coefficients=None if coefficients is None else tuple(coefficients), **tether)
+        mesh_file = groups.get("mesh", {}).get("file")
         if not mesh_file:
             raise InputError("mesh: file must name the mesh NetCDF file")
         mesh = read_mesh(path.parent / mesh_file)
-        launch = nml.get("launch", {})
+        launch = groups.get("launch", {})
         triggers = ()
         if "trigger_node" in launch:
-            nodes = np.atleast_1d(launch["trigger_node"])
-            axes = np.asarray(launch.get("trigger_axis", [0.0, 0.0, 1.0] * len(nodes)), dtype=float)
-            axes = axes.reshape(-1)[: 3 * len(nodes)].reshape(len(nodes), 3)
-            distances = np.atleast_1d(launch["trigger_distance"])
-            triggers = tuple(Trigger(int(n), float(d), tuple(a)) for n, d, a in zip(nodes, distances, axes)
-                             if n is not None and n >= 0)
+            nodes = [n for n in np.atleast_1d(launch["trigger_node"]) if n is not None and n >= 0]
+            axes = np.asarray(launch.get("trigger_axis", [0.0, 0.0, 1.0] * len(nodes)), dtype=float).reshape(-1)
+            if axes.size < 3 * len(nodes):
+                axes = np.concatenate([axes, np.tile([0.0, 0.0, 1.0], len(nodes))])[: 3 * len(nodes)]
+            axes = axes[: 3 * len(nodes)].reshape(len(nodes), 3)
+            distances = np.atleast_1d(launch.get("trigger_distance", [0.0] * len(nodes)))
+            triggers = tuple(Trigger(int(n), float(d), tuple(float(v) for v in a))
+                             for n, d, a in zip(nodes, distances, axes))
         return cls(mesh=mesh, scene=scene, material=material, triggers=triggers, solver=solver, output=output)
 
     # -------------------------------------------------------------------- run
@@ -221,6 +279,10 @@ class Case:
             os.close(handle)
             os.unlink(path)
         path = os.fspath(path)
+        if overwrite and os.path.exists(path):
+            # unlink first: a dataset still open on the old file (xarray keeps
+            # files open) would make HDF5 refuse to clobber it
+            os.unlink(path)
         with tempfile.TemporaryDirectory(prefix="pynet-case-") as folder:
             namelist = self.write(folder)
             try:

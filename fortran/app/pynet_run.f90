@@ -110,7 +110,8 @@ contains
       character(len=*), intent(in) :: message
 
       write(error_unit, '(a)') "error: "//message
-      error stop 1
+      ! quiet: no "ERROR STOP" line and no backtrace after the message (Fortran 2018)
+      stop 1, quiet=.true.
    end subroutine fail
 
    real(dp) function wall_now()

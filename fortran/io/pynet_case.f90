@@ -10,10 +10,12 @@ module pynet_case
    use pynet_integrator, only : controller_type
    use pynet_mesh, only : mesh_type
    use pynet_mesh_file, only : read_mesh_file, material_type
+   use pynet_namelist_text, only : group_start, group_end, key_real, key_reals, key_int, key_ints, &
+      & key_logical, key_string
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
    private
-   public :: case_type, output_options, read_case, max_triggers
+   public :: case_type, output_options, read_case, case_namelist_text, max_triggers
 
    !> most triggers a namelist can define
    integer, parameter :: max_triggers = 16
@@ -46,8 +48,8 @@ module pynet_case
       type(output_options) :: output
       !> the mesh file as given and as opened
       character(len=:), allocatable :: mesh_file, mesh_path
-      !> the effective namelist, recorded in the output file
-      character(len=:), allocatable :: namelist_text
+      !> the &tether material (elements the mesh file leaves unset)
+      type(material_type) :: material
    end type case_type
 
 contains
@@ -241,10 +243,10 @@ contains
          call fatal_error(error, "mesh: file must name the mesh NetCDF file (written by pynet)"); return
       end if
       case%mesh_path = relative_to(path, case%mesh_file)
+      case%material = material
       call read_mesh_file(case%mesh_path, material, case%mesh, error)
       if (allocated(error)) return
 
-      case%namelist_text = effective_namelist()
 
    contains
 
@@ -259,11 +261,64 @@ contains
             return
          end if
          if (stat /= 0) then
-            call fatal_error(error, "namelist file '"//path//"', group &"//group//": "//trim(message))
+            call fatal_error(error, "namelist file '"//path//"', group &"//group//": "//diagnosis(group))
             close(unit)
             failed = .true.
          end if
       end function failed
+
+      !> which key of a group failed to read, and why: each `key = value` pair of
+      !> the group is read alone, so the message names the key (gfortran's own
+      !> message names the token where it lost track, often the value)
+      function diagnosis(group) result(text)
+         character(len=*), intent(in) :: group
+         character(len=:), allocatable :: text, body, key
+         character(len=:), allocatable :: pairs(:)
+         character(len=512) :: single_message
+         integer :: k, single_stat
+
+         text = trim(message)
+         body = group_body(unit, group)
+         call split_pairs(body, pairs)
+         do k = 1, size(pairs)
+            key = to_lower(trim(adjustl(pairs(k)(1:index(pairs(k), "=") - 1))))
+            if (index(key, "(") > 0) key = key(1:index(key, "(") - 1)
+            if (index(" "//known_keys(group)//" ", " "//trim(key)//" ") == 0) then
+               text = "unknown key '"//trim(key)//"'; the keys of &"//group//" are: "//known_keys(group)
+               return
+            end if
+            single_stat = read_single(group, "&"//group//" "//trim(pairs(k))//" /", single_message)
+            if (single_stat /= 0) then
+               text = "cannot read the value of '"//trim(key)//"' ("//trim(adjustl(pairs(k)))// &
+                  & "): wrong type or malformed"
+               ! gfortran's "cannot match" names the stray value, not the key: drop it
+               if (index(single_message, "Cannot match") == 0) text = text//" ("//trim(single_message)//")"
+               return
+            end if
+         end do
+      end function diagnosis
+
+      !> read one pair into the group's variables; iostat
+      integer function read_single(group, text, single_message) result(single_stat)
+         character(len=*), intent(in) :: group, text
+         character(len=*), intent(out) :: single_message
+
+         single_message = ""
+         select case (group)
+         case ("scene")
+            read(text, nml=scene, iostat=single_stat, iomsg=single_message)
+         case ("mesh")
+            read(text, nml=mesh, iostat=single_stat, iomsg=single_message)
+         case ("tether")
+            read(text, nml=tether, iostat=single_stat, iomsg=single_message)
+         case ("launch")
+            read(text, nml=launch, iostat=single_stat, iomsg=single_message)
+         case ("solver")
+            read(text, nml=solver, iostat=single_stat, iomsg=single_message)
+         case default
+            read(text, nml=output, iostat=single_stat, iomsg=single_message)
+         end select
+      end function read_single
 
       !> every group in the file must be one of ours, and appear once
       subroutine check_groups(unit, error)
@@ -299,31 +354,166 @@ contains
          end do
       end subroutine check_groups
 
-      !> the namelist with every value in effect, as text
-      function effective_namelist() result(text)
-         character(len=:), allocatable :: text
-         character(len=4096) :: line
-         integer :: scratch, ios
-
-         file = case%mesh_file
-         open(newunit=scratch, status="scratch", action="readwrite", form="formatted", delim="apostrophe")
-         write(scratch, nml=scene)
-         write(scratch, nml=mesh)
-         write(scratch, nml=tether)
-         write(scratch, nml=launch)
-         write(scratch, nml=solver)
-         file = case%output%file
-         write(scratch, nml=output)
-         rewind(scratch)
-         text = ""
-         do
-            read(scratch, '(a)', iostat=ios) line
-            if (ios /= 0) exit
-            text = text//trim(line)//new_line("a")
-         end do
-         close(scratch)
-      end function effective_namelist
    end subroutine read_case
+
+   !> the namelist of a case with every value in effect, recorded in output files
+   function case_namelist_text(case) result(text)
+      type(case_type), intent(in) :: case
+      character(len=:), allocatable :: text
+      character(len=8), parameter :: kinds(0:2) = [character(len=8) :: "vacuum", "ground", "orbit"]
+      integer :: k
+
+      text = group_start("scene")//key_string("kind", trim(kinds(case%scene%kind))) &
+         & //key_reals("gravity", case%scene%gravity)//key_real("air_density", case%scene%air_density) &
+         & //key_reals("wind", case%scene%wind)//key_real("mu", case%scene%mu) &
+         & //key_real("orbit_radius", case%scene%orbit_radius)//group_end()
+      text = text//group_start("mesh")//key_string("file", case%mesh_file)//group_end()
+      text = text//group_start("tether")//key_real("density", case%material%density) &
+         & //key_real("modulus", case%material%modulus)//key_real("damping_ratio", case%material%damping_ratio) &
+         & //key_reals("stress_coefficients", case%material%stress_coefficients)//group_end()
+      text = text//group_start("launch")
+      if (size(case%trigger) > 0) then
+         text = text//key_ints("trigger_node", [(case%trigger(k)%node - 1, k = 1, size(case%trigger))]) &
+            & //key_reals("trigger_axis", [(case%trigger(k)%axis, k = 1, size(case%trigger))]) &
+            & //key_reals("trigger_distance", [(case%trigger(k)%distance, k = 1, size(case%trigger))])
+      end if
+      text = text//group_end()
+      associate (c => case%controller)
+         text = text//group_start("solver")//key_string("method", case%method)//key_real("rtol", c%rtol) &
+            & //key_real("atol", c%atol)//key_real("safety", c%safety)//key_real("fac_min", c%fac_min) &
+            & //key_real("fac_max", c%fac_max)//key_real("beta", c%beta)//key_real("h_init", c%h_init) &
+            & //key_real("h_max", c%h_max)//key_int("max_steps", c%max_steps)//group_end()
+      end associate
+      associate (o => case%output)
+         text = text//group_start("output")//key_string("file", o%file)//key_real("t_end", o%t_end) &
+            & //key_real("interval", o%interval)//key_logical("write_velocity", o%write_velocity) &
+            & //key_logical("write_tension", o%write_tension)//key_logical("overwrite", o%overwrite)
+         text = text//group_end()
+      end associate
+   end function case_namelist_text
+
+   !> the keys each group accepts, space-separated
+   pure function known_keys(group) result(keys)
+      character(len=*), intent(in) :: group
+      character(len=:), allocatable :: keys
+
+      select case (group)
+      case ("scene")
+         keys = "kind gravity air_density wind mu orbit_radius"
+      case ("mesh")
+         keys = "file"
+      case ("tether")
+         keys = "density modulus damping_ratio stress_coefficients"
+      case ("launch")
+         keys = "trigger_node trigger_axis trigger_distance"
+      case ("solver")
+         keys = "method rtol atol safety fac_min fac_max beta h_init h_max max_steps"
+      case default
+         keys = "file t_end interval write_velocity write_tension overwrite"
+      end select
+   end function known_keys
+
+   !> the text between `&group` and its closing `/`, comments removed, on one line
+   function group_body(unit, group) result(body)
+      integer, intent(in) :: unit
+      character(len=*), intent(in) :: group
+      character(len=:), allocatable :: body
+      character(len=4096) :: line
+      logical :: inside, quoted
+      character(len=1) :: quote
+      integer :: ios, k, start
+
+      body = ""
+      inside = .false.
+      quoted = .false.
+      quote = " "
+      rewind(unit)
+      do
+         read(unit, '(a)', iostat=ios) line
+         if (ios /= 0) exit
+         start = 1
+         if (.not. inside) then
+            line = adjustl(line)
+            if (to_lower(line(1:len(group) + 1)) /= "&"//group) cycle
+            if (len_trim(line) > len(group) + 1) then
+               if (scan(line(len(group) + 2:len(group) + 2), " ,/!") == 0) cycle
+            end if
+            inside = .true.
+            start = len(group) + 2
+         end if
+         do k = start, len_trim(line)
+            if (quoted) then
+               if (line(k:k) == quote) quoted = .false.
+            else if (line(k:k) == "'" .or. line(k:k) == '"') then
+               quoted = .true.
+               quote = line(k:k)
+            else if (line(k:k) == "!") then
+               exit
+            else if (line(k:k) == "/") then
+               return
+            end if
+            body = body//line(k:k)
+         end do
+         body = body//" "
+      end do
+   end function group_body
+
+   !> split `key = value, key = value ...` at each unquoted name followed by '='
+   subroutine split_pairs(body, pairs)
+      character(len=*), intent(in) :: body
+      character(len=:), allocatable, intent(out) :: pairs(:)
+      integer :: starts(512), count, k, equal, name_start
+      logical :: quoted
+      character(len=1) :: quote
+
+      count = 0
+      quoted = .false.
+      quote = " "
+      do k = 1, len(body)
+         if (quoted) then
+            if (body(k:k) == quote) quoted = .false.
+            cycle
+         end if
+         if (body(k:k) == "'" .or. body(k:k) == '"') then
+            quoted = .true.
+            quote = body(k:k)
+         else if (body(k:k) == "=") then
+            ! walk back over blanks, an optional (index), and the name
+            equal = k - 1
+            do while (equal > 0)
+               if (body(equal:equal) /= " ") exit
+               equal = equal - 1
+            end do
+            if (equal > 0) then
+               if (body(equal:equal) == ")") then
+                  do while (equal > 1)
+                     if (body(equal:equal) == "(") exit
+                     equal = equal - 1
+                  end do
+                  equal = equal - 1
+               end if
+            end if
+            name_start = equal
+            do while (name_start > 1)
+               if (verify(body(name_start - 1:name_start - 1), &
+                  & "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_%") /= 0) exit
+               name_start = name_start - 1
+            end do
+            if (name_start >= 1 .and. name_start <= equal .and. count < size(starts)) then
+               count = count + 1
+               starts(count) = name_start
+            end if
+         end if
+      end do
+      allocate(character(len=len(body)) :: pairs(count))
+      do k = 1, count
+         if (k < count) then
+            pairs(k) = body(starts(k):starts(k + 1) - 1)
+         else
+            pairs(k) = body(starts(k):)
+         end if
+      end do
+   end subroutine split_pairs
 
    !> path of `file` relative to the folder of `anchor`, unless absolute
    pure function relative_to(anchor, file) result(path)

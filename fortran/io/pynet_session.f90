@@ -8,7 +8,7 @@ module pynet_session
    use, intrinsic :: iso_fortran_env, only : int64
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_internal
-   use pynet_case, only : case_type, read_case
+   use pynet_case, only : case_type, read_case, case_namelist_text
    use pynet_net_model, only : net_model, build_net_model, energy_type
    use pynet_simulation, only : simulation_type
    use pynet_output, only : output_file_type
@@ -67,7 +67,7 @@ contains
          if (c%output%interval*(session%n_records - 1) < c%output%t_end*(1.0_dp - 1.0e-12_dp)) &
             & session%n_records = session%n_records + 1
          call session%output%create(c%output%file, overwrite .or. c%output%overwrite, &
-            & session%simulation%model, c%mesh, scene_name(c%scene%kind), c%method, c%namelist_text, &
+            & session%simulation%model, c%mesh, scene_name(c%scene%kind), c%method, case_namelist_text(c), &
             & c%mesh_file, c%output%write_velocity, c%output%write_tension, error)
          if (allocated(error)) return
       end associate
