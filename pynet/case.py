@@ -73,6 +73,8 @@ class Solver:
     h_init: float = 0.0
     h_max: float = 0.0
     max_steps: int = 10_000_000
+    #: absolute tolerance of the energy quadratures [J]; 0 = rtol x initial kinetic + elastic energy (>= 1 J)
+    energy_atol: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,7 @@ _NAMELIST_KEYS = {
     "tether": {"density": float, "modulus": float, "damping_ratio": float, "stress_coefficients": (float, 4)},
     "launch": {"trigger_node": (int, None), "trigger_axis": (float, None), "trigger_distance": (float, None)},
     "solver": {"method": str, "rtol": float, "atol": float, "safety": float, "fac_min": float, "fac_max": float,
-               "beta": float, "h_init": float, "h_max": float, "max_steps": int},
+               "beta": float, "h_init": float, "h_max": float, "max_steps": int, "energy_atol": float},
     "output": {"file": str, "t_end": float, "interval": float, "write_velocity": bool, "write_tension": bool,
                "overwrite": bool},
 }

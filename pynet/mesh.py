@@ -17,7 +17,11 @@ import numpy as np
 
 from .exceptions import InputError, OutputError
 
-__all__ = ["Mesh", "Material", "KEVLAR_49", "square_net", "write_mesh", "read_mesh"]
+__all__ = ["Mesh", "Material", "KEVLAR_49", "square_net", "write_mesh", "read_mesh",
+           "HOLD_FREE", "HOLD_FIXED", "HOLD_STOWED"]
+
+#: node_hold_group values (k > 0: held until trigger k fires)
+HOLD_FREE, HOLD_FIXED, HOLD_STOWED = 0, -1, -2
 
 
 @dataclass(frozen=True)
@@ -78,7 +82,8 @@ class Mesh:
     point_mass: np.ndarray | None = None
     #: bluff-body drag area Cd*A of each node [m^2], (n,); default 0
     drag_area: np.ndarray | None = None
-    #: 0 free, k > 0 held until trigger k fires, -1 held for the whole run; default 0
+    #: 0 free, k > 0 held until trigger k fires, -1 held for the whole run,
+    #: -2 stowed (held until one of its elements goes taut); default 0
     hold_group: np.ndarray | None = None
     #: velocity set on a held node when its trigger fires [m/s], (n, 3); default 0
     release_velocity: np.ndarray | None = None
@@ -155,8 +160,9 @@ class Mesh:
         if m and np.any(self.element_nodes[:, 0] == self.element_nodes[:, 1]):
             bad = int(np.flatnonzero(self.element_nodes[:, 0] == self.element_nodes[:, 1])[0])
             raise InputError(f"mesh: element {bad} joins node {self.element_nodes[bad, 0]} to itself")
-        if np.any(self.hold_group < -1):
-            raise InputError("mesh: hold_group must be >= -1 (-1 fixed, 0 free, k > 0 held until trigger k)")
+        if np.any(self.hold_group < HOLD_STOWED):
+            raise InputError("mesh: hold_group must be >= -2 (-2 stowed, -1 fixed, 0 free, "
+                             "k > 0 held until trigger k)")
         held = self.hold_group != 0
         if np.any(held & np.any(self.velocity != 0, axis=1)):
             bad = int(np.flatnonzero(held & np.any(self.velocity != 0, axis=1))[0])
@@ -232,7 +238,8 @@ _NODE_VARIABLES = {
     "node_point_mass": ("point_mass", ("node",), "kg", "point mass on the node (bullet, cap)"),
     "node_drag_area": ("drag_area", ("node",), "m2", "bluff-body drag area Cd*A of the node"),
     "node_hold_group": ("hold_group", ("node",), "1",
-                        "0 free; k > 0 held until trigger k fires; -1 held for the whole run"),
+                        "0 free; k > 0 held until trigger k fires; -1 held for the whole run; "
+                        "-2 stowed, held until one of its elements goes taut"),
     "node_release_velocity": ("release_velocity", ("node", "spatial"), "m s-1",
                               "velocity set on a held node when its trigger fires"),
     "element_node": ("element_nodes", ("element", "end"), "1", "end nodes of each element, counted from 0"),

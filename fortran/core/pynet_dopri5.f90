@@ -54,8 +54,11 @@ module pynet_dopri5
       real(dp) :: h = 0.0_dp
       !> no step may end past this time [s]
       real(dp) :: t_stop = huge(1.0_dp)
-      !> number of leading components that enter the error norm
+      !> number of leading components that enter the RMS error norm; the rest
+      !> (quadratures) are controlled in the max norm with atol_tail
       integer :: n_error = 0
+      !> absolute tolerance of the trailing components
+      real(dp) :: atol_tail = 1.0e-6_dp
       !> state at t and at t_old
       real(dp), allocatable :: y(:), y_old(:)
       !> stage derivatives; k1 = f(t, y) once a step is accepted (FSAL)
@@ -79,7 +82,7 @@ module pynet_dopri5
 contains
 
    !> allocate workspace and set the initial state
-   subroutine init(self, controller, t0, y0, n_error)
+   subroutine init(self, controller, t0, y0, n_error, atol_tail)
       class(dopri5_type), intent(inout) :: self
       !> step-size controller knobs (already validated)
       type(controller_type), intent(in) :: controller
@@ -87,14 +90,17 @@ contains
       real(dp), intent(in) :: t0
       !> initial state
       real(dp), intent(in) :: y0(:)
-      !> leading components of y that enter the error norm (the rest are quadratures)
+      !> leading components of y that enter the RMS error norm (the rest are quadratures)
       integer, intent(in) :: n_error
+      !> absolute tolerance of the trailing components (e.g. [J] for energies)
+      real(dp), intent(in) :: atol_tail
       integer :: n
 
       n = size(y0)
       self%controller = controller
       self%stats = integrator_stats()
       self%n_error = n_error
+      self%atol_tail = atol_tail
       if (allocated(self%y)) deallocate(self%y, self%y_old, self%k1, self%k2, self%k3, &
          & self%k4, self%k5, self%k6, self%k7, self%y_stage)
       allocate(self%y(n), self%y_old(n), self%k1(n), self%k2(n), self%k3(n), self%k4(n), &
@@ -140,7 +146,9 @@ contains
       alpha = 1.0_dp/(estimate_order + 1.0_dp) - 0.75_dp*self%controller%beta
 
       do
-         h = min(self%h, h_max, self%t_stop - self%t)
+         h = min(self%h, h_max)
+         ! stretch a step that would leave a sliver before t_stop (Hairer: 1 %)
+         if (self%t + 1.01_dp*h >= self%t_stop) h = self%t_stop - self%t
          if (h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))) then
             call fatal_error(error, "step size underflow at t = "//real_text(self%t)// &
                & " s: h = "//real_text(h)//" s is below the resolution of t; the problem is too stiff "// &
@@ -220,7 +228,11 @@ contains
       end associate
    end subroutine attempt
 
-   !> RMS over the controlled components of the embedded error, scaled by atol + rtol |y|
+   !> embedded error scaled by atol + rtol |y|: the RMS over the leading
+   !> (state) components, or the largest scaled error of a trailing quadrature
+   !> if larger. The quadratures need their own check: where the state's error
+   !> is tiny (a clamped element exerts no force) the dissipated power can still
+   !> have a kink that a step must resolve.
    function error_norm(self, h) result(err)
       type(dopri5_type), intent(in) :: self
       real(dp), intent(in) :: h
@@ -238,8 +250,13 @@ contains
             scale = atol + rtol*max(abs(y(i)), abs(ys(i)))
             err = err + (local/scale)**2
          end do
+         err = sqrt(err/max(self%n_error, 1))
+         do i = self%n_error + 1, size(y)
+            local = h*(e1*k1(i) + e3*k3(i) + e4*k4(i) + e5*k5(i) + e6*k6(i) + e7*k7(i))
+            scale = self%atol_tail + rtol*max(abs(y(i)), abs(ys(i)))
+            err = max(err, abs(local)/scale)
+         end do
       end associate
-      err = sqrt(err/max(self%n_error, 1))
    end function error_norm
 
    !> first step from the derivative and its change (Hairer's HINIT)

@@ -32,6 +32,9 @@ module pynet_integrator
       real(dp) :: h_max = 0.0_dp
       !> most steps (accepted + rejected) in one run
       integer :: max_steps = 10000000
+      !> absolute tolerance on the energy quadratures [J]; 0 = automatic
+      !> (rtol times the initial kinetic + elastic energy, at least rtol x 1 J)
+      real(dp) :: energy_atol = 0.0_dp
    end type controller_type
 
    !> counters kept by every integrator
@@ -79,6 +82,10 @@ contains
          end if
          if (.not. (c%h_max >= 0.0_dp .and. c%h_max < huge(1.0_dp))) then
             call fatal_error(error, "solver: h_max must be >= 0 (0 = no limit), got "//real_text(c%h_max)); return
+         end if
+         if (.not. (c%energy_atol >= 0.0_dp .and. c%energy_atol < huge(1.0_dp))) then
+            call fatal_error(error, "solver: energy_atol must be >= 0 (0 = automatic), got "// &
+               & real_text(c%energy_atol)); return
          end if
          if (c%max_steps < 1) then
             call fatal_error(error, "solver: max_steps must be >= 1"); return

@@ -8,12 +8,15 @@ module pynet_mesh
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
    private
-   public :: mesh_type, validate_mesh, hold_free, hold_fixed
+   public :: mesh_type, validate_mesh, hold_free, hold_fixed, hold_stowed
 
    !> hold_group value of a node that is free from t = 0
    integer, parameter :: hold_free = 0
    !> hold_group value of a node held for the whole run (an anchor)
    integer, parameter :: hold_fixed = -1
+   !> hold_group value of a stowed node: held in the canister until one of its
+   !> elements goes taut (the net leaves the canister only when pulled)
+   integer, parameter :: hold_stowed = -2
 
    !> nodes (columns of (3, n) arrays) and elements
    type :: mesh_type
@@ -25,7 +28,8 @@ module pynet_mesh
       real(dp), allocatable :: point_mass(:)
       !> bluff-body drag area Cd*A of each node's point mass [m^2]; 0 = none
       real(dp), allocatable :: drag_area(:)
-      !> 0 free; k > 0 held until trigger k fires; -1 held for the whole run
+      !> 0 free; k > 0 held until trigger k fires; -1 held for the whole run;
+      !> -2 stowed, held until one of its elements goes taut
       integer, allocatable :: hold_group(:)
       !> velocity set on a held node when its trigger fires [m/s], (3, n_node)
       real(dp), allocatable :: release_velocity(:, :)
@@ -110,9 +114,9 @@ contains
          end if
       end do
       do i = 1, n
-         if (mesh%hold_group(i) < hold_fixed) then
+         if (mesh%hold_group(i) < hold_stowed) then
             call fatal_error(error, "mesh: node_hold_group of node "//int_text(i - 1)// &
-               & " must be >= -1 (-1 fixed, 0 free, k > 0 held until trigger k), got "// &
+               & " must be >= -2 (-2 stowed, -1 fixed, 0 free, k > 0 held until trigger k), got "// &
                & int_text(mesh%hold_group(i)))
             return
          end if

@@ -10,7 +10,7 @@ module pynet_net_model
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error
    use pynet_ode, only : ode_system
-   use pynet_mesh, only : mesh_type, validate_mesh, hold_free
+   use pynet_mesh, only : mesh_type, validate_mesh, hold_free, hold_stowed
    use pynet_scene, only : scene_type, trigger_type, validate_scene, validate_triggers, &
       & scene_vacuum, scene_ground, scene_orbit
    use pynet_text, only : int_text
@@ -61,8 +61,10 @@ module pynet_net_model
       real(dp), allocatable :: node_mass(:)
       !> 1/mass for free nodes, 0 for held ones [1/kg]
       real(dp), allocatable :: inverse_mass_free(:)
-      !> 0 free, k held until trigger k, -1 held for the whole run
+      !> 0 free, k held until trigger k, -1 held for the whole run, -2 stowed
       integer, allocatable :: hold_group(:)
+      !> stowed nodes not yet pulled out
+      integer :: n_stowed = 0
       !> velocity given to a node when its trigger fires [m/s], (3, n_node)
       real(dp), allocatable :: release_velocity(:, :)
       !> nodes with a bluff-body drag and their 1/2 rho_air Cd A [kg/m]
@@ -84,6 +86,7 @@ module pynet_net_model
       procedure :: energies
       procedure :: trigger_value
       procedure :: fire_trigger
+      procedure :: release_pulled
       procedure :: reference_orbit
    end type net_model
 
@@ -146,6 +149,7 @@ contains
       model%hold_group = mesh%hold_group
       model%release_velocity = mesh%release_velocity
       model%inverse_mass_free = merge(1.0_dp/model%node_mass, 0.0_dp, mesh%hold_group == hold_free)
+      model%n_stowed = count(mesh%hold_group == hold_stowed)
 
       model%scene = scene%kind
       model%gravity = 0.0_dp
@@ -562,4 +566,31 @@ contains
 
       length_of = sqrt(vector(1)**2 + vector(2)**2 + vector(3)**2)
    end function length_of
+   !> free every stowed node that a taut element now pulls; the number freed.
+   !> Called between steps: a release is a latch (a node once out stays out),
+   !> applied at the end of the step in which its element went taut.
+   function release_pulled(self, y) result(released)
+      class(net_model), intent(inout) :: self
+      real(dp), intent(in) :: y(:)
+      integer :: released
+      integer :: e, k, node(2)
+      real(dp) :: axis(3)
+
+      released = 0
+      if (self%n_stowed == 0) return
+      do e = 1, self%n_element
+         node = self%element_node(:, e)
+         if (self%hold_group(node(1)) /= hold_stowed .and. self%hold_group(node(2)) /= hold_stowed) cycle
+         axis = y(3*node(2) - 2:3*node(2)) - y(3*node(1) - 2:3*node(1))
+         if (length_of(axis) <= self%rest_length(e)) cycle
+         do k = 1, 2
+            if (self%hold_group(node(k)) == hold_stowed) then
+               self%hold_group(node(k)) = hold_free
+               self%inverse_mass_free(node(k)) = 1.0_dp/self%node_mass(node(k))
+               released = released + 1
+            end if
+         end do
+      end do
+      self%n_stowed = self%n_stowed - released
+   end function release_pulled
 end module pynet_net_model

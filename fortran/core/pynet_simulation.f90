@@ -8,7 +8,7 @@ module pynet_simulation
    use pynet_error, only : error_type, fatal_error, code_max_steps, code_nonfinite
    use pynet_integrator, only : controller_type, validate_controller
    use pynet_dopri5, only : dopri5_type
-   use pynet_net_model, only : net_model
+   use pynet_net_model, only : net_model, energy_type
    use pynet_text, only : real_text, int_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
@@ -59,7 +59,7 @@ contains
       end if
       self%model = model
       self%t_end = t_end
-      call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node)
+      call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
       self%integrator%t_stop = t_end
       if (allocated(self%fired)) deallocate(self%fired, self%fired_time)
       allocate(self%fired(size(model%trigger)), self%fired_time(size(model%trigger)))
@@ -67,6 +67,24 @@ contains
       self%fired_time = -1.0_dp
       self%pending = 0
    end subroutine start
+
+   !> absolute tolerance of the energy quadratures [J]: the user's, or rtol times
+   !> the initial kinetic + elastic energy (at least 1 J), so that the budget is
+   !> resolved relative to the energy in play
+   function energy_tolerance(model, controller, y0) result(tolerance)
+      type(net_model), intent(in) :: model
+      type(controller_type), intent(in) :: controller
+      real(dp), intent(in) :: y0(:)
+      real(dp) :: tolerance
+      type(energy_type) :: energy
+
+      if (controller%energy_atol > 0.0_dp) then
+         tolerance = controller%energy_atol
+         return
+      end if
+      energy = model%energies(0.0_dp, y0)
+      tolerance = controller%rtol*max(abs(energy%kinetic) + energy%elastic, 1.0_dp)
+   end function energy_tolerance
 
    !> integrate to t_target (<= t_end) and return the state there
    subroutine advance_to(self, t_target, y_out, error)
@@ -96,6 +114,8 @@ contains
             call ode%step(self%model, error)
             if (allocated(error)) return
             call locate_triggers(self)
+            ! stowed nodes leave the canister when pulled: the right-hand side changes
+            if (self%model%release_pulled(ode%y) > 0) call ode%restart()
          end do
          if (t_target >= ode%t) then
             y_out = ode%y

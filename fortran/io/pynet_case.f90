@@ -75,7 +75,7 @@ contains
       real(dp) :: trigger_axis(3, max_triggers), trigger_distance(max_triggers)
       ! &solver
       character(len=16) :: method
-      real(dp) :: rtol, atol, safety, fac_min, fac_max, beta, h_init, h_max
+      real(dp) :: rtol, atol, safety, fac_min, fac_max, beta, h_init, h_max, energy_atol
       integer :: max_steps
       ! &output
       real(dp) :: t_end, interval
@@ -85,7 +85,7 @@ contains
       namelist /mesh/ file
       namelist /tether/ density, modulus, damping_ratio, stress_coefficients
       namelist /launch/ trigger_node, trigger_axis, trigger_distance
-      namelist /solver/ method, rtol, atol, safety, fac_min, fac_max, beta, h_init, h_max, max_steps
+      namelist /solver/ method, rtol, atol, safety, fac_min, fac_max, beta, h_init, h_max, max_steps, energy_atol
       namelist /output/ file, t_end, interval, write_velocity, write_tension, overwrite
 
       type(material_type) :: material
@@ -118,6 +118,7 @@ contains
       h_init = defaults%h_init
       h_max = defaults%h_max
       max_steps = defaults%max_steps
+      energy_atol = defaults%energy_atol
       t_end = 1.0_dp
       interval = 0.01_dp
       write_velocity = .true.
@@ -194,6 +195,7 @@ contains
       case%controller%h_init = h_init
       case%controller%h_max = h_max
       case%controller%max_steps = max_steps
+      case%controller%energy_atol = energy_atol
 
       ! output
       case%output%file = trim(file)
@@ -382,7 +384,8 @@ contains
          text = text//group_start("solver")//key_string("method", case%method)//key_real("rtol", c%rtol) &
             & //key_real("atol", c%atol)//key_real("safety", c%safety)//key_real("fac_min", c%fac_min) &
             & //key_real("fac_max", c%fac_max)//key_real("beta", c%beta)//key_real("h_init", c%h_init) &
-            & //key_real("h_max", c%h_max)//key_int("max_steps", c%max_steps)//group_end()
+            & //key_real("h_max", c%h_max)//key_int("max_steps", c%max_steps) &
+            & //key_real("energy_atol", c%energy_atol)//group_end()
       end associate
       associate (o => case%output)
          text = text//group_start("output")//key_string("file", o%file)//key_real("t_end", o%t_end) &
@@ -407,7 +410,7 @@ contains
       case ("launch")
          keys = "trigger_node trigger_axis trigger_distance"
       case ("solver")
-         keys = "method rtol atol safety fac_min fac_max beta h_init h_max max_steps"
+         keys = "method rtol atol safety fac_min fac_max beta h_init h_max max_steps energy_atol"
       case default
          keys = "file t_end interval write_velocity write_tension overwrite"
       end select

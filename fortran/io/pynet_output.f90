@@ -136,7 +136,7 @@ contains
          static_id(2) = define("node_point_mass", nf90_double, [node_dim], "kg", "point mass on the node (bullet, cap)")
          static_id(3) = define("node_drag_area", nf90_double, [node_dim], "m2", "bluff-body drag area Cd*A of the node")
          static_id(4) = define("node_hold_group", nf90_int, [node_dim], "1", &
-            & "0 free; k > 0 held until trigger k fires; -1 held for the whole run")
+            & "0 free; k > 0 held until trigger k fires; -1 held for the whole run; -2 stowed until pulled")
          static_id(5) = define("node_release_velocity", nf90_double, [spatial_dim, node_dim], "m s-1", &
             & "velocity set on a held node when its trigger fires")
          static_id(6) = define("element_node", nf90_int, [end_dim, element_dim], "1", &
