@@ -155,9 +155,16 @@ def _group(obj, exclude=()) -> list[tuple[str, object]]:
 
 @dataclass
 class Case:
-    """Everything one run needs."""
+    """Everything one run needs.
+
+    ``Case(net, launch, scene=...)``: with a ``launch`` (pynet.one_step or
+    pynet.two_step), ``net`` is the flat design net and the case's ``mesh`` and
+    ``triggers`` are the launch's initial state of it (``design_net`` keeps the
+    flat net). Without, ``mesh`` is run as given.
+    """
 
     mesh: Mesh
+    launch: object | None = None
     scene: Scene | str = field(default_factory=Scene)
     material: Material = KEVLAR_49
     triggers: tuple[Trigger, ...] = ()
@@ -168,6 +175,11 @@ class Case:
         if isinstance(self.scene, str):
             self.scene = Scene(kind=self.scene)
         self.triggers = tuple(self.triggers)
+        self.design_net = self.mesh
+        if self.launch is not None:
+            if self.triggers:
+                raise InputError("case: give triggers or a launch, not both (the launch makes its own)")
+            self.mesh, self.triggers = self.launch.apply(self.mesh)
         if len(self.triggers) > MAX_TRIGGERS:
             raise InputError(f"launch: at most {MAX_TRIGGERS} triggers, got {len(self.triggers)}")
         for k, trigger in enumerate(self.triggers, start=1):
@@ -306,5 +318,8 @@ class Case:
         return _core.Session(namelist, path or Path(folder) / "session.nc", overwrite)
 
     def replace(self, **changes) -> "Case":
-        """A copy with some fields changed (dataclasses.replace)."""
+        """A copy with some fields changed; with a launch, applied again to the design net."""
+        if self.launch is not None:
+            changes.setdefault("mesh", self.design_net)
+            changes.setdefault("triggers", ())
         return replace(self, **changes)

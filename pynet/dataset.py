@@ -28,18 +28,20 @@ def open_dataset(path: str | os.PathLike, **kwargs) -> xr.Dataset:
 def energy_budget(dataset: xr.Dataset) -> xr.Dataset:
     """Energy terms and the budget's closure over time [J].
 
-    ``mechanical`` = kinetic + elastic + gravity; ``closure`` = mechanical +
-    dissipated by damping - work by air - its value at t = 0, which is zero
-    for an exact solution.
+    ``mechanical`` = kinetic + elastic + gravity; ``total`` = mechanical +
+    dissipated by damping - work by air - energy given by launch triggers;
+    ``closure`` = total - its value at t = 0, zero for an exact solution.
     """
     mechanical = dataset.energy_kinetic + dataset.energy_elastic + dataset.energy_gravity
     total = mechanical + dataset.energy_damping - dataset.energy_air
+    if "energy_input" in dataset:
+        total = total - dataset.energy_input
     closure = total - total.isel(time=0)
     out = xr.Dataset({"mechanical": mechanical, "total": total, "closure": closure})
     for name in out:
         out[name].attrs = {"units": "J"}
     out.mechanical.attrs["long_name"] = "kinetic + elastic + gravitational energy"
-    out.total.attrs["long_name"] = "mechanical energy + dissipated by damping - work by air"
+    out.total.attrs["long_name"] = "mechanical energy + dissipated by damping - work by air - launch input"
     out.closure.attrs["long_name"] = "change of the total since t = 0 (zero if the budget closes)"
     return out
 

@@ -39,6 +39,8 @@ module pynet_net_model
       real(dp) :: damping = 0.0_dp
       !> work done by air on the system since t = 0
       real(dp) :: air = 0.0_dp
+      !> kinetic energy given to nodes released by triggers since t = 0 (the launch's input)
+      real(dp) :: input = 0.0_dp
    end type energy_type
 
    !> the net, its point masses and its scene
@@ -65,6 +67,8 @@ module pynet_net_model
       integer, allocatable :: hold_group(:)
       !> stowed nodes not yet pulled out
       integer :: n_stowed = 0
+      !> kinetic energy given by fired triggers so far [J]
+      real(dp) :: released_energy = 0.0_dp
       !> velocity given to a node when its trigger fires [m/s], (3, n_node)
       real(dp), allocatable :: release_velocity(:, :)
       !> nodes with a bluff-body drag and their 1/2 rho_air Cd A [kg/m]
@@ -527,6 +531,7 @@ contains
       end do
       energy%damping = y(6*n + 1)
       energy%air = y(6*n + 2)
+      energy%input = self%released_energy
    end function energies
 
    !> event function of trigger k: distance travelled along the axis minus the
@@ -543,19 +548,29 @@ contains
          & - self%trigger(k)%distance
    end function trigger_value
 
-   !> release the nodes held by trigger k: their velocity is set (not added)
-   pure subroutine fire_trigger(self, k, y)
+   !> release the nodes held by trigger k: their velocity is set (not added);
+   !> the kinetic energy this gives (held nodes are at rest) is booked as input
+   !> (orbit: inertial, m (V.v + v^2/2), as for the kinetic energy)
+   pure subroutine fire_trigger(self, k, t, y)
       class(net_model), intent(inout) :: self
       integer, intent(in) :: k
+      !> time of the event [s]
+      real(dp), intent(in) :: t
       real(dp), intent(inout) :: y(:)
+      real(dp) :: reference(3), velocity_ref(3), v(3)
       integer :: i, n
 
       n = self%n_node
+      call self%reference_orbit(t, reference, velocity_ref)
+      if (self%scene /= scene_orbit) velocity_ref = 0.0_dp
       do i = 1, n
          if (self%hold_group(i) == k) then
             self%hold_group(i) = hold_free
             self%inverse_mass_free(i) = 1.0_dp/self%node_mass(i)
-            y(3*n + 3*i - 2:3*n + 3*i) = self%release_velocity(:, i)
+            v = self%release_velocity(:, i)
+            self%released_energy = self%released_energy + self%node_mass(i) &
+               & *(dot_product(velocity_ref, v) + 0.5_dp*dot_product(v, v))
+            y(3*n + 3*i - 2:3*n + 3*i) = v
          end if
       end do
    end subroutine fire_trigger

@@ -26,7 +26,7 @@ module pynet_output
       integer :: record = 0
       logical :: with_velocity = .true., with_tension = .true.
       integer, private :: time_id, position_id, velocity_id, tension_id
-      integer, private :: kinetic_id, elastic_id, gravity_id, damping_id, air_id
+      integer, private :: kinetic_id, elastic_id, gravity_id, damping_id, air_id, input_id
       integer, private :: accepted_id, rejected_id, rhs_id, trigger_time_id = -1
    contains
       procedure :: create
@@ -39,7 +39,7 @@ contains
 
    !> create the file, define the schema, write the static node and element data
    subroutine create(self, path, overwrite, model, mesh, scene_name, method, namelist_text, mesh_file, &
-         & with_velocity, with_tension, error)
+         & mesh_path, with_velocity, with_tension, error)
       class(output_file_type), intent(inout) :: self
       !> file to create
       character(len=*), intent(in) :: path
@@ -51,8 +51,8 @@ contains
       type(mesh_type), intent(in) :: mesh
       !> scene kind and integrator names
       character(len=*), intent(in) :: scene_name, method
-      !> the effective input namelist and the mesh file name
-      character(len=*), intent(in) :: namelist_text, mesh_file
+      !> the effective input namelist, the mesh file name (as given and as opened)
+      character(len=*), intent(in) :: namelist_text, mesh_file, mesh_path
       !> which optional variables to write
       logical, intent(in) :: with_velocity, with_tension
       !> the file cannot be created
@@ -96,6 +96,7 @@ contains
          call put_global("input_namelist", namelist_text)
          call put_global("node_index_base", "0")
          call put_global("status", "running")
+         call copy_mesh_attributes()
 
          self%time_id = define("time", nf90_double, [time_dim], "s", "time since the start of the launch")
          call check(nf90_put_att(ncid, self%time_id, "standard_name", "time"))
@@ -124,6 +125,8 @@ contains
             & "energy dissipated by tether damping since t = 0")
          self%air_id = define("energy_air", nf90_double, [time_dim], "J", &
             & "work done by air on the system since t = 0 (negative when air takes energy)")
+         self%input_id = define("energy_input", nf90_double, [time_dim], "J", &
+            & "kinetic energy given by launch triggers since t = 0 (bullets fired)")
          self%accepted_id = define("steps_accepted", nf90_int, [time_dim], "1", &
             & "integrator steps accepted since t = 0")
          self%rejected_id = define("steps_rejected", nf90_int, [time_dim], "1", &
@@ -179,6 +182,25 @@ contains
       end associate
 
    contains
+
+      !> the mesh file's own global attributes (net construction, launch
+      !> parameters) travel into the trajectory file, except the generic ones
+      subroutine copy_mesh_attributes()
+         integer :: mesh_id, n_attributes, k, status
+         character(len=nf90_max_name) :: name
+
+         if (nf90_open(mesh_path, nf90_nowrite, mesh_id) /= nf90_noerr) return
+         status = nf90_inquire(mesh_id, nAttributes=n_attributes)
+         do k = 1, n_attributes
+            status = nf90_inq_attname(mesh_id, nf90_global, k, name)
+            select case (trim(name))
+            case ("Conventions", "title", "node_index_base", "source", "history", "references")
+               cycle
+            end select
+            status = nf90_copy_att(mesh_id, nf90_global, trim(name), self%ncid, nf90_global)
+         end do
+         status = nf90_close(mesh_id)
+      end subroutine copy_mesh_attributes
 
       integer function define(name, xtype, dims, units, long_name) result(id)
          character(len=*), intent(in) :: name, units, long_name
@@ -236,6 +258,7 @@ contains
          call check(nf90_put_var(ncid, self%gravity_id, energy%gravity, start=[r]))
          call check(nf90_put_var(ncid, self%damping_id, energy%damping, start=[r]))
          call check(nf90_put_var(ncid, self%air_id, energy%air, start=[r]))
+         call check(nf90_put_var(ncid, self%input_id, energy%input, start=[r]))
          call check(nf90_put_var(ncid, self%accepted_id, stats%n_accepted, start=[r]))
          call check(nf90_put_var(ncid, self%rejected_id, stats%n_rejected, start=[r]))
          call check(nf90_put_var(ncid, self%rhs_id, stats%n_rhs, start=[r]))

@@ -68,7 +68,7 @@ contains
             & session%n_records = session%n_records + 1
          call session%output%create(c%output%file, overwrite .or. c%output%overwrite, &
             & session%simulation%model, c%mesh, scene_name(c%scene%kind), c%method, case_namelist_text(c), &
-            & c%mesh_file, c%output%write_velocity, c%output%write_tension, error)
+            & c%mesh_file, c%mesh_path, c%output%write_velocity, c%output%write_tension, error)
          if (allocated(error)) return
       end associate
       call write_current(session, 0.0_dp, error)
