@@ -148,7 +148,7 @@ def stretched_state(mesh, rng) -> np.ndarray:
     position = centre + (1.0 + STRETCH) * (mesh.position - centre)
     position[:, 2] += rng.normal(0.0, Z_SIGMA, mesh.n_node)
     velocity = rng.normal(0.0, SPEED_SIGMA, (mesh.n_node, 3))
-    return np.concatenate([position.ravel(), velocity.ravel(), [0.0, 0.0]])
+    return np.concatenate([position.ravel(), velocity.ravel(), [0.0, 0.0, 0.0]])
 
 
 def reference_model(pynet, mesh, scene, material):
@@ -250,7 +250,7 @@ def bench_rhs(pynet, mode: dict, workdir: Path, rng) -> dict:
         case = pynet.Case(mesh=mesh, scene=scene, output=pynet.Output(t_end=0.01, interval=0.01))
         session = case.session(workdir / f"rhs_{kind}")
         if session.state_size() != y.size:
-            raise SystemExit(f"bench_core: state size {session.state_size()} != 6n+2 = {y.size}")
+            raise SystemExit(f"bench_core: state size {session.state_size()} != 6n+3 = {y.size}")
         model = reference_model(pynet, mesh, scene, case.material)
         fortran_out = session.rhs(RHS_TIME, y)
         numpy_out = ref.rhs(model, RHS_TIME, state)

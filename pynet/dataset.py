@@ -29,13 +29,16 @@ def energy_budget(dataset: xr.Dataset) -> xr.Dataset:
     """Energy terms and the budget's closure over time [J].
 
     ``mechanical`` = kinetic + elastic + gravity; ``total`` = mechanical +
-    dissipated by damping - work by air - energy given by launch triggers;
+    dissipated by damping - work by air - energy given by launch triggers -
+    work by the orbit frame's tidal field;
     ``closure`` = total - its value at t = 0, zero for an exact solution.
     """
     mechanical = dataset.energy_kinetic + dataset.energy_elastic + dataset.energy_gravity
     total = mechanical + dataset.energy_damping - dataset.energy_air
     if "energy_input" in dataset:
         total = total - dataset.energy_input
+    if "energy_frame" in dataset:
+        total = total - dataset.energy_frame
     closure = total - total.isel(time=0)
     out = xr.Dataset({"mechanical": mechanical, "total": total, "closure": closure})
     for name in out:

@@ -599,31 +599,66 @@ def powers(model: ReferenceModel, t: float, positions: np.ndarray,
     return damping_power, air_power
 
 
+def tidal_potential(mu: float, reference_position: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Tidal potential per unit mass [m^2/s^2] of the non-rotating frame at
+    the reference point: ``mu (1/|R| - 1/|r|) - mu R.rho/|R|^3``.
+
+    With ``q = (|r|^2 - |R|^2)/|R|^2`` and ``p = |rho|^2/|R|^2`` it is
+    ``(mu/|R|) (f(q) + p/2)``, ``f(q) = 1 - (1+q)^(-1/2) - q/2``: for small q
+    by its binomial series (the direct form cancels to first order), else
+    directly. (The Fortran core uses a different closed form.)
+    """
+    offsets = np.atleast_2d(np.asarray(offsets, dtype=float))
+    q, _, radius = _orbit_geometry(reference_position, offsets)
+    p = _rowdot(offsets, offsets) / radius**2
+    small = np.abs(q) < 0.1
+    # 1 - (1+q)^(-1/2) - q/2 = -sum_{k>=2} binom(-1/2, k) q^k; 24 terms: 0.1^25 << eps q^2
+    coefficient, series = 1.0, np.zeros_like(q)
+    for k in range(1, 25):
+        coefficient *= (-0.5 - (k - 1)) / k
+        if k >= 2:
+            series -= coefficient * q**k
+    direct = 1.0 - 1.0 / np.sqrt(1.0 + q) - 0.5 * q
+    f = np.where(small, series, direct)
+    return mu / radius * (f + 0.5 * p)
+
+
+def frame_power(model: ReferenceModel, t: float, positions: np.ndarray) -> float:
+    """Power of the orbit frame's tidal field on the system [W]: the partial
+    time derivative of the tidal potential at fixed positions,
+    ``sum m (-(g(r) - g(R)).V - mu (V.rho)/|R|^3)``; 0 off orbit."""
+    if model.scene != "orbit":
+        return 0.0
+    positions = np.asarray(positions, dtype=float)
+    reference_position, reference_velocity = reference_orbit(model, t)
+    relative = orbit_relative_gravity(model.mu, reference_position, positions)
+    radius = np.linalg.norm(reference_position)
+    return float(np.sum(model.node_mass * (-(relative @ reference_velocity)
+                                           - model.mu * (positions @ reference_velocity) / radius**3)))
+
+
 def energies(model: ReferenceModel, t: float, positions: np.ndarray,
              velocities: np.ndarray) -> dict:
     """Kinetic, elastic and gravitational energy of the system [J].
 
-    - ``kinetic``: ``1/2 sum m v^2``; in the orbit scene the inertial kinetic
-      energy minus the reference point's, ``sum m (V_ref.v + 1/2 v^2)``.
+    - ``kinetic``: ``1/2 sum m v^2`` (in the orbit scene: relative to the frame).
     - ``elastic``: ``sum over taut elements of l0 A (c1 e^2/2 + c2 e^3/3 +
       c3 e^4/4 + c4 e^5/5)``, the integral of the stress law.
-    - ``gravity``: ground ``-sum m g.r``; orbit ``sum m mu (1/|R| - 1/|r|)``,
-      the potential relative to the reference point's, without
-      cancellation; vacuum 0.
+    - ``gravity``: ground ``-sum m g.r``; orbit the tidal potential of the
+      non-rotating frame, ``sum m (mu (1/|R| - 1/|r|) + g(R).rho)`` with
+      ``g(R) = -mu R/|R|^3``, so that ``-grad`` of it is the relative gravity;
+      written here the direct way (its two first-order parts cancel, leaving
+      ~1e-9 of them in roundoff); vacuum 0.
 
-    In the orbit scene the sum is the inertial energy minus the reference
-    point's (a constant), so it is what damping and air change.
+    In the orbit scene the tidal field turns with the frame, so kinetic +
+    gravity changes by the work of :func:`frame_power`.
     """
     positions, velocities = _as_state(model, positions, velocities)
     mass = model.node_mass
     elements = _elements(model, positions, velocities)
 
     speed_squared = _rowdot(velocities, velocities)
-    if model.scene == "orbit":
-        reference_position, reference_velocity = reference_orbit(model, t)
-        kinetic = float(np.sum(mass * (velocities @ reference_velocity + 0.5 * speed_squared)))
-    else:
-        kinetic = float(0.5 * np.sum(mass * speed_squared))
+    kinetic = float(0.5 * np.sum(mass * speed_squared))
 
     c1, c2, c3, c4 = model._c
     e = elements.strain
@@ -634,9 +669,8 @@ def energies(model: ReferenceModel, t: float, positions: np.ndarray,
     if model.scene == "ground":
         gravity = float(-np.sum(mass * (positions @ model.gravity)))
     elif model.scene == "orbit":
-        # 1/|R| - 1/|r| = (|r| - |R|)/(|R||r|) and |r| - |R| = |R|^2 q/(|r| + |R|).
-        q, distance, radius = _orbit_geometry(reference_position, positions)
-        gravity = float(np.sum(mass * model.mu * radius * q / (distance * (distance + radius))))
+        reference_position, _ = reference_orbit(model, t)
+        gravity = float(np.sum(mass * tidal_potential(model.mu, reference_position, positions)))
     else:
         gravity = 0.0
     return {"kinetic": kinetic, "elastic": elastic, "gravity": gravity}

@@ -190,8 +190,8 @@ def test_floats_from_the_extension_are_float64(tmp_path):
     mesh = case.mesh
     with case.session(tmp_path) as session:
         n_state = session.state_size()
-        assert n_state == 6 * mesh.n_node + 2
-        y = np.concatenate([mesh.position.ravel(), mesh.velocity.ravel(), [0.0, 0.0]])
+        assert n_state == 6 * mesh.n_node + 3
+        y = np.concatenate([mesh.position.ravel(), mesh.velocity.ravel(), [0.0, 0.0, 0.0]])
         for given in (y, y.astype(np.float32), list(y)):
             dydt = session.rhs(0.0, given)
             assert isinstance(dydt, np.ndarray) and dydt.dtype == np.float64

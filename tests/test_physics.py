@@ -329,16 +329,16 @@ def test_fortran_rhs_matches_the_numpy_reference(name, tmp_path):
     worst = {"acceleration": 0.0, "damping": 0.0, "air": 0.0}
     clamped = taut = slack = 0
     with case.session(tmp_path) as session:
-        assert session.state_size() == 6 * n + 2
+        assert session.state_size() == 6 * n + 3
         for trial in range(20):
             t = rng.uniform(0, 6000.0) if scene.kind == "orbit" else rng.uniform(0, 10)
             # small moves (1e-9 to 1e-3 m) keep some of the barely taut elements barely taut
             r = mesh.position + rng.normal(size=(n, 3)) * 10.0 ** rng.uniform(-9, -3) * (trial > 0)
             v = rng.normal(scale=3.0, size=(n, 3)) * 10.0 ** rng.uniform(-1, 1)
             v[~free] = 0.0  # held nodes carry zero velocity in every state the core produces
-            y = np.concatenate((r.ravel(), v.ravel(), rng.normal(size=2)))
+            y = np.concatenate((r.ravel(), v.ravel(), rng.normal(size=3)))
             dydt = session.rhs(t, y)
-            assert dydt.shape == (6 * n + 2,)
+            assert dydt.shape == (6 * n + 3,)
             np.testing.assert_array_equal(dydt[:3 * n], v.ravel())
             a_ref = ref.accelerations(model, t, r, v)
             damping_ref, air_ref = ref.powers(model, t, r, v)
@@ -388,6 +388,14 @@ def test_fortran_rhs_matches_the_numpy_reference(name, tmp_path):
                 worst["air"] = max(worst["air"], abs(dydt[6 * n + 1] - air_ref) / air_scale)
             else:
                 assert dydt[6 * n + 1] == 0.0 and air_ref == 0.0
+            # the orbit frame's power: terms of m |g(r) - g(R)| |V| and m mu |V| |rho|/R^3
+            frame_ref = ref.frame_power(model, t, r)
+            if scene.kind == "orbit":
+                frame_scale = np.sum(model.node_mass * 2 * scene.mu * np.linalg.norm(r, axis=1)
+                                     * model.orbit_radius * model.mean_motion / model.orbit_radius**3)
+                worst["frame"] = max(worst.get("frame", 0.0), abs(dydt[6 * n + 2] - frame_ref) / frame_scale)
+            else:
+                assert dydt[6 * n + 2] == 0.0 and frame_ref == 0.0
             clamped += np.count_nonzero(el.taut & (el.tension == 0))
             taut += np.count_nonzero(el.tension > 0)
             slack += np.count_nonzero(~el.taut)
@@ -403,6 +411,7 @@ def test_fortran_rhs_matches_the_numpy_reference(name, tmp_path):
     assert worst["acceleration"] < 1e-12, worst
     assert worst["damping"] < 1e-12, worst
     assert worst["air"] < 1e-12, worst
+    assert worst.get("frame", 0.0) < 1e-12, worst
 
 
 # ---------------------------------------------------------------------------
@@ -433,15 +442,23 @@ def test_point_mass_on_a_circular_orbit_keeps_its_radius_and_energy():
     assert np.abs(np.linalg.norm(inertial, axis=1) - R1).max() < 1e-6
     assert np.abs(inertial - exact).max() < 1e-6
     assert np.abs(rho[-1] - (exact[-1] - reference[-1])).max() < 1e-6
-    # energy_kinetic + energy_gravity is the inertial energy minus the
-    # reference point's: m (mu/(2 R0) - mu/(2 R1)) for this orbit
-    energy = (ds.energy_kinetic + ds.energy_gravity).values
-    expected = m * (mu / (2 * R0) - mu / (2 * R1))
-    # at t = 0 it is a sum of terms of ~m V v ~ 1.6e5 J: ~1e-11 J of roundoff on 8.4e3 J
-    assert energy[0] == pytest.approx(expected, rel=1e-10)
-    # a velocity error dv changes it by m |V + v| dv = 1.5e4 kg m/s x dv; dv of
-    # a few rtol x |v| (|v| <= 12 m/s) is ~1e-9 relative (measured 1e-10)
-    assert np.abs(energy - expected).max() / expected < 1e-8
+    # energies are relative to the non-rotating frame: kinetic 1/2 m v^2 and
+    # the tidal potential U = mu (1/R0 - 1/|r|) - mu R.rho/R0^3; the tidal
+    # field turns with the frame, so kinetic + gravity - energy_frame is the
+    # invariant. At t = 0, exactly (50 digits):
+    import mpmath
+    mpmath.mp.dps = 50
+    v0 = mpmath.sqrt(mpmath.mpf(mu) / R1) - R0 * mpmath.sqrt(mpmath.mpf(mu) / R0**3)
+    expected = float(m * (v0**2 / 2 + mu * (1 / mpmath.mpf(R0) - 1 / mpmath.mpf(R1)) - mu * dR / mpmath.mpf(R0)**2))
+    energy = (ds.energy_kinetic + ds.energy_gravity - ds.energy_frame).values
+    # the potential is second order in rho (a few J here) and computed without
+    # cancellation: 1e-12 relative is ~1e3 ulp of slack
+    assert float(ds.energy_kinetic[0] + ds.energy_gravity[0]) == pytest.approx(expected, rel=1e-12)
+    # kinetic + gravity itself changes by O(1) (the frame's work); the
+    # invariant holds to the integration error: rtol 1e-11 over ~1e3 steps
+    swing = float(np.ptp((ds.energy_kinetic + ds.energy_gravity).values))
+    assert swing > 1e-3 * abs(expected)  # the frame term matters: the test can fail
+    assert np.abs(energy - expected).max() / abs(expected) < 1e-8
 
 
 # ---------------------------------------------------------------------------

@@ -253,8 +253,10 @@ def _mp_relative_gravity(mp, mu, big_r, rho):
     r = [a + mp.mpf(float(b)) for a, b in zip(big_r, rho)]
     norm_r = mp.sqrt(sum(x * x for x in r))
     norm_big = mp.sqrt(sum(x * x for x in big_r))
+    # the tidal potential of the non-rotating frame: mu (1/R - 1/|r|) - mu R.rho/R^3
+    dot = sum(b * mp.mpf(float(x)) for b, x in zip(big_r, rho))
     return [float(-mu * x / norm_r**3 + mu * y / norm_big**3) for x, y in zip(r, big_r)], \
-        float(mu * (1 / norm_big - 1 / norm_r))
+        float(mu * (1 / norm_big - 1 / norm_r) - mu * dot / norm_big**3)
 
 
 def _isolated_bullets(n, scene):
@@ -330,7 +332,7 @@ def test_reference_orbit_is_circular_and_starts_on_x():
 
 @pytest.mark.parametrize("scene", ["vacuum", "ground", "orbit"])
 def test_energy_rate_equals_power_budget(scene):
-    """d/dt (kinetic + elastic + gravity) = air_power - damping_power.
+    """d/dt (kinetic + elastic + gravity) = air_power - damping_power + frame_power.
 
     The time derivative is a central difference along the flow,
     E(t + h, y + h f) - E(t - h, y - h f), so it also checks that
@@ -357,12 +359,14 @@ def test_energy_rate_equals_power_budget(scene):
     h = 1e-6
     rate = (total(t + h, y + h * f) - total(t - h, y - h * f)) / (2 * h)
     damping, air = ref.powers(model, t, r, v)
+    frame = ref.frame_power(model, t, r)
     assert damping > 0
     assert (air != 0) == (scene == "ground")
+    assert (frame != 0) == (scene == "orbit")
     # Scale: the elastic power sum |T ldot| moved around inside the budget.
     e = ref._elements(model, r, v)
     scale = np.sum(np.abs(e.tension * e.strain_rate)) + abs(air)
-    assert abs(rate - (air - damping)) < 1e-6 * scale, (rate, air - damping, scale)
+    assert abs(rate - (air - damping + frame)) < 1e-6 * scale, (rate, air - damping + frame, scale)
 
 
 def test_rhs_layout_and_held_nodes():

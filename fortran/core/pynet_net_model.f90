@@ -1,8 +1,9 @@
 !> The lumped-parameter net (paper §3, SPEC §2) as an ODE system.
 !>
-!> State layout, length 6 n + 2: positions (3, n) [m], velocities (3, n) [m/s],
-!> then two quadratures, the energy dissipated by damping [J] and the work done
-!> by air on the system [J], which close the energy budget.
+!> State layout, length 6 n + 3: positions (3, n) [m], velocities (3, n) [m/s],
+!> then three quadratures that close the energy budget: the energy dissipated
+!> by damping [J], the work done by air on the system [J], and the work done
+!> by the orbit frame's time-varying tidal field [J] (zero off orbit).
 !>
 !> Which force terms exist is decided once, when the model is built; the hot
 !> loops carry no branch on the scene.
@@ -29,11 +30,11 @@ module pynet_net_model
 
    !> energies of one state [J]
    type :: energy_type
-      !> kinetic (orbit: inertial, minus that of the reference orbit)
+      !> kinetic, relative to the frame
       real(dp) :: kinetic = 0.0_dp
       !> elastic, stored in taut elements
       real(dp) :: elastic = 0.0_dp
-      !> gravitational potential (ground: -m g.r; orbit: relative to the reference radius)
+      !> gravitational potential (ground: -m g.r; orbit: the tidal potential of the frame)
       real(dp) :: gravity = 0.0_dp
       !> dissipated by damping since t = 0
       real(dp) :: damping = 0.0_dp
@@ -41,6 +42,8 @@ module pynet_net_model
       real(dp) :: air = 0.0_dp
       !> kinetic energy given to nodes released by triggers since t = 0 (the launch's input)
       real(dp) :: input = 0.0_dp
+      !> work done by the time dependence of the orbit frame's tidal field since t = 0
+      real(dp) :: frame = 0.0_dp
    end type energy_type
 
    !> the net, its point masses and its scene
@@ -184,7 +187,7 @@ contains
    pure integer function n_state(self)
       class(net_model), intent(in) :: self
 
-      n_state = 6*self%n_node + 2
+      n_state = 6*self%n_node + 3
    end function n_state
 
    !> state vector from initial positions and velocities; quadratures start at 0
@@ -212,24 +215,24 @@ contains
 
       n = self%n_node
       call net_derivative(self, t, n, y(1:3*n), y(3*n + 1:6*n), dydt(1:3*n), dydt(3*n + 1:6*n), &
-         & dydt(6*n + 1), dydt(6*n + 2))
+         & dydt(6*n + 1), dydt(6*n + 2), dydt(6*n + 3))
    end subroutine net_rhs
 
    !> forces on every node, then accelerations; held nodes get zero
    subroutine net_derivative(self, t, n, position, velocity, dposition, acceleration, &
-         & damping_power, air_power)
+         & damping_power, air_power, frame_power)
       type(net_model), intent(in) :: self
       real(dp), intent(in) :: t
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
       real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
-      !> power dissipated by damping and power of air on the system [W]
-      real(dp), intent(out) :: damping_power, air_power
+      !> power dissipated by damping, of air on the system, of the frame's field [W]
+      real(dp), intent(out) :: damping_power, air_power, frame_power
       integer :: i
 
       ! held nodes carry zero velocity in the state, so dx/dt = v holds for all
       dposition = velocity
-      call body_forces(self, t, n, position, acceleration)
+      call body_forces(self, t, n, position, acceleration, frame_power)
       call tether_forces(self, n, position, velocity, acceleration, damping_power)
       air_power = 0.0_dp
       if (self%has_air) then
@@ -241,16 +244,20 @@ contains
       end do
    end subroutine net_derivative
 
-   !> gravity on every node's whole mass (the sum of half element weights, eq. 1)
-   pure subroutine body_forces(self, t, n, position, force)
+   !> gravity on every node's whole mass (the sum of half element weights, eq. 1),
+   !> and in orbit the power of the tidal field's time dependence: at fixed rho,
+   !> dU/dt = m (-(g(r) - g(R)).V - mu (V.rho)/R^3) (first orders cancel)
+   pure subroutine body_forces(self, t, n, position, force, frame_power)
       type(net_model), intent(in) :: self
       real(dp), intent(in) :: t
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n)
       real(dp), intent(out) :: force(3, n)
-      real(dp) :: reference(3), velocity_ref(3)
+      real(dp), intent(out) :: frame_power
+      real(dp) :: reference(3), velocity_ref(3), tidal(3), r3
       integer :: i
 
+      frame_power = 0.0_dp
       select case (self%scene)
       case (scene_ground)
          do i = 1, n
@@ -258,8 +265,12 @@ contains
          end do
       case (scene_orbit)
          call self%reference_orbit(t, reference, velocity_ref)
+         r3 = self%orbit_radius**3
          do i = 1, n
-            force(:, i) = self%node_mass(i)*tidal_acceleration(self%mu, reference, position(:, i))
+            tidal = tidal_acceleration(self%mu, reference, position(:, i))
+            force(:, i) = self%node_mass(i)*tidal
+            frame_power = frame_power - self%node_mass(i)*(dot_product(tidal, velocity_ref) &
+               & + self%mu*dot_product(velocity_ref, position(:, i))/r3)
          end do
       case default
          force = 0.0_dp
@@ -280,6 +291,23 @@ contains
       r_norm = ratio*sqrt(dot_product(reference, reference))
       acceleration = -mu/(r_norm*r_norm*r_norm)*(relative - f*reference)
    end function tidal_acceleration
+
+   !> tidal potential per unit mass of the non-rotating frame riding the
+   !> reference point: U = mu (1/R - 1/|r|) + g(R).rho, so that -grad U =
+   !> g(r) - g(R) [m^2/s^2]. Both parts are first order in rho and cancel; the
+   !> form below keeps only second-order terms: with q = rho.(2R + rho)/R^2,
+   !> s = sqrt(1 + q), p = rho^2/R^2: U = (mu/R) (p/2 - q^2 (s + 2) / (2 s (1 + s)^2))
+   pure function tidal_potential(mu, reference, relative) result(potential)
+      real(dp), intent(in) :: mu, reference(3), relative(3)
+      real(dp) :: potential
+      real(dp) :: radius2, q, p, s
+
+      radius2 = dot_product(reference, reference)
+      q = dot_product(relative, 2.0_dp*reference + relative)/radius2
+      p = dot_product(relative, relative)/radius2
+      s = sqrt(1.0_dp + q)
+      potential = mu/sqrt(radius2)*(0.5_dp*p - q*q*(s + 2.0_dp)/(2.0_dp*s*(1.0_dp + s)**2))
+   end function tidal_potential
 
    !> position and velocity of the reference point on its circular orbit [m, m/s];
    !> non-rotating frame, x radial at t = 0, y along-track, z orbit normal
@@ -492,7 +520,7 @@ contains
       real(dp), intent(in) :: t
       real(dp), intent(in) :: y(:)
       type(energy_type) :: energy
-      real(dp) :: r(3), v(3), axis(3), strain, reference(3), velocity_ref(3), q, radius
+      real(dp) :: r(3), v(3), axis(3), strain, reference(3), velocity_ref(3)
       integer :: i, e, n, a, b
       real(dp) :: c(4)
 
@@ -503,14 +531,8 @@ contains
          v = y(3*n + 3*i - 2:3*n + 3*i)
          select case (self%scene)
          case (scene_orbit)
-            ! inertial kinetic energy minus the reference point's: m (V.v + v^2/2)
-            energy%kinetic = energy%kinetic + self%node_mass(i)*(dot_product(velocity_ref, v) &
-               & + 0.5_dp*dot_product(v, v))
-            ! m mu (1/R - 1/|r|) with |r| - R = R q/(1 + sqrt(1 + q)), free of cancellation
-            q = dot_product(r, 2.0_dp*reference + r)/self%orbit_radius**2
-            radius = self%orbit_radius*sqrt(1.0_dp + q)
-            energy%gravity = energy%gravity + self%node_mass(i)*self%mu &
-               & *(q/(1.0_dp + sqrt(1.0_dp + q)))/radius
+            energy%kinetic = energy%kinetic + 0.5_dp*self%node_mass(i)*dot_product(v, v)
+            energy%gravity = energy%gravity + self%node_mass(i)*tidal_potential(self%mu, reference, r)
          case (scene_ground)
             energy%kinetic = energy%kinetic + 0.5_dp*self%node_mass(i)*dot_product(v, v)
             energy%gravity = energy%gravity - self%node_mass(i)*dot_product(self%gravity, r)
@@ -532,6 +554,7 @@ contains
       energy%damping = y(6*n + 1)
       energy%air = y(6*n + 2)
       energy%input = self%released_energy
+      energy%frame = y(6*n + 3)
    end function energies
 
    !> event function of trigger k: distance travelled along the axis minus the
@@ -550,26 +573,20 @@ contains
 
    !> release the nodes held by trigger k: their velocity is set (not added);
    !> the kinetic energy this gives (held nodes are at rest) is booked as input
-   !> (orbit: inertial, m (V.v + v^2/2), as for the kinetic energy)
-   pure subroutine fire_trigger(self, k, t, y)
+   pure subroutine fire_trigger(self, k, y)
       class(net_model), intent(inout) :: self
       integer, intent(in) :: k
-      !> time of the event [s]
-      real(dp), intent(in) :: t
       real(dp), intent(inout) :: y(:)
-      real(dp) :: reference(3), velocity_ref(3), v(3)
+      real(dp) :: v(3)
       integer :: i, n
 
       n = self%n_node
-      call self%reference_orbit(t, reference, velocity_ref)
-      if (self%scene /= scene_orbit) velocity_ref = 0.0_dp
       do i = 1, n
          if (self%hold_group(i) == k) then
             self%hold_group(i) = hold_free
             self%inverse_mass_free(i) = 1.0_dp/self%node_mass(i)
             v = self%release_velocity(:, i)
-            self%released_energy = self%released_energy + self%node_mass(i) &
-               & *(dot_product(velocity_ref, v) + 0.5_dp*dot_product(v, v))
+            self%released_energy = self%released_energy + 0.5_dp*self%node_mass(i)*dot_product(v, v)
             y(3*n + 3*i - 2:3*n + 3*i) = v
          end if
       end do

@@ -100,7 +100,7 @@ contains
       associate (ode => self%integrator)
          do while (ode%t < t_target)
             if (self%pending > 0) then
-               call self%model%fire_trigger(self%pending, ode%t, ode%y)
+               call self%model%fire_trigger(self%pending, ode%y)
                call ode%restart()
                self%pending = 0
             end if

@@ -26,7 +26,7 @@ module pynet_output
       integer :: record = 0
       logical :: with_velocity = .true., with_tension = .true.
       integer, private :: time_id, position_id, velocity_id, tension_id
-      integer, private :: kinetic_id, elastic_id, gravity_id, damping_id, air_id, input_id
+      integer, private :: kinetic_id, elastic_id, gravity_id, damping_id, air_id, input_id, frame_id
       integer, private :: accepted_id, rejected_id, rhs_id, trigger_time_id = -1
    contains
       procedure :: create
@@ -116,17 +116,19 @@ contains
                & [model%n_element, 1]))
          end if
          self%kinetic_id = define("energy_kinetic", nf90_double, [time_dim], "J", &
-            & "kinetic energy (orbit: inertial, minus the reference orbit's)")
+            & "kinetic energy relative to the frame")
          self%elastic_id = define("energy_elastic", nf90_double, [time_dim], "J", &
             & "elastic energy stored in taut elements")
          self%gravity_id = define("energy_gravity", nf90_double, [time_dim], "J", &
-            & "gravitational potential energy (ground: -m g.r; orbit: relative to the reference radius)")
+            & "gravitational potential energy (ground: -m g.r; orbit: tidal potential of the frame)")
          self%damping_id = define("energy_damping", nf90_double, [time_dim], "J", &
             & "energy dissipated by tether damping since t = 0")
          self%air_id = define("energy_air", nf90_double, [time_dim], "J", &
             & "work done by air on the system since t = 0 (negative when air takes energy)")
          self%input_id = define("energy_input", nf90_double, [time_dim], "J", &
             & "kinetic energy given by launch triggers since t = 0 (bullets fired)")
+         self%frame_id = define("energy_frame", nf90_double, [time_dim], "J", &
+            & "work done by the orbit frame's time-varying tidal field since t = 0 (0 off orbit)")
          self%accepted_id = define("steps_accepted", nf90_int, [time_dim], "1", &
             & "integrator steps accepted since t = 0")
          self%rejected_id = define("steps_rejected", nf90_int, [time_dim], "1", &
@@ -245,7 +247,7 @@ contains
       type(error_type), allocatable, intent(out) :: error
       integer :: n, r
 
-      n = (size(y) - 2)/6
+      n = (size(y) - 3)/6
       r = self%record + 1
       associate (ncid => self%ncid)
          call check(nf90_put_var(ncid, self%position_id, y(1:3*n), start=[1, 1, r], count=[3, n, 1]))
@@ -259,6 +261,7 @@ contains
          call check(nf90_put_var(ncid, self%damping_id, energy%damping, start=[r]))
          call check(nf90_put_var(ncid, self%air_id, energy%air, start=[r]))
          call check(nf90_put_var(ncid, self%input_id, energy%input, start=[r]))
+         call check(nf90_put_var(ncid, self%frame_id, energy%frame, start=[r]))
          call check(nf90_put_var(ncid, self%accepted_id, stats%n_accepted, start=[r]))
          call check(nf90_put_var(ncid, self%rejected_id, stats%n_rejected, start=[r]))
          call check(nf90_put_var(ncid, self%rhs_id, stats%n_rhs, start=[r]))
