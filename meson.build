@@ -13,7 +13,7 @@ fc = meson.get_compiler('fortran')
 netcdf_fortran = dependency('netcdf-fortran')
 netcdf_moddir = netcdf_fortran.get_variable(pkgconfig : 'fmoddir', default_value : '')
 
-fortran_args = fc.get_supported_arguments('-fno-range-check', '-Wno-compare-reals', '-fno-trapping-math')
+fortran_args = fc.get_supported_arguments('-fno-range-check', '-Wno-compare-reals', '-fno-trapping-math', '-ffp-contract=off')
 if netcdf_moddir != ''
   fortran_args += '-I' + netcdf_moddir
 endif

@@ -41,7 +41,7 @@ def save(fig, path, dpi):
     fig.savefig(buffer, dpi=dpi, format="png")
     plt.close(fig)
     buffer.seek(0)
-    image = Image.open(buffer).convert("RGB").quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+    image = Image.open(buffer).convert("RGB").quantize(colors=128, method=Image.Quantize.MEDIANCUT)
     image.save(path, optimize=True)
     return path
 
@@ -94,7 +94,7 @@ def fine_net_figure(corners):
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-    whole.legend(loc="lower left", fontsize=7, framealpha=0.9)
+    whole.legend(loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2, fontsize=7)
     fig.suptitle(f"Rhombic {NAMES[corners]} net, D_d = {DIAMETER:g} m, grid {GRID:g} m, {MASS:g} kg "
                  f"({net.attributes['construction']})", fontsize=9)
     fig.tight_layout()
@@ -120,10 +120,10 @@ def coarse_nets_figure():
         ax.set_aspect("equal")
         ax.set_xticks([-28, 0, 28])
         ax.set_yticks([-28, 0, 28])
-    axes[0].legend(loc="lower left", fontsize=7)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=8)
     fig.suptitle(f"Rhombic nets, D_d = {DIAMETER:g} m, grid {COARSE_GRID:g} m (coarse, to show the cells; "
                  "orange: border elements of the sector construction)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     path = FIGURES / "nets_coarse_4m.png"
     save(fig, path, dpi=110)
     return path
@@ -139,34 +139,38 @@ def stowed_figure():
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     ax.add_collection3d(Line3DCollection(folded[net.element_nodes], colors="#1f3b73", linewidths=0.25))
     phi = np.linspace(0, 2 * math.pi, 73)
-    for z in (0.0, -d):
+    # the airdrop axis a = -z points out of the mouth (z = 0): the canister is behind it, 0 <= z <= d
+    for z in (0.0, d):
         ax.plot(r * np.cos(phi), r * np.sin(phi), z + 0 * phi, color="#7f8c8d", lw=1.0)
     for p in phi[::9]:
-        ax.plot([r * math.cos(p)] * 2, [r * math.sin(p)] * 2, [0.0, -d], color="#7f8c8d", lw=0.6)
+        ax.plot([r * math.cos(p)] * 2, [r * math.sin(p)] * 2, [0.0, d], color="#7f8c8d", lw=0.6)
     corner = folded[net.attributes["corner_nodes"]]
     ax.scatter(corner[:, 0], corner[:, 1], corner[:, 2], color="#c0392b", s=18, depthshade=False)
     ax.scatter([0], [0], [0], color="#8e44ad", marker="s", s=22, depthshade=False)
     ax.set_xlim(-r, r)
     ax.set_ylim(-r, r)
-    ax.set_zlim(-d, 0.02)
+    ax.set_zlim(-0.02, d)
     ax.set_box_aspect((2 * r, 2 * r, d + 0.02))
+    ax.set_xticks([-r, 0, r])
+    ax.set_yticks([-r, 0, r])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.view_init(elev=22, azim=-60)
-    ax.set_title("3-D view (mouth at z = 0, axis -z)", fontsize=9)
+    ax.set_title("3-D view (mouth at z = 0 facing down, axis -z)", fontsize=9)
     side = fig.add_subplot(1, 2, 2)
     side.add_collection(LineCollection(folded[net.element_nodes][:, :, [0, 2]], colors="#1f3b73", linewidths=0.25))
-    side.plot([-r, -r, r, r], [0, -d, -d, 0], color="#7f8c8d", lw=1.2)
+    side.plot([-r, -r, r, r], [0, d, d, 0], color="#7f8c8d", lw=1.2)
     side.plot([-r, r], [0, 0], color="#7f8c8d", lw=0.8, ls="--")
     side.plot(corner[:, 0], corner[:, 2], "o", color="#c0392b", ms=4, label="corners (bullets) on the rim")
     side.plot([0], [0], "s", color="#8e44ad", ms=5, label="centre (cap) at the mouth centre")
     side.set_aspect("equal")
     side.set_xlim(-1.15 * r, 1.15 * r)
-    side.set_ylim(-1.1 * d, 0.06)
+    side.set_ylim(-0.06, 1.1 * d)
+    side.annotate("mouth, a = -z", (0.0, 0.0), (0.02, -0.045), fontsize=7, color="#555555")
     side.set_xlabel("x [m]")
     side.set_ylabel("z [m]")
-    side.legend(loc="lower center", fontsize=7)
+    side.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7)
     side.set_title("side view (x-z)", fontsize=9)
     fig.suptitle(f"Stowed fold: hexagon D_d = {DIAMETER:g} m (grid 2 m for legibility) in the default canister "
                  f"r = {r} m, d = {d} m; node at flat radius rho -> radius r rho/R, depth d sin(pi rho/R)",
@@ -219,14 +223,17 @@ def launch_figure():
 
 def table(nets):
     lines = ["| N | outline | nodes | elements | cells per side M | actual grid [m] | rest length min [m] "
-             "| rest length max [m] | distinct | tether diameter [mm] | net mass [kg] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| rest length max [m] | distinct | tether length [m] | tether diameter [mm] | net mass [kg] "
+             "| outline area [m²] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for corners in CORNERS:
         net = nets[corners]
         a = net.attributes
+        area = corners / 2 * (DIAMETER / 2) ** 2 * math.sin(2 * math.pi / corners)
         lines.append(f"| {corners} | {a['outline']} | {net.n_node} | {net.n_element} | {a['cells_per_side']} "
                      f"| {a['grid']:.6f} | {a['rest_length_min']:.6f} | {a['rest_length_max']:.6f} "
-                     f"| {a['rest_length_distinct']} | {a['tether_diameter'] * 1e3:.4f} | {net.tether_mass():.12g} |")
+                     f"| {a['rest_length_distinct']} | {net.total_tether_length():.1f} "
+                     f"| {a['tether_diameter'] * 1e3:.4f} | {net.tether_mass():.12g} | {area:.0f} |")
     return "\n".join(lines)
 
 

@@ -83,7 +83,7 @@ class Mesh:
     #: bluff-body drag area Cd*A of each node [m^2], (n,); default 0
     drag_area: np.ndarray | None = None
     #: 0 free, k > 0 held until trigger k fires, -1 held for the whole run,
-    #: -2 stowed (held until one of its elements goes taut); default 0
+    #: -2 stowed (free, supported against gravity until one of its elements goes taut); default 0
     hold_group: np.ndarray | None = None
     #: velocity set on a held node when its trigger fires [m/s], (n, 3); default 0
     release_velocity: np.ndarray | None = None
@@ -163,7 +163,7 @@ class Mesh:
         if np.any(self.hold_group < HOLD_STOWED):
             raise InputError("mesh: hold_group must be >= -2 (-2 stowed, -1 fixed, 0 free, "
                              "k > 0 held until trigger k)")
-        held = self.hold_group != 0
+        held = (self.hold_group != HOLD_FREE) & (self.hold_group != HOLD_STOWED)
         if np.any(held & np.any(self.velocity != 0, axis=1)):
             bad = int(np.flatnonzero(held & np.any(self.velocity != 0, axis=1))[0])
             raise InputError(f"mesh: node {bad} is held (hold_group {self.hold_group[bad]}) so its velocity "

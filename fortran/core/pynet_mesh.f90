@@ -14,8 +14,9 @@ module pynet_mesh
    integer, parameter :: hold_free = 0
    !> hold_group value of a node held for the whole run (an anchor)
    integer, parameter :: hold_fixed = -1
-   !> hold_group value of a stowed node: held in the canister until one of its
-   !> elements goes taut (the net leaves the canister only when pulled)
+   !> hold_group value of a stowed node: free, but supported by the canister
+   !> against body forces until one of its elements goes taut (the net leaves
+   !> the canister only when pulled)
    integer, parameter :: hold_stowed = -2
 
    !> nodes (columns of (3, n) arrays) and elements
@@ -120,7 +121,8 @@ contains
                & int_text(mesh%hold_group(i)))
             return
          end if
-         if (mesh%hold_group(i) /= hold_free .and. any(mesh%velocity(:, i) /= 0.0_dp)) then
+         if (mesh%hold_group(i) /= hold_free .and. mesh%hold_group(i) /= hold_stowed &
+            & .and. any(mesh%velocity(:, i) /= 0.0_dp)) then
             call fatal_error(error, "mesh: node "//int_text(i - 1)//" is held (node_hold_group = "// &
                & int_text(mesh%hold_group(i))//") so its node_velocity must be 0")
             return

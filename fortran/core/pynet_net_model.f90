@@ -70,6 +70,8 @@ module pynet_net_model
       integer, allocatable :: hold_group(:)
       !> stowed nodes not yet pulled out
       integer :: n_stowed = 0
+      !> 0 while the canister supports a stowed node against body forces, else 1
+      real(dp), allocatable :: support(:)
       !> kinetic energy given by fired triggers so far [J]
       real(dp) :: released_energy = 0.0_dp
       !> velocity given to a node when its trigger fires [m/s], (3, n_node)
@@ -155,8 +157,11 @@ contains
       end do
       model%hold_group = mesh%hold_group
       model%release_velocity = mesh%release_velocity
-      model%inverse_mass_free = merge(1.0_dp/model%node_mass, 0.0_dp, mesh%hold_group == hold_free)
+      ! stowed nodes are free: the canister only supports them against body forces
+      model%inverse_mass_free = merge(1.0_dp/model%node_mass, 0.0_dp, &
+         & mesh%hold_group == hold_free .or. mesh%hold_group == hold_stowed)
       model%n_stowed = count(mesh%hold_group == hold_stowed)
+      model%support = merge(0.0_dp, 1.0_dp, mesh%hold_group == hold_stowed)
 
       model%scene = scene%kind
       model%gravity = 0.0_dp
@@ -261,14 +266,14 @@ contains
       select case (self%scene)
       case (scene_ground)
          do i = 1, n
-            force(:, i) = self%node_mass(i)*self%gravity
+            force(:, i) = (self%node_mass(i)*self%support(i))*self%gravity
          end do
       case (scene_orbit)
          call self%reference_orbit(t, reference, velocity_ref)
          r3 = self%orbit_radius**3
          do i = 1, n
             tidal = tidal_acceleration(self%mu, reference, position(:, i))
-            force(:, i) = self%node_mass(i)*tidal
+            force(:, i) = (self%node_mass(i)*self%support(i))*tidal
             frame_power = frame_power - self%node_mass(i)*(dot_product(tidal, velocity_ref) &
                & + self%mu*dot_product(velocity_ref, position(:, i))/r3)
          end do
@@ -407,7 +412,8 @@ contains
       end do
    end subroutine tether_forces
 
-   !> cross-flow drag and lift (eqs. 4-5), half to each end node, in the form
+   !> cross-flow drag and lift (eqs. 4-5), half to each end node (none to a
+   !> stowed end, which the canister shields), in the form
    !> F = 1/2 rho d l0 (0.022 |v_r| v_r + 1.1 |v_n| v_n), v_n the part of v_r normal
    !> to the element; it equals CD along v_r plus CL across it with a in [0, 90 deg].
    !> A zero-length element has no axis: it is taken as fully cross-flow (a = 90 deg).
@@ -418,7 +424,7 @@ contains
       !> node forces, added to [N]
       real(dp), intent(inout) :: force(3, n)
       real(dp), intent(inout) :: air_power
-      real(dp), dimension(block_size) :: ax, ay, az, mx, my, mz, fx, fy, fz, power
+      real(dp), dimension(block_size) :: ax, ay, az, mx, my, mz, fx, fy, fz, power, si, sj
       real(dp) :: rx, ry, rz, nx, ny, nz, length2, along, speed, normal_speed, q
       integer :: first, last, count, k, e, i, j
 
@@ -435,6 +441,9 @@ contains
             mx(k) = 0.5_dp*(velocity(1, i) + velocity(1, j))
             my(k) = 0.5_dp*(velocity(2, i) + velocity(2, j))
             mz(k) = 0.5_dp*(velocity(3, i) + velocity(3, j))
+            ! a stowed end is shielded by the canister (support 0)
+            si(k) = 0.5_dp*self%support(i)
+            sj(k) = 0.5_dp*self%support(j)
          end do
          do k = 1, count
             e = first + k - 1
@@ -454,20 +463,22 @@ contains
             fx(k) = q*(crossflow_skin_friction*speed*rx + crossflow_normal*normal_speed*nx)
             fy(k) = q*(crossflow_skin_friction*speed*ry + crossflow_normal*normal_speed*ny)
             fz(k) = q*(crossflow_skin_friction*speed*rz + crossflow_normal*normal_speed*nz)
-            power(k) = fx(k)*mx(k) + fy(k)*my(k) + fz(k)*mz(k)
          end do
-         air_power = air_power + sum(power(1:count))
          do k = 1, count
             e = first + k - 1
             i = self%element_node(1, e)
             j = self%element_node(2, e)
-            force(1, i) = force(1, i) + 0.5_dp*fx(k)
-            force(2, i) = force(2, i) + 0.5_dp*fy(k)
-            force(3, i) = force(3, i) + 0.5_dp*fz(k)
-            force(1, j) = force(1, j) + 0.5_dp*fx(k)
-            force(2, j) = force(2, j) + 0.5_dp*fy(k)
-            force(3, j) = force(3, j) + 0.5_dp*fz(k)
+            force(1, i) = force(1, i) + si(k)*fx(k)
+            force(2, i) = force(2, i) + si(k)*fy(k)
+            force(3, i) = force(3, i) + si(k)*fz(k)
+            force(1, j) = force(1, j) + sj(k)*fx(k)
+            force(2, j) = force(2, j) + sj(k)*fy(k)
+            force(3, j) = force(3, j) + sj(k)*fz(k)
+            ! power of the forces applied: half at each (unshielded) end
+            power(k) = si(k)*(fx(k)*velocity(1, i) + fy(k)*velocity(2, i) + fz(k)*velocity(3, i)) &
+               & + sj(k)*(fx(k)*velocity(1, j) + fy(k)*velocity(2, j) + fz(k)*velocity(3, j))
          end do
+         air_power = air_power + sum(power(1:count))
       end do
    end subroutine element_air_forces
 
@@ -484,7 +495,7 @@ contains
       do k = 1, size(self%drag_node)
          i = self%drag_node(k)
          relative = self%wind - velocity(:, i)
-         f = self%drag_factor(k)*length_of(relative)*relative
+         f = (self%drag_factor(k)*self%support(i))*length_of(relative)*relative
          air_power = air_power + dot_product(f, velocity(:, i))
          force(:, i) = force(:, i) + f
       end do
@@ -598,9 +609,12 @@ contains
 
       length_of = sqrt(vector(1)**2 + vector(2)**2 + vector(3)**2)
    end function length_of
-   !> free every stowed node that a taut element now pulls; the number freed.
-   !> Called between steps: a release is a latch (a node once out stays out),
-   !> applied at the end of the step in which its element went taut.
+   !> end the canister's support of every stowed node that a taut element now
+   !> pulls; the number released. Stowed nodes are free from t = 0, but the
+   !> canister cancels their body force (gravity) until they are pulled, so the
+   !> net leaves the canister only when pulled. Called between steps: a release
+   !> is a latch (a node once out stays out), applied at the end of the step
+   !> in which its element went taut; the error is one step of gravity.
    function release_pulled(self, y) result(released)
       class(net_model), intent(inout) :: self
       real(dp), intent(in) :: y(:)
@@ -618,7 +632,7 @@ contains
          do k = 1, 2
             if (self%hold_group(node(k)) == hold_stowed) then
                self%hold_group(node(k)) = hold_free
-               self%inverse_mass_free(node(k)) = 1.0_dp/self%node_mass(node(k))
+               self%support(node(k)) = 1.0_dp
                released = released + 1
             end if
          end do

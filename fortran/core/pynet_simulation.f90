@@ -28,8 +28,10 @@ module pynet_simulation
       logical, allocatable :: fired(:)
       !> time at which each trigger fired [s]; -1 if not yet
       real(dp), allocatable :: fired_time(:)
-      !> a trigger located at the end of the last step, to apply before the next one
+      !> a trigger located in the last step, to apply before the next one
       integer :: pending = 0
+      !> workspace: the state at a located event
+      real(dp), allocatable :: y_event(:)
       !> end time of the run [s]
       real(dp) :: t_end = 0.0_dp
    contains
@@ -65,6 +67,7 @@ contains
       allocate(self%fired(size(model%trigger)), self%fired_time(size(model%trigger)))
       self%fired = .false.
       self%fired_time = -1.0_dp
+      self%y_event = y0
       self%pending = 0
    end subroutine start
 
@@ -98,12 +101,8 @@ contains
       integer :: steps
 
       associate (ode => self%integrator)
-         do while (ode%t < t_target)
-            if (self%pending > 0) then
-               call self%model%fire_trigger(self%pending, ode%y)
-               call ode%restart()
-               self%pending = 0
-            end if
+         do while (valid_until(self) < t_target)
+            if (self%pending > 0) call fire_pending(self)
             steps = ode%stats%n_accepted + ode%stats%n_rejected
             if (steps >= ode%controller%max_steps) then
                call fatal_error(error, "too many steps: max_steps = "//int_text(ode%controller%max_steps)// &
@@ -115,11 +114,14 @@ contains
             if (allocated(error)) return
             call locate_triggers(self)
             ! stowed nodes leave the canister when pulled: the right-hand side changes
-            if (self%model%release_pulled(ode%y) > 0) call ode%restart()
+            if (self%pending == 0) then
+               if (self%model%release_pulled(ode%y) > 0) call ode%restart()
+            end if
          end do
-         if (t_target >= ode%t) then
+         if (self%pending == 0 .and. t_target >= ode%t) then
             y_out = ode%y
          else
+            ! the last step's interpolant, still intact up to a pending event
             call ode%dense(t_target, y_out)
          end if
       end associate
@@ -128,7 +130,34 @@ contains
       end if
    end subroutine advance_to
 
-   !> find the earliest trigger that crossed zero in the last step; cut the step there
+   !> end of the interval on which the current state or interpolant holds: the
+   !> step's end, or a located event not yet applied
+   pure real(dp) function valid_until(self)
+      type(simulation_type), intent(in) :: self
+
+      valid_until = self%integrator%t
+      if (self%pending > 0) valid_until = self%fired_time(self%pending)
+   end function valid_until
+
+   !> cut the last step at the pending event: the state there from the dense
+   !> output, then fire the trigger and restart the integrator from it
+   subroutine fire_pending(self)
+      type(simulation_type), intent(inout) :: self
+      integer :: released
+
+      associate (ode => self%integrator)
+         call ode%dense(self%fired_time(self%pending), self%y_event)
+         ode%y = self%y_event
+         ode%t = self%fired_time(self%pending)
+         call self%model%fire_trigger(self%pending, ode%y)
+         released = self%model%release_pulled(ode%y)
+         call ode%restart()
+      end associate
+      self%pending = 0
+   end subroutine fire_pending
+
+   !> find the earliest trigger that crossed zero in the last step; it is applied
+   !> (the step cut there) only once every output before it has been served
    subroutine locate_triggers(self)
       type(simulation_type), intent(inout) :: self
       real(dp) :: t_event, t_first
@@ -146,11 +175,6 @@ contains
          end if
       end do
       if (first == 0) return
-      ! the dense output stays valid on [t_old, t_event]; the state moves to the event
-      associate (ode => self%integrator)
-         call ode%dense(t_first, ode%y)
-         ode%t = t_first
-      end associate
       self%fired(first) = .true.
       self%fired_time(first) = t_first
       self%pending = first
