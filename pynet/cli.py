@@ -12,26 +12,18 @@ import numpy as np
 
 
 def default_case():
-    """The README's default case: a 10 m square net with four 1.5 kg bullets,
-    compacted to a tenth of its size (every element slack), fired at 15 m/s,
-    25 degrees off the downward axis, in the ground scene with air."""
+    """The README's default case: a two-step airdrop of a 14 m hexagonal net
+    (grid 0.7 m, 331 nodes, 63 g). The cap (1 kg) leaves straight down at
+    10 m/s and pulls the net out of the canister; after 2 m the six 1 kg
+    bullets fire at 15 m/s, 25 degrees off the axis. Ground scene with air, 1.5 s."""
     from .case import Case, Output, Scene, Solver
-    from .mesh import square_net
+    from .launch import two_step
+    from .nets import rhombic_net
 
-    mesh = square_net(diameter=10.0, grid=0.5, mass=0.064, corner_mass=1.5)
-    centre = mesh.position[mesh.attributes["centre_node"]]
-    position = centre + 0.1 * (mesh.position - centre)
-    velocity = np.zeros_like(position)
-    alpha = math.radians(25.0)
-    for corner in mesh.attributes["corner_nodes"]:
-        radial = position[corner] - centre
-        radial /= np.linalg.norm(radial)
-        velocity[corner] = 15.0 * (math.sin(alpha) * radial + math.cos(alpha) * np.array([0, 0, -1.0]))
-    mesh.position = position
-    mesh.velocity = velocity
-    mesh.validate()
-    return Case(mesh=mesh, scene=Scene(kind="ground"), solver=Solver(rtol=1e-6, atol=1e-6),
-                output=Output(t_end=1.0, interval=0.02))
+    net = rhombic_net(corners=6, diameter=14.0, grid=0.7, mass=2.0 * (14.0 / 56.0) ** 2)
+    launch = two_step(v1=10.0, v2=15.0, alpha=25.0, ignition_length=2.0, bullet_mass=1.0, cap_mass=1.0)
+    return Case(net, launch, scene=Scene(kind="ground"), solver=Solver(rtol=1e-5, atol=1e-5),
+                output=Output(t_end=1.5, interval=0.03))
 
 
 def summarise(dataset, wall_time=None) -> str:
@@ -74,7 +66,8 @@ def _demo(args) -> int:
     dataset = case.run(out, overwrite=True, progress=not args.quiet)
     print(summarise(dataset))
     figure = folder / "demo.png"
-    net_snapshots(dataset, path=figure, title="pynet default case: 10 m square net, one-step launch")
+    net_snapshots(dataset, times=dataset.time.values[[0, 10, 20, 30, 40, 50]], path=figure,
+                  title="pynet default case: two-step airdrop of a 14 m hexagonal net")
     print(f"wrote {out} and {figure} (case files: {folder / 'demo.nml'}, {folder / 'demo_mesh.nc'})")
     return 0
 
