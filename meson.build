@@ -91,6 +91,7 @@ py.install_sources(
   'pynet/case.py',
   'pynet/launch.py',
   'pynet/dataset.py',
+  'pynet/indexes.py',
   'pynet/reference.py',
   'pynet/plot.py',
   'pynet/cli.py',

@@ -8,6 +8,7 @@ NetCDF trajectories analysed with xarray. See README.md.
 from ._core import Session, version as _core_version
 from .case import Case, Output, Scene, Solver, Trigger
 from .dataset import energy_budget, momentum, open_dataset
+from . import indexes  # registers the ds.pynet accessor
 from .exceptions import InputError, OutputError, PynetError, SolverError
 from .launch import Canister, OneStep, TwoStep, equal_energy_bullet_mass, one_step, stow, two_step
 from .mesh import KEVLAR_49, Material, Mesh, read_mesh, square_net, write_mesh
@@ -19,7 +20,7 @@ __all__ = [
     "Case", "Scene", "Solver", "Output", "Trigger", "Session",
     "Mesh", "Material", "KEVLAR_49", "square_net", "rhombic_net", "read_mesh", "write_mesh",
     "Canister", "OneStep", "TwoStep", "one_step", "two_step", "stow", "equal_energy_bullet_mass",
-    "open_dataset", "energy_budget", "momentum",
+    "open_dataset", "energy_budget", "momentum", "indexes",
     "PynetError", "InputError", "OutputError", "SolverError",
     "__version__",
 ]

@@ -84,6 +84,20 @@ def _run(args) -> int:
     return 0
 
 
+def _figures(args) -> int:
+    from .dataset import open_dataset
+    from .plot import paper_figures
+
+    labels = args.labels.split(",") if args.labels else [str(path) for path in args.files]
+    if len(labels) != len(args.files):
+        print("error: --labels needs one label per file", file=sys.stderr)
+        return 2
+    runs = {label: open_dataset(path) for label, path in zip(labels, args.files)}
+    for path in paper_figures(runs, args.out, args.fraction):
+        print(f"wrote {path}")
+    return 0
+
+
 def _info(args) -> int:
     from .dataset import open_dataset
 
@@ -108,6 +122,13 @@ def main(argv=None) -> int:
     run.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)
+    figures = commands.add_parser("figures", help="the paper's figures (9-11, 14-21) from a set of runs")
+    figures.add_argument("files", nargs="+", help="trajectory files")
+    figures.add_argument("--labels", help="comma-separated labels, one per file (default: the file names)")
+    figures.add_argument("--out", default="figures", help="folder for the PNG files (default figures)")
+    figures.add_argument("--fraction", type=float, default=None,
+                         help="effective-deployment threshold, fraction of the design area (default 0.5)")
+    figures.set_defaults(func=_figures)
     info = commands.add_parser("info", help="summarise a trajectory file")
     info.add_argument("file")
     info.set_defaults(func=_info)

@@ -47,3 +47,144 @@ def net_snapshots(dataset, times=None, path=None, title=None):
     if path is not None:
         fig.savefig(path, dpi=120)
     return fig
+
+
+def net_3d(dataset, times=None, path=None, title=None):
+    """3-D view of the net at a few times (elements as segments, bullets as dots)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+    t = dataset.time.values
+    if times is None:
+        times = t[np.unique(np.linspace(0, len(t) - 1, 4).round().astype(int))]
+    elements = dataset.element_node.transpose("element", "end").values
+    heavy = dataset.node_point_mass.values > 0
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    colours = plt.cm.viridis(np.linspace(0, 0.9, len(times)))
+    for time, colour in zip(times, colours):
+        position = dataset.position.sel(time=time, method="nearest").values
+        ax.add_collection3d(Line3DCollection(position[elements], colors=[colour], linewidths=0.3))
+        ax.scatter(*position[heavy].T, color=colour, s=8, label=f"t = {time:.3g} s")
+    everything = dataset.position.sel(time=list(times), method="nearest").values.reshape(-1, 3)
+    low, high = everything.min(axis=0), everything.max(axis=0)
+    centre, half = (low + high) / 2, (high - low).max() / 2
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+        setter(c - half, c + half)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig
+
+
+#: curves of the paper's figures: (index function, label); Figs 9-11, 14-15, 18-21
+CURVES = {
+    "D_h": ("horizontal_distance", "Fig 9: horizontal distance between diagonal bullets D_h"),
+    "D_v": ("vertical_descent", "Fig 9: descent of the bullets D_v"),
+    "deployment_radius": ("deployment_radius", "Fig 11: deployment radius"),
+    "internal_diameter": ("internal_diameter", "Fig 14: internal diameter"),
+    "external_diameter": ("external_diameter", "Fig 15: external diameter"),
+    "projected_area": ("projected_area", "projected area"),
+    "force_max": ("internal_force:max", "Fig 18: maximum internal force"),
+    "force_mean": ("internal_force:mean", "Fig 19: mean internal force"),
+    "force_variance": ("internal_force:variance", "Fig 20: variance of internal force"),
+    "energy_attenuation": ("energy_attenuation", "Fig 21: energy attenuation"),
+}
+
+
+def _curve(dataset, key):
+    from . import indexes
+
+    name, _ = CURVES[key]
+    function, _, part = name.partition(":")
+    value = getattr(indexes, function)(dataset)
+    return value[part] if part else value
+
+
+def index_curves(runs, keys=tuple(CURVES), path=None, columns=3):
+    """Index curves of several runs overlaid, one panel per index.
+
+    ``runs`` maps a label to a Dataset. Axes carry the index's long name and
+    units. Returns the Figure; saves it when ``path`` is given.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    keys = list(keys)
+    rows = -(-len(keys) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(4.6 * columns, 3.4 * rows), squeeze=False)
+    for ax, key in zip(axes.ravel(), keys):
+        for label, dataset in runs.items():
+            value = _curve(dataset, key)
+            ax.plot(dataset.time.values, value.values, label=label, lw=1.2)
+        ax.set_title(CURVES[key][1], fontsize=9)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(f"[{value.attrs.get('units', '')}]")
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[len(keys):]:
+        ax.set_visible(False)
+    axes.ravel()[0].legend(fontsize=8)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
+
+
+def effective_bars(runs, fraction=None, path=None):
+    """Figs 16-17: effective time and effective distance of each run, as bars."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from .indexes import DEFAULT_EFFECTIVE_FRACTION, effective_deployment
+
+    fraction = DEFAULT_EFFECTIVE_FRACTION if fraction is None else fraction
+    values = {label: effective_deployment(ds, fraction) for label, ds in runs.items()}
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    labels = list(values)
+    for ax, name, title in zip(axes, ("effective_time", "effective_distance"),
+                               ("Fig 16: effective time", "Fig 17: effective distance")):
+        ax.bar(labels, [float(v[name]) for v in values.values()], color="tab:blue")
+        ax.set_title(f"{title} (area >= {fraction:g} x design)", fontsize=9)
+        ax.set_ylabel(f"[{values[labels[0]][name].attrs['units']}]")
+        ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
+
+
+def paper_figures(runs, folder, fraction=None):
+    """Write the figures of the paper's kind (Figs 9-11, 14-21) for a set of runs
+    into ``folder``; return the list of files."""
+    from pathlib import Path
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    files = []
+    groups = {"fig09_11_bullets": ("D_h", "D_v", "deployment_radius"),
+              "fig14_15_diameters": ("internal_diameter", "external_diameter", "projected_area"),
+              "fig18_20_internal_force": ("force_max", "force_mean", "force_variance"),
+              "fig21_energy_attenuation": ("energy_attenuation",)}
+    for name, keys in groups.items():
+        path = folder / f"{name}.png"
+        index_curves(runs, keys, path=path, columns=len(keys))
+        files.append(path)
+    path = folder / "fig16_17_effective.png"
+    effective_bars(runs, fraction, path=path)
+    files.append(path)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    return files
