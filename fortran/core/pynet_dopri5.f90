@@ -9,7 +9,7 @@ module pynet_dopri5
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_step_underflow, code_nonfinite
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_stats
+   use pynet_integrator, only : controller_type, integrator_stats, integrator_type
    use pynet_text, only : real_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
@@ -39,28 +39,7 @@ module pynet_dopri5
    real(dp), parameter :: estimate_order = 4.0_dp
 
    !> the integrator's state between steps
-   type :: dopri5_type
-      !> step-size controller knobs
-      type(controller_type) :: controller
-      !> counters
-      type(integrator_stats) :: stats
-      !> time at the end of the last accepted step [s]
-      real(dp) :: t = 0.0_dp
-      !> time at its start [s]
-      real(dp) :: t_old = 0.0_dp
-      !> size of the last accepted step [s]
-      real(dp) :: h_done = 0.0_dp
-      !> size of the next step to try [s]
-      real(dp) :: h = 0.0_dp
-      !> no step may end past this time [s]
-      real(dp) :: t_stop = huge(1.0_dp)
-      !> number of leading components that enter the RMS error norm; the rest
-      !> (quadratures) are controlled in the max norm with atol_tail
-      integer :: n_error = 0
-      !> absolute tolerance of the trailing components
-      real(dp) :: atol_tail = 1.0e-6_dp
-      !> state at t and at t_old
-      real(dp), allocatable :: y(:), y_old(:)
+   type, extends(integrator_type) :: dopri5_type
       !> stage derivatives; k1 = f(t, y) once a step is accepted (FSAL)
       real(dp), allocatable :: k1(:), k2(:), k3(:), k4(:), k5(:), k6(:), k7(:)
       !> stage state
@@ -77,9 +56,17 @@ module pynet_dopri5
       procedure :: step
       procedure :: dense
       procedure :: dense_component
+      procedure :: name
    end type dopri5_type
 
 contains
+
+   pure function name(self)
+      class(dopri5_type), intent(in) :: self
+      character(len=:), allocatable :: name
+
+      name = "dopri5"
+   end function name
 
    !> allocate workspace and set the initial state
    subroutine init(self, controller, t0, y0, n_error, atol_tail)

@@ -4,9 +4,10 @@ module pynet_integrator
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error
    use pynet_text, only : real_text
+   use pynet_ode, only : ode_system
    implicit none
    private
-   public :: controller_type, integrator_stats, validate_controller
+   public :: controller_type, integrator_stats, validate_controller, integrator_type
 
    !> knobs of the error-per-step controller (Hairer, Norsett & Wanner, II.4)
    !>
@@ -48,6 +49,79 @@ module pynet_integrator
       !> last accepted step size [s]
       real(dp) :: h_last = 0.0_dp
    end type integrator_stats
+
+   !> what the run driver needs of any integrator: one accepted step at a time,
+   !> a state and an interpolant valid on [t_old, t] until the next step, and
+   !> a restart after the state was changed from outside (an event)
+   type, abstract :: integrator_type
+      !> step-size controller knobs
+      type(controller_type) :: controller
+      !> counters
+      type(integrator_stats) :: stats
+      !> time at the end of the last accepted step, and at its start [s]
+      real(dp) :: t = 0.0_dp, t_old = 0.0_dp
+      !> size of the last accepted step [s]
+      real(dp) :: h_done = 0.0_dp
+      !> size of the next step to try [s]
+      real(dp) :: h = 0.0_dp
+      !> no step may end past this time [s]
+      real(dp) :: t_stop = huge(1.0_dp)
+      !> number of leading components that enter the RMS error norm; the rest
+      !> (quadratures) are controlled in the max norm with atol_tail
+      integer :: n_error = 0
+      !> absolute tolerance of the trailing components
+      real(dp) :: atol_tail = 1.0e-6_dp
+      !> state at t and at t_old
+      real(dp), allocatable :: y(:), y_old(:)
+   contains
+      !> allocate workspace and set the initial state
+      procedure(init_interface), deferred :: init
+      !> attempt steps until one is accepted
+      procedure(step_interface), deferred :: step
+      !> state at a time in [t_old, t]
+      procedure(dense_interface), deferred :: dense
+      !> forget the derivative at the current point (after y was changed)
+      procedure(restart_interface), deferred :: restart
+      !> the method's name
+      procedure(name_interface), deferred :: name
+   end type integrator_type
+
+   abstract interface
+      subroutine init_interface(self, controller, t0, y0, n_error, atol_tail)
+         import :: integrator_type, controller_type, dp
+         class(integrator_type), intent(inout) :: self
+         type(controller_type), intent(in) :: controller
+         real(dp), intent(in) :: t0
+         real(dp), intent(in) :: y0(:)
+         integer, intent(in) :: n_error
+         real(dp), intent(in) :: atol_tail
+      end subroutine init_interface
+
+      subroutine step_interface(self, system, error)
+         import :: integrator_type, ode_system, error_type
+         class(integrator_type), intent(inout) :: self
+         class(ode_system), intent(inout) :: system
+         type(error_type), allocatable, intent(out) :: error
+      end subroutine step_interface
+
+      subroutine dense_interface(self, t_out, y_out)
+         import :: integrator_type, dp
+         class(integrator_type), intent(in) :: self
+         real(dp), intent(in) :: t_out
+         real(dp), intent(out) :: y_out(:)
+      end subroutine dense_interface
+
+      subroutine restart_interface(self)
+         import :: integrator_type
+         class(integrator_type), intent(inout) :: self
+      end subroutine restart_interface
+
+      pure function name_interface(self) result(name)
+         import :: integrator_type
+         class(integrator_type), intent(in) :: self
+         character(len=:), allocatable :: name
+      end function name_interface
+   end interface
 
 contains
 

@@ -96,6 +96,7 @@ module pynet_net_model
       procedure :: trigger_value
       procedure :: fire_trigger
       procedure :: release_pulled
+      procedure :: stable_step
       procedure :: reference_orbit
    end type net_model
 
@@ -639,4 +640,45 @@ contains
       end do
       self%n_stowed = self%n_stowed - released
    end function release_pulled
+   !> a step that keeps an explicit one-step method with the stability interval
+   !> [0, 2] on the imaginary axis (velocity Verlet) stable on the axial
+   !> springs [s]: h = safety 2 / (sqrt(w^2 + g^2/4) + g/2), with the
+   !> Gershgorin bounds w^2 <= max_i sum_j 2 k_ij / m_i on the stiffness
+   !> (k the tangent stiffness A sigma'(e)/l0, its largest over strains 0 to
+   !> 5 %) and g <= max_i sum_j 2 c_ij / m_i on the damping. Nodes held for
+   !> the whole run do not count. Returns 0 when nothing is stiff (no elements).
+   pure real(dp) function stable_step(self, safety) result(h)
+      class(net_model), intent(in) :: self
+      !> safety factor in (0, 1)
+      real(dp), intent(in) :: safety
+      real(dp), allocatable :: stiffness(:), damping(:)
+      real(dp) :: tangent, strain, c(4), k, omega, gamma
+      integer :: e, s, node
+
+      allocate(stiffness(self%n_node), damping(self%n_node))
+      stiffness = 0.0_dp
+      damping = 0.0_dp
+      do e = 1, self%n_element
+         c = self%stress_coefficients(:, e)
+         tangent = c(1)
+         do s = 1, 5
+            strain = 0.01_dp*s
+            tangent = max(tangent, c(1) + strain*(2*c(2) + strain*(3*c(3) + strain*4*c(4))))
+         end do
+         k = self%area(e)*tangent*self%inverse_rest_length(e)
+         do s = 1, 2
+            node = self%element_node(s, e)
+            stiffness(node) = stiffness(node) + 2.0_dp*k
+            damping(node) = damping(node) + 2.0_dp*self%damping_coefficient(e)
+         end do
+      end do
+      where (self%hold_group == -1)
+         stiffness = 0.0_dp
+         damping = 0.0_dp
+      end where
+      omega = sqrt(max(0.0_dp, maxval(stiffness/self%node_mass)))
+      gamma = max(0.0_dp, maxval(damping/self%node_mass))
+      h = 0.0_dp
+      if (omega + gamma > 0.0_dp) h = safety*2.0_dp/(sqrt(omega**2 + 0.25_dp*gamma**2) + 0.5_dp*gamma)
+   end function stable_step
 end module pynet_net_model

@@ -6,8 +6,9 @@
 module pynet_simulation
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_max_steps, code_nonfinite
-   use pynet_integrator, only : controller_type, validate_controller
+   use pynet_integrator, only : controller_type, validate_controller, integrator_type
    use pynet_dopri5, only : dopri5_type
+   use pynet_verlet, only : verlet_type
    use pynet_net_model, only : net_model, energy_type
    use pynet_text, only : real_text, int_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
@@ -23,7 +24,7 @@ module pynet_simulation
       !> the net
       type(net_model) :: model
       !> its integrator
-      type(dopri5_type) :: integrator
+      class(integrator_type), allocatable :: integrator
       !> triggers that have fired
       logical, allocatable :: fired(:)
       !> time at which each trigger fired [s]; -1 if not yet
@@ -42,12 +43,14 @@ module pynet_simulation
 contains
 
    !> take ownership of a built model and set up the integrator
-   subroutine start(self, model, controller, y0, t_end, error)
+   subroutine start(self, model, controller, method, y0, t_end, error)
       class(simulation_type), intent(inout) :: self
       !> the model (moved in)
       type(net_model), intent(inout) :: model
       !> step-size controller knobs
       type(controller_type), intent(in) :: controller
+      !> 'dopri5' (adaptive) or 'verlet' (fixed step from the stability bound)
+      character(len=*), intent(in) :: method
       !> initial state, from model%initial_state
       real(dp), intent(in) :: y0(:)
       !> end time [s]
@@ -61,7 +64,18 @@ contains
       end if
       self%model = model
       self%t_end = t_end
-      call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
+      if (allocated(self%integrator)) deallocate(self%integrator)
+      select case (method)
+      case ("dopri5")
+         allocate(dopri5_type :: self%integrator)
+         call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
+      case ("verlet")
+         allocate(verlet_type :: self%integrator)
+         call self%integrator%init(verlet_controller(model, controller, t_end), 0.0_dp, y0, 6*model%n_node, &
+            & energy_tolerance(model, controller, y0))
+      case default
+         call fatal_error(error, "solver: method must be 'dopri5' or 'verlet', got '"//method//"'"); return
+      end select
       self%integrator%t_stop = t_end
       if (allocated(self%fired)) deallocate(self%fired, self%fired_time)
       allocate(self%fired(size(model%trigger)), self%fired_time(size(model%trigger)))
@@ -88,6 +102,22 @@ contains
       energy = model%energies(0.0_dp, y0)
       tolerance = controller%rtol*max(abs(energy%kinetic) + energy%elastic, 1.0_dp)
    end function energy_tolerance
+
+   !> the knobs of a Verlet run: its fixed step is h_init if given, else the
+   !> model's stability bound with the solver's safety factor (capped by h_max
+   !> and t_end)
+   function verlet_controller(model, controller, t_end) result(fixed)
+      type(net_model), intent(in) :: model
+      type(controller_type), intent(in) :: controller
+      real(dp), intent(in) :: t_end
+      type(controller_type) :: fixed
+
+      fixed = controller
+      if (fixed%h_init <= 0.0_dp) fixed%h_init = model%stable_step(controller%safety)
+      if (fixed%h_init <= 0.0_dp) fixed%h_init = t_end/100.0_dp
+      if (controller%h_max > 0.0_dp) fixed%h_init = min(fixed%h_init, controller%h_max)
+      fixed%h_init = min(fixed%h_init, t_end)
+   end function verlet_controller
 
    !> integrate to t_target (<= t_end) and return the state there
    subroutine advance_to(self, t_target, y_out, error)

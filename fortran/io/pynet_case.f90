@@ -183,8 +183,8 @@ contains
 
       ! solver
       case%method = trim(method)
-      if (case%method /= "dopri5") then
-         call fatal_error(error, "solver: method must be 'dopri5', got '"//case%method//"'"); return
+      if (case%method /= "dopri5" .and. case%method /= "verlet") then
+         call fatal_error(error, "solver: method must be 'dopri5' or 'verlet', got '"//case%method//"'"); return
       end if
       case%controller%rtol = rtol
       case%controller%atol = atol

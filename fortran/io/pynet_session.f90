@@ -61,7 +61,7 @@ contains
          call build_net_model(c%mesh, c%scene, c%trigger, model, error); if (allocated(error)) return
          allocate(session%y(model%n_state()), session%tension(model%n_element))
          call model%initial_state(c%mesh%position, c%mesh%velocity, session%y)
-         call session%simulation%start(model, c%controller, session%y, c%output%t_end, error)
+         call session%simulation%start(model, c%controller, c%method, session%y, c%output%t_end, error)
          if (allocated(error)) return
          session%n_records = nint(c%output%t_end/c%output%interval) + 1
          if (c%output%interval*(session%n_records - 1) < c%output%t_end*(1.0_dp - 1.0e-12_dp)) &

@@ -1,0 +1,149 @@
+!> Velocity Verlet (kick-drift-kick) with a fixed step: one right-hand side
+!> per step, symplectic and second order for conservative forces.
+!>
+!> The state must be laid out as positions, velocities (the first n_error
+!> components, half each), then quadratures. Velocity-dependent forces
+!> (damping, air) are evaluated at the half-step velocity, which keeps one
+!> evaluation per step at the price of first order in those terms. The
+!> quadratures use the trapezoidal rule. The step is fixed: chosen by the
+!> caller from a bound on the highest frequency (pynet_simulation), so a
+!> state that still goes non-finite means that bound was exceeded.
+!> Dense output: cubic Hermite from the states and derivatives at both ends.
+module pynet_verlet
+   use pynet_kinds, only : dp
+   use pynet_error, only : error_type, fatal_error, code_nonfinite
+   use pynet_ode, only : ode_system
+   use pynet_integrator, only : controller_type, integrator_stats, integrator_type
+   use pynet_text, only : real_text
+   use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
+   implicit none
+   private
+   public :: verlet_type
+
+   !> fixed-step velocity Verlet
+   type, extends(integrator_type) :: verlet_type
+      !> derivative at t (velocity part = the velocities) and at t_old
+      real(dp), allocatable :: f(:), f_old(:)
+      !> trial state
+      real(dp), allocatable :: y_stage(:)
+      !> f must be recomputed before the next step
+      logical, private :: need_f = .true.
+   contains
+      procedure :: init
+      procedure :: restart
+      procedure :: step
+      procedure :: dense
+      procedure :: name
+   end type verlet_type
+
+contains
+
+   pure function name(self)
+      class(verlet_type), intent(in) :: self
+      character(len=:), allocatable :: name
+
+      name = "verlet"
+   end function name
+
+   !> allocate workspace; the step is controller%h_init (> 0, set by the caller)
+   subroutine init(self, controller, t0, y0, n_error, atol_tail)
+      class(verlet_type), intent(inout) :: self
+      type(controller_type), intent(in) :: controller
+      real(dp), intent(in) :: t0
+      real(dp), intent(in) :: y0(:)
+      !> positions + velocities: the first n_error components
+      integer, intent(in) :: n_error
+      real(dp), intent(in) :: atol_tail
+
+      self%controller = controller
+      self%stats = integrator_stats()
+      self%n_error = n_error
+      self%atol_tail = atol_tail
+      self%y = y0
+      self%y_old = y0
+      self%y_stage = y0
+      allocate(self%f(size(y0)), self%f_old(size(y0)))
+      self%f = 0.0_dp
+      self%f_old = 0.0_dp
+      self%t = t0
+      self%t_old = t0
+      self%h_done = 0.0_dp
+      self%h = controller%h_init
+      self%need_f = .true.
+   end subroutine init
+
+   subroutine restart(self)
+      class(verlet_type), intent(inout) :: self
+
+      self%need_f = .true.
+   end subroutine restart
+
+   !> one kick-drift-kick step of size h (shortened to land on t_stop)
+   subroutine step(self, system, error)
+      class(verlet_type), intent(inout) :: self
+      class(ode_system), intent(inout) :: system
+      type(error_type), allocatable, intent(out) :: error
+      real(dp) :: h
+      integer :: n3, n6
+
+      n3 = self%n_error/2
+      n6 = self%n_error
+      if (self%need_f) then
+         call system%rhs(self%t, self%y, self%f)
+         self%stats%n_rhs = self%stats%n_rhs + 1
+         self%need_f = .false.
+      end if
+      h = self%h
+      if (self%t + 1.01_dp*h >= self%t_stop) h = self%t_stop - self%t
+      associate (y => self%y, ys => self%y_stage, f => self%f)
+         ! kick: half-step velocity; drift: new positions
+         ys(n3 + 1:n6) = y(n3 + 1:n6) + 0.5_dp*h*f(n3 + 1:n6)
+         ys(1:n3) = y(1:n3) + h*ys(n3 + 1:n6)
+         ys(n6 + 1:) = y(n6 + 1:)
+         self%f_old = f
+         call system%rhs(self%t + h, ys, f)
+         self%stats%n_rhs = self%stats%n_rhs + 1
+         ! kick: full-step velocity; quadratures by the trapezoidal rule
+         self%y_old = y
+         y(1:n3) = ys(1:n3)
+         y(n3 + 1:n6) = ys(n3 + 1:n6) + 0.5_dp*h*f(n3 + 1:n6)
+         y(n6 + 1:) = y(n6 + 1:) + 0.5_dp*h*(self%f_old(n6 + 1:) + f(n6 + 1:))
+         ! the position derivative at the new point is the new velocity
+         f(1:n3) = y(n3 + 1:n6)
+      end associate
+      if (.not. all(ieee_is_finite(self%y))) then
+         call fatal_error(error, "non-finite state at t = "//real_text(self%t + h)//" s with the fixed "// &
+            & "Verlet step h = "//real_text(h)//" s: the step is above the stability limit of this state "// &
+            & "(lower solver safety or set h_init)", code_nonfinite)
+         self%y = self%y_old
+         self%f = self%f_old
+         return
+      end if
+      self%t_old = self%t
+      self%t = self%t + h
+      if (self%t_stop - self%t <= 4.0_dp*epsilon(1.0_dp)*abs(self%t_stop)) self%t = self%t_stop
+      self%h_done = self%t - self%t_old
+      self%stats%n_accepted = self%stats%n_accepted + 1
+      self%stats%h_last = h
+   end subroutine step
+
+   !> cubic Hermite interpolation on [t_old, t]
+   subroutine dense(self, t_out, y_out)
+      class(verlet_type), intent(in) :: self
+      real(dp), intent(in) :: t_out
+      real(dp), intent(out) :: y_out(:)
+      real(dp) :: h, s, h00, h10, h01, h11
+
+      h = self%h_done
+      if (h <= 0.0_dp) then
+         y_out = self%y
+         return
+      end if
+      s = (t_out - self%t_old)/h
+      h00 = (1.0_dp + 2.0_dp*s)*(1.0_dp - s)**2
+      h10 = s*(1.0_dp - s)**2
+      h01 = s*s*(3.0_dp - 2.0_dp*s)
+      h11 = s*s*(s - 1.0_dp)
+      y_out = h00*self%y_old + (h10*h)*self%f_old + h01*self%y + (h11*h)*self%f
+   end subroutine dense
+end module pynet_verlet

@@ -1,0 +1,101 @@
+"""Every integrator on a problem with an exact solution, and its order.
+
+The problem: a point mass hanging from a fixed node on one undamped Kevlar
+element in uniform gravity, no air. It stays taut, so it is the linear
+oscillator x'' = -(k/M)(x - x_eq) exactly (k = EA/l0, M the node's lumped
+mass): the x' = -x test of every method, with a known solution.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import pynet
+
+G = 9.80665
+L0, D, POINT_MASS, AMPLITUDE = 1.0, 1.0e-3, 2.0, 1.0e-4
+
+
+def oscillator():
+    area = math.pi * D**2 / 4
+    k = pynet.KEVLAR_49.modulus * area / L0
+    mass = POINT_MASS + 0.5 * pynet.KEVLAR_49.density * area * L0
+    stretch = mass * G / k
+    mesh = pynet.Mesh(position=[[0, 0, 0], [0, 0, -(L0 + stretch + AMPLITUDE)]], element_nodes=[[0, 1]],
+                      rest_length=[L0], diameter=[D], point_mass=[0.0, POINT_MASS], hold_group=[-1, 0])
+    omega = math.sqrt(k / mass)
+    return mesh, omega, L0 + stretch
+
+
+def run(method, t_end, interval, **solver):
+    mesh, omega, equilibrium = oscillator()
+    case = pynet.Case(mesh, scene=pynet.Scene("ground", air_density=0.0),
+                      material=pynet.Material(damping_ratio=0.0),
+                      solver=pynet.Solver(method=method, **solver), output=pynet.Output(t_end=t_end, interval=interval))
+    ds = case.run()
+    assert ds.attrs["status"] == "completed" and ds.attrs["integrator"] == method
+    t = ds.time.values
+    exact = -(equilibrium + AMPLITUDE * np.cos(omega * t))
+    error = np.abs(ds.position.values[:, 1, 2] - exact).max()
+    return ds, error, omega
+
+
+def test_verlet_picks_its_step_from_the_stability_bound():
+    """With no h_init the fixed step is safety x 2/omega_bound; here the
+    Gershgorin bound 2k/M on the free node is 2 omega^2 (its one element counts
+    twice), so h = 0.9 x 2/(sqrt(2) omega) = 1.27/omega: stable, and it
+    keeps the oscillation's amplitude (a symplectic method has no drift)."""
+    ds, error, omega = run("verlet", t_end=0.05, interval=0.001, safety=0.9)
+    steps = int(ds.attrs["steps_accepted"])
+    h = 0.05 / steps
+    assert h == pytest.approx(0.9 * 2 / (math.sqrt(2) * omega), rel=0.02)
+    # the energy oscillates but does not drift over ~400 periods
+    energy = (ds.energy_kinetic + ds.energy_elastic + ds.energy_gravity).values
+    assert np.ptp(energy[len(energy) // 2:]) <= 1.2 * np.ptp(energy[:len(energy) // 2]) + 1e-12
+    assert error < 2 * AMPLITUDE  # bounded: the phase error grows, the amplitude does not
+
+
+@pytest.mark.parametrize("method, order, steps", [("verlet", 2, (400, 800, 1600))])
+def test_order_of_convergence(method, order, steps):
+    # (Dormand-Prince's order 5 and its dense output's order 4 are measured in
+    # tests/test_physics.py on the same oscillator.)
+    """Fixed steps (h_init = h_max, tolerances so loose that nothing is
+    rejected): the error after 1.25 periods falls as h^order. (At a whole
+    period the mass is at a turning point, where a phase error shows only in
+    second order: a quarter period later it passes the equilibrium at full
+    speed and the error is first order in the phase error.)"""
+    _, omega, _ = oscillator()
+    t_end = 1.25 * 2 * math.pi / omega
+    errors = []
+    for n in steps:
+        h = t_end / n
+        ds, error, _ = run(method, t_end=t_end, interval=t_end, h_init=h, h_max=h, rtol=0.5, atol=1.0,
+                           energy_atol=1e6)
+        assert int(ds.attrs["steps_rejected"]) == 0 and int(ds.attrs["steps_accepted"]) == n
+        errors.append(error)
+    slopes = -np.diff(np.log(errors)) / np.log(2.0)
+    assert np.all(np.abs(slopes - order) < 0.3), (errors, slopes)
+
+
+def test_verlet_and_dopri5_agree_on_a_launch():
+    """The same two-step launch of a 4 m hexagonal net by both methods: the
+    trigger time and the bullets' track agree to within the methods' errors."""
+    net = pynet.rhombic_net(corners=6, diameter=4.0, grid=0.5, mass=0.02)
+    launch = pynet.two_step(10.0, 15.0, 25.0, 1.0, bullet_mass=1.0, cap_mass=1.0)
+    results = {}
+    for method, tolerance in (("dopri5", 1e-9), ("verlet", 1e-6)):
+        case = pynet.Case(net, launch, scene="ground", solver=pynet.Solver(method=method, rtol=tolerance,
+                                                                           atol=tolerance),
+                          output=pynet.Output(t_end=0.3, interval=0.01))
+        results[method] = case.run()
+    a, b = results["dopri5"], results["verlet"]
+    # Verlet locates the event on its cubic Hermite interpolant: a few us here
+    assert float(a.trigger_time[0]) == pytest.approx(float(b.trigger_time[0]), abs=1e-5)
+    bullets = a.attrs["corner_nodes"]
+    gap = np.abs(a.position.isel(node=bullets).values - b.position.isel(node=bullets).values).max()
+    assert gap < 1e-3, gap
+    closure = float(np.abs(pynet.energy_budget(b).closure).max()) / float(b.energy_input[-1])
+    assert closure < 1e-2, closure
