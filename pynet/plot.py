@@ -6,40 +6,42 @@ import numpy as np
 
 
 def net_snapshots(dataset, times=None, path=None, title=None):
-    """Plan view (x-y) and side view (x-z) of the net at a few times.
-
-    Elements are drawn as line segments; point masses as dots. Returns the
-    matplotlib Figure; saves it when ``path`` is given.
-    """
+    """Plan view (normal to the canister axis) and side view (across it) of the
+    net at a few times. Elements are drawn as line segments; point masses as
+    dots. Returns the matplotlib Figure; saves it when ``path`` is given."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 
+    from .indexes import _plane_basis, canister_axis
+
     t = dataset.time.values
     if times is None:
         times = t[np.unique(np.linspace(0, len(t) - 1, 4).round().astype(int))]
-    elements = dataset.element_node.values.T if dataset.element_node.dims[0] == "end" \
-        else dataset.element_node.values
+    elements = dataset.element_node.transpose("element", "end").values
     heavy = dataset.node_point_mass.values > 0
+    axis = canister_axis(dataset)
+    e1, e2 = _plane_basis(axis)
+    views = ((e1, e2, "plan view (normal to the axis)", ("u [m]", "w [m]")),
+             (e1, axis, "side view", ("u [m]", "out of the canister, along its axis [m]")))
     fig, axes = plt.subplots(1, 2, figsize=(11, 5))
     colours = plt.cm.viridis(np.linspace(0, 0.9, len(times)))
     for time, colour in zip(times, colours):
         position = dataset.position.sel(time=time, method="nearest").values
-        for ax, (a, b) in zip(axes, ((0, 1), (0, 2))):
-            segments = position[elements][:, :, [a, b]]
-            ax.add_collection(LineCollection(segments, colors=[colour], linewidths=0.4))
-            ax.plot(position[heavy, a], position[heavy, b], "o", color=colour, ms=3,
-                    label=f"t = {time:.3g} s" if a == 0 and b == 1 else None)
-    for ax, labels in zip(axes, (("x [m]", "y [m]"), ("x [m]", "z [m]"))):
+        for ax, (a, b, _, _) in zip(axes, views):
+            flat = np.stack([position @ a, position @ b], axis=1)
+            ax.add_collection(LineCollection(flat[elements], colors=[colour], linewidths=0.4))
+            ax.plot(flat[heavy, 0], flat[heavy, 1], "o", color=colour, ms=3,
+                    label=f"t = {time:.3g} s" if ax is axes[0] else None)
+    for ax, (_, _, name, labels) in zip(axes, views):
         ax.autoscale()
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel(labels[0])
         ax.set_ylabel(labels[1])
+        ax.set_title(name)
         ax.grid(alpha=0.3)
-    axes[0].set_title("plan view")
-    axes[1].set_title("side view")
     axes[0].legend(loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
