@@ -14,8 +14,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 import xarray as xr
+
+matplotlib.use("Agg")  # figures go to files
 
 import pynet
 from pynet.plot import index_curves, net_snapshots, paper_figures

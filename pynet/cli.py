@@ -53,9 +53,17 @@ def summarise(dataset, wall_time=None) -> str:
     return "\n".join(lines)
 
 
+def _headless() -> None:
+    """Figures from the command line go to files: no window needed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
 def _demo(args) -> int:
     from .plot import net_snapshots
 
+    _headless()
     folder = Path(args.output_dir)
     folder.mkdir(parents=True, exist_ok=True)
     case = default_case()
@@ -88,6 +96,7 @@ def _figures(args) -> int:
     from .dataset import open_dataset
     from .plot import paper_figures
 
+    _headless()
     labels = args.labels.split(",") if args.labels else [str(path) for path in args.files]
     if len(labels) != len(args.files):
         print("error: --labels needs one label per file", file=sys.stderr)

@@ -170,10 +170,13 @@ def projected_area(ds: xr.Dataset) -> xr.DataArray:
     area the net covers from above; for a deployed net the two differ by the
     sag of the edges."""
     try:
-        from scipy.spatial import ConvexHull
+        from scipy.spatial import ConvexHull, QhullError
 
         def area(points):
-            return float(ConvexHull(points).volume) if len(points) >= 3 else 0.0
+            try:
+                return float(ConvexHull(points).volume) if len(points) >= 3 else 0.0
+            except QhullError:  # all nodes on a line or a point (seen edge-on): zero area
+                return _hull_area(points)
     except ImportError:  # scipy is a dependency; the fallback keeps this module usable alone
         area = _hull_area
     xy = _projected(ds).values

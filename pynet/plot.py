@@ -9,9 +9,6 @@ def net_snapshots(dataset, times=None, path=None, title=None):
     """Plan view (normal to the canister axis) and side view (across it) of the
     net at a few times. Elements are drawn as line segments; point masses as
     dots. Returns the matplotlib Figure; saves it when ``path`` is given."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 
@@ -53,9 +50,6 @@ def net_snapshots(dataset, times=None, path=None, title=None):
 
 def net_3d(dataset, times=None, path=None, title=None):
     """3-D view of the net at a few times (elements as segments, bullets as dots)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
@@ -117,9 +111,6 @@ def index_curves(runs, keys=tuple(CURVES), path=None, columns=3):
     ``runs`` maps a label to a Dataset. Axes carry the index's long name and
     units. Returns the Figure; saves it when ``path`` is given.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     keys = list(keys)
@@ -144,9 +135,6 @@ def index_curves(runs, keys=tuple(CURVES), path=None, columns=3):
 
 def effective_bars(runs, fraction=None, path=None):
     """Figs 16-17: effective time and effective distance of each run, as bars."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     from .indexes import DEFAULT_EFFECTIVE_FRACTION, effective_deployment
