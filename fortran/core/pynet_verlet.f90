@@ -3,9 +3,10 @@
 !>
 !> The state must be laid out as positions, velocities (the first n_error
 !> components, half each), then quadratures. Velocity-dependent forces
-!> (damping, air) are evaluated at the half-step velocity, which keeps one
-!> evaluation per step at the price of first order in those terms. The
-!> quadratures use the trapezoidal rule. The step is fixed: chosen by the
+!> (damping, air) are evaluated at the new positions with the predicted
+!> velocity v + h a (second-order accurate at t + h), which keeps one
+!> evaluation per step and second order overall. The quadratures use the
+!> trapezoidal rule. The step is fixed: chosen by the
 !> caller from a bound on the highest frequency (pynet_simulation), so a
 !> state that still goes non-finite means that bound was exceeded.
 !> Dense output: cubic Hermite from the states and derivatives at both ends.
@@ -96,17 +97,18 @@ contains
       h = self%h
       if (self%t + 1.01_dp*h >= self%t_stop) h = self%t_stop - self%t
       associate (y => self%y, ys => self%y_stage, f => self%f)
-         ! kick: half-step velocity; drift: new positions
-         ys(n3 + 1:n6) = y(n3 + 1:n6) + 0.5_dp*h*f(n3 + 1:n6)
-         ys(1:n3) = y(1:n3) + h*ys(n3 + 1:n6)
-         ys(n6 + 1:) = y(n6 + 1:)
+         self%y_old = y
          self%f_old = f
+         ! kick + drift: new positions from the half-step velocity
+         ys(1:n3) = y(1:n3) + h*(y(n3 + 1:n6) + 0.5_dp*h*f(n3 + 1:n6))
+         ! forces at the new positions with the predicted velocity v + h a
+         ys(n3 + 1:n6) = y(n3 + 1:n6) + h*f(n3 + 1:n6)
+         ys(n6 + 1:) = y(n6 + 1:)
          call system%rhs(self%t + h, ys, f)
          self%stats%n_rhs = self%stats%n_rhs + 1
-         ! kick: full-step velocity; quadratures by the trapezoidal rule
-         self%y_old = y
+         ! kick: v(t + h) = v + h (a_old + a_new)/2; quadratures by the trapezoidal rule
          y(1:n3) = ys(1:n3)
-         y(n3 + 1:n6) = ys(n3 + 1:n6) + 0.5_dp*h*f(n3 + 1:n6)
+         y(n3 + 1:n6) = y(n3 + 1:n6) + 0.5_dp*h*(self%f_old(n3 + 1:n6) + f(n3 + 1:n6))
          y(n6 + 1:) = y(n6 + 1:) + 0.5_dp*h*(self%f_old(n6 + 1:) + f(n6 + 1:))
          ! the position derivative at the new point is the new velocity
          f(1:n3) = y(n3 + 1:n6)

@@ -1,0 +1,203 @@
+#!/usr/bin/env python3
+"""Work against precision: every integrator's cost against the error it buys.
+
+    python3 -P bench/work_precision.py            # cases a and b (10^3 nodes), a few minutes
+    python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes
+    python3 -P bench/work_precision.py --quick    # smaller ladders, for a smoke test
+
+Cases (SPEC §7: node-by-node error means something only in the first few
+tenths of a second of a deployment, so the deployment windows are short):
+  a  a 2 kg point mass swinging on a 1 m Kevlar tether (ground scene, no
+     air), 2 s: smooth, stiff (axial period 0.4 ms against a 2 s swing);
+  b  a one-step launch of a square net from its stowed fold (4 x 1.5 kg
+     bullets at 15 m/s, 25 deg off the axis) in vacuum, error measured on
+     every node at 0.05 s (before the fold's chaos: on an 8 m net, runs at
+     rtol 1e-7/1e-9/1e-11 agree to 6e-6 m at 0.05 s but only to 0.06-0.1 m
+     from 0.125 s on) and, over 0.2 s, on the bullets only (whose tracks
+     converge much longer: 1e-9 m at 0.1 s, 5e-5 m at 0.2 s).
+Methods: pynet DOPRI5 over a tolerance ladder, pynet Verlet over a ladder of
+safety factors (fixed steps), and as peers scipy's solve_ivp RK45 and DOP853
+on the same equations with the numpy right-hand side (pynet.reference), one
+BLAS thread. Error: the final node positions against a reference (pynet
+DOPRI5 at rtol 1e-11, checked against Verlet at the finest step: the two
+must agree far below the errors measured), as max |dr| / the net's span.
+Cost: wall time, right-hand-side evaluations, steps.
+
+Writes bench/results/work_precision_<mode>.csv and .json and a log-log plot
+work_precision_<mode>.png; prints the table. Timings on these noisy 2-core
+machines are single runs: compare rows of the same run, as ratios.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_name] = "1"
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import importlib.util  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import pynet  # noqa: E402
+from pynet import reference  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+_spec = importlib.util.spec_from_file_location("bench_core", HERE / "bench_core.py")
+bench_core = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(bench_core)
+
+
+def pendulum_case():
+    """(a) 2 kg on a 1 m, 1 mm Kevlar tether from a fixed node, released at 30 degrees."""
+    angle = math.radians(30.0)
+    mesh = pynet.Mesh(position=[[0, 0, 0], [math.sin(angle), 0, -math.cos(angle)]], element_nodes=[[0, 1]],
+                      rest_length=[1.0], diameter=[1e-3], point_mass=[0.0, 2.0], hold_group=[-1, 0])
+    return pynet.Case(mesh, scene=pynet.Scene("ground", air_density=0.0), output=pynet.Output(t_end=2.0, interval=2.0))
+
+
+def net_case(diameter, t_end):
+    """(b) a one-step launch of a square net from its stowed fold, in vacuum
+    (4 x 1.5 kg bullets at 15 m/s, 25 deg off the axis). In vacuum the
+    canister's support of stowed nodes has nothing to cancel, so the numpy
+    model of the peers runs the same equations."""
+    net = pynet.rhombic_net(corners=4, diameter=diameter, grid=0.4, mass=2.0 * (diameter / 56.0) ** 2)
+    return pynet.Case(net, pynet.one_step(15.0, 25.0, bullet_mass=1.5), scene="vacuum",
+                      output=pynet.Output(t_end=t_end, interval=t_end))
+
+
+def run_pynet(case, method, **solver):
+    case = case.replace(solver=pynet.Solver(method=method, **solver))
+    start = time.perf_counter()
+    ds = case.run()
+    wall = time.perf_counter() - start
+    return ds.position.values[-1], dict(wall=wall, rhs=int(ds.attrs["rhs_evaluations"]),
+                                        steps=int(ds.attrs["steps_accepted"]) + int(ds.attrs["steps_rejected"]))
+
+
+def run_scipy(case, method, rtol, atol, budget):
+    """solve_ivp on the numpy model; None when it would exceed the time budget."""
+    from scipy.integrate import solve_ivp
+
+    model = bench_core.reference_model(pynet, case.mesh, case.scene, case.material)
+    n = case.mesh.n_node
+    y0 = np.concatenate([case.mesh.position.ravel(), case.mesh.velocity.ravel()])
+    calls = [0]
+    start = time.perf_counter()
+
+    def rhs(t, y):
+        calls[0] += 1
+        if time.perf_counter() - start > budget:
+            raise TimeoutError
+        return reference.rhs(model, t, y)
+
+    try:
+        result = solve_ivp(rhs, (0.0, case.output.t_end), y0, method=method, rtol=rtol, atol=atol)
+    except TimeoutError:
+        return None, dict(wall=float("nan"), rhs=calls[0], steps=0)
+    wall = time.perf_counter() - start
+    return result.y[:3 * n, -1].reshape(n, 3), dict(wall=wall, rhs=calls[0], steps=int(result.t.size - 1))
+
+
+def ladder(name, case, mode, nodes=None):
+    """Every method on one case; error over ``nodes`` (default all)."""
+    rows = []
+    pick = slice(None) if nodes is None else list(nodes)
+    reference_final, _ = run_pynet(case, "dopri5", rtol=1e-11, atol=1e-11)
+    reference_final = reference_final[pick]
+    span = float(np.ptp(reference_final, axis=0).max()) or 1.0
+    fine, fine_cost = run_pynet(case, "verlet", safety=mode["verlet_fine"])
+    agreement = float(np.abs(fine[pick] - reference_final).max()) / span
+    print(f"[{name}] reference: DOPRI5 rtol 1e-11; Verlet at safety {mode['verlet_fine']} agrees to "
+          f"{agreement:.1e} of the span ({fine_cost['steps']} steps)")
+
+    def record(method, setting, final, cost):
+        error = float("nan") if final is None else float(np.abs(final[pick] - reference_final).max()) / span
+        rows.append(dict(case=name, method=method, setting=setting, error=error, **cost))
+        print(f"[{name}] {method:>12s} {setting:>12s}  error {error:9.2e}  wall {cost['wall']:8.3f} s  "
+              f"rhs {cost['rhs']:9d}  steps {cost['steps']:8d}")
+
+    for tolerance in mode["tolerances"]:
+        final, cost = run_pynet(case, "dopri5", rtol=tolerance, atol=tolerance)
+        record("pynet-dopri5", f"rtol {tolerance:g}", final, cost)
+    for safety in mode["safeties"]:
+        final, cost = run_pynet(case, "verlet", safety=safety)
+        record("pynet-verlet", f"safety {safety:g}", final, cost)
+    for method in ("RK45", "DOP853"):
+        for tolerance in mode["scipy_tolerances"]:
+            final, cost = run_scipy(case, method, tolerance, tolerance, mode["scipy_budget"])
+            record(f"scipy-{method}", f"rtol {tolerance:g}", final, cost)
+    return rows, agreement
+
+
+MODES = {
+    "quick": dict(tolerances=(1e-4, 1e-6), safeties=(0.9, 0.45), scipy_tolerances=(1e-4,), scipy_budget=60.0,
+                  verlet_fine=0.05, nets=(8.0,)),
+    "default": dict(tolerances=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), safeties=(0.9, 0.45, 0.225, 0.1125),
+                    scipy_tolerances=(1e-4, 1e-6), scipy_budget=300.0, verlet_fine=0.02, nets=(18.0,)),
+    "full": dict(tolerances=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), safeties=(0.9, 0.45, 0.225, 0.1125),
+                 scipy_tolerances=(1e-4, 1e-6), scipy_budget=600.0, verlet_fine=0.02, nets=(18.0, 56.0)),
+}
+
+
+def plot(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases = sorted({row["case"] for row in rows})
+    fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.2), squeeze=False)
+    for ax, name in zip(axes[0], cases):
+        for method in sorted({row["method"] for row in rows}):
+            points = [(row["wall"], row["error"]) for row in rows
+                      if row["case"] == name and row["method"] == method and np.isfinite(row["error"])]
+            if points:
+                wall, error = zip(*points)
+                ax.loglog(wall, error, "o-", label=method)
+        ax.set_xlabel("wall time [s]")
+        ax.set_ylabel("position error / span")
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--full", action="store_true")
+    parser.add_argument("--out", default=str(HERE / "results"))
+    args = parser.parse_args()
+    name = "quick" if args.quick else "full" if args.full else "default"
+    mode = MODES[name]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, agreements = [], {}
+    cases = [("a: pendulum on a stiff tether, 2 s", pendulum_case(), None)]
+    for d in mode["nets"]:
+        early, late = net_case(d, 0.05), net_case(d, 0.2)
+        cases.append((f"b: square net {d:g} m ({early.mesh.n_node} nodes), all nodes at 0.05 s", early, None))
+        cases.append((f"b: square net {d:g} m, bullets at 0.2 s", late, late.mesh.attributes["corner_nodes"]))
+    for label, case, nodes in cases:
+        case_rows, agreements[label] = ladder(label, case, mode, nodes)
+        rows += case_rows
+    with open(out / f"work_precision_{name}.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (out / f"work_precision_{name}.json").write_text(json.dumps(
+        {"mode": name, "rows": rows, "reference_agreement": agreements, "pynet": pynet.__version__}, indent=1))
+    plot(rows, out / f"work_precision_{name}.png")
+    print(f"wrote {out}/work_precision_{name}.csv, .json, .png")
+
+
+if __name__ == "__main__":
+    main()
