@@ -4,6 +4,7 @@
 !> upper-cases keys, which makes poor records and long lines.
 module pynet_namelist_text
    use pynet_kinds, only : dp
+   use pynet_text, only : int_text
    implicit none
    private
    public :: group_start, group_end, key_real, key_reals, key_int, key_ints, key_logical, key_string
@@ -50,7 +51,7 @@ contains
       integer, intent(in) :: value
       character(len=:), allocatable :: text
 
-      text = "    "//key//" = "//int_word(value)//new_line("a")
+      text = "    "//key//" = "//int_text(value)//new_line("a")
    end function key_int
 
    function key_ints(key, values) result(text)
@@ -61,7 +62,7 @@ contains
 
       text = "    "//key//" ="
       do k = 1, size(values)
-         text = text//" "//int_word(values(k))
+         text = text//" "//int_text(values(k))
          if (k < size(values)) text = text//","
       end do
       text = text//new_line("a")
@@ -98,13 +99,4 @@ contains
       write(buffer, '(es24.16e3)') value
       word = trim(adjustl(buffer))
    end function real_word
-
-   pure function int_word(value) result(word)
-      integer, intent(in) :: value
-      character(len=:), allocatable :: word
-      character(len=16) :: buffer
-
-      write(buffer, '(i0)') value
-      word = trim(buffer)
-   end function int_word
 end module pynet_namelist_text
