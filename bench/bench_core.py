@@ -162,7 +162,9 @@ def reference_model(pynet, mesh, scene, material):
         stress_coefficients=(np.broadcast_to(material.coefficients(), (m, 4))
                              if mesh.stress_coefficients is None else mesh.stress_coefficients),
         damping_ratio=pick(mesh.damping_ratio, material.damping_ratio),
-        point_mass=mesh.point_mass, drag_area=mesh.drag_area, free=mesh.hold_group == 0,
+        point_mass=mesh.point_mass, drag_area=mesh.drag_area,
+        # stowed nodes (-2) move freely; the support against body forces is not modelled here
+        free=(mesh.hold_group == 0) | (mesh.hold_group == -2),
         scene=scene.kind, gravity=scene.gravity, air_density=scene.air_density, wind=scene.wind,
         mu=scene.mu, orbit_radius=scene.orbit_radius)
 

@@ -140,7 +140,7 @@ MODES = {
     "quick": dict(tolerances=(1e-4, 1e-6), safeties=(0.9, 0.45), scipy_tolerances=(1e-4,), scipy_budget=60.0,
                   verlet_fine=0.05, nets=(8.0,)),
     "default": dict(tolerances=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), safeties=(0.9, 0.45, 0.225, 0.1125),
-                    scipy_tolerances=(1e-4, 1e-6), scipy_budget=300.0, verlet_fine=0.02, nets=(18.0,)),
+                    scipy_tolerances=(1e-4, 1e-6), scipy_budget=120.0, verlet_fine=0.05, nets=(18.0,)),
     "full": dict(tolerances=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), safeties=(0.9, 0.45, 0.225, 0.1125),
                  scipy_tolerances=(1e-4, 1e-6), scipy_budget=600.0, verlet_fine=0.02, nets=(18.0, 56.0)),
 }
@@ -159,7 +159,7 @@ def plot(rows, path):
             points = [(row["wall"], row["error"]) for row in rows
                       if row["case"] == name and row["method"] == method and np.isfinite(row["error"])]
             if points:
-                wall, error = zip(*points)
+                wall, error = zip(*sorted(points))
                 ax.loglog(wall, error, "o-", label=method)
         ax.set_xlabel("wall time [s]")
         ax.set_ylabel("position error / span")
