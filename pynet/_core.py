@@ -23,7 +23,7 @@ __all__ = ["run_namelist", "Session", "version", "executable"]
 
 def _text(raw) -> str:
     if isinstance(raw, (bytes, np.bytes_)):
-        raw = bytes(raw).decode("utf-8", "replace")
+        raw = os.fsdecode(bytes(raw).rstrip(b"\x00 "))
     elif isinstance(raw, np.ndarray):
         raw = raw.tobytes().decode("utf-8", "replace")
     return str(raw).strip().rstrip("\x00").strip()
@@ -48,8 +48,9 @@ class Session:
 
     def __init__(self, namelist_path: str | os.PathLike, output_path: str | os.PathLike = "",
                  overwrite: bool = False):
+        # bytes, so that any path the file system takes (non-ASCII too) crosses f2py
         handle, n_records, stat, errmsg = _pynet.pynet_api.api_open(
-            os.fspath(namelist_path), os.fspath(output_path), int(bool(overwrite)))
+            os.fsencode(namelist_path), os.fsencode(output_path), int(bool(overwrite)))
         _check(stat, errmsg)
         self.handle = int(handle)
         self.n_records = int(n_records)
