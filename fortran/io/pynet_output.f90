@@ -13,9 +13,20 @@ module pynet_output
    use pynet_mesh, only : mesh_type
    use pynet_integrator, only : integrator_stats
    use pynet_version, only : pynet_version_string
+   use, intrinsic :: iso_c_binding, only : c_int, c_size_t, c_float
    implicit none
    private
    public :: output_file_type
+
+   interface
+      !> netCDF-C's per-variable chunk cache (netcdf-fortran 4.5 has no nf90 form)
+      integer(c_int) function nc_set_var_chunk_cache(ncid, varid, size, nelems, preemption) bind(c)
+         import :: c_int, c_size_t, c_float
+         integer(c_int), value :: ncid, varid
+         integer(c_size_t), value :: size, nelems
+         real(c_float), value :: preemption
+      end function nc_set_var_chunk_cache
+   end interface
 
    character(len=*), parameter :: paper_reference = "Study on launch scheme of space-net capturing "// &
       & "system, PLOS ONE 12(8): e0183770 (2017), doi:10.1371/journal.pone.0183770"
@@ -104,16 +115,20 @@ contains
          self%position_id = define("position", nf90_double, [spatial_dim, node_dim, time_dim], "m", &
             & "node position (canister frame; orbit: relative to the reference point)")
          call check(nf90_def_var_chunking(ncid, self%position_id, nf90_chunked, [3, model%n_node, 1]))
+         call small_cache(self%position_id, 24*model%n_node)
          if (with_velocity) then
             self%velocity_id = define("velocity", nf90_double, [spatial_dim, node_dim, time_dim], "m s-1", &
                & "node velocity")
             call check(nf90_def_var_chunking(ncid, self%velocity_id, nf90_chunked, [3, model%n_node, 1]))
+            call small_cache(self%velocity_id, 24*model%n_node)
          end if
          if (with_tension) then
             self%tension_id = define("tension", nf90_double, [element_dim, time_dim], "N", &
                & "element tension (clamped at >= 0)")
-            if (model%n_element > 0) call check(nf90_def_var_chunking(ncid, self%tension_id, nf90_chunked, &
-               & [model%n_element, 1]))
+            if (model%n_element > 0) then
+               call check(nf90_def_var_chunking(ncid, self%tension_id, nf90_chunked, [model%n_element, 1]))
+               call small_cache(self%tension_id, 8*model%n_element)
+            end if
          end if
          self%kinetic_id = define("energy_kinetic", nf90_double, [time_dim], "J", &
             & "kinetic energy relative to the frame")
@@ -184,6 +199,16 @@ contains
       end associate
 
    contains
+
+      !> records are written once and never read back: a cache of one chunk
+      !> keeps memory bounded by the mesh, not by the run length (the default
+      !> cache keeps every chunk written, up to 16 MiB per variable)
+      subroutine small_cache(varid, chunk_bytes)
+         integer, intent(in) :: varid, chunk_bytes
+
+         call check(int(nc_set_var_chunk_cache(int(self%ncid, c_int), int(varid - 1, c_int), &
+            & int(chunk_bytes, c_size_t), 1_c_size_t, 1.0_c_float)))
+      end subroutine small_cache
 
       !> the mesh file's own global attributes (net construction, launch
       !> parameters) travel into the trajectory file, except the generic ones
