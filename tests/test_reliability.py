@@ -880,7 +880,6 @@ def test_non_ascii_paths_at_both_doors(tmp_path):
         assert load(folder / "résultat_python.nc")[1]["status"] == "completed"
 
 
-@pytest.mark.xfail(strict=True, reason="the trigger axis is normalised with an underflowing norm (issue 6, open)")
 @pytest.mark.parametrize("scale", [1e-160, 1e-200])
 def test_tiny_trigger_axis_is_a_direction(tmp_path, scale):
     """docs/namelist.md: trigger_axis is a direction, normalised on use, non-zero.

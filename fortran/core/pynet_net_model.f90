@@ -13,7 +13,7 @@ module pynet_net_model
    use pynet_ode, only : ode_system
    use pynet_mesh, only : mesh_type, validate_mesh, hold_free, hold_stowed
    use pynet_scene, only : scene_type, trigger_type, validate_scene, validate_triggers, &
-      & scene_vacuum, scene_ground, scene_orbit
+      & scene_vacuum, scene_ground, scene_orbit, unit_vector
    use pynet_text, only : int_text
    implicit none
    private
@@ -184,7 +184,7 @@ contains
       model%trigger = triggers
       allocate(model%trigger_origin(3, size(triggers)))
       do k = 1, size(triggers)
-         model%trigger(k)%axis = triggers(k)%axis/norm2(triggers(k)%axis)
+         model%trigger(k)%axis = unit_vector(triggers(k)%axis)
          model%trigger_origin(:, k) = mesh%position(:, triggers(k)%node)
       end do
    end subroutine build_net_model
@@ -603,8 +603,8 @@ contains
          end if
       end do
    end subroutine fire_trigger
-   !> Euclidean length of a 3-vector [same unit]; the intrinsic norm2 rescales
-   !> against overflow, which costs several times more and is never needed here
+   !> Euclidean length of a 3-vector [same unit]; much cheaper than the
+   !> intrinsic norm2 in gfortran, and lengths here are far from under/overflow
    pure real(dp) function length_of(vector)
       real(dp), intent(in) :: vector(3)
 

@@ -7,7 +7,7 @@ module pynet_scene
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
    private
-   public :: scene_type, trigger_type, validate_scene, validate_triggers, scene_kind_id
+   public :: scene_type, trigger_type, validate_scene, validate_triggers, scene_kind_id, unit_vector
    public :: scene_vacuum, scene_ground, scene_orbit
    public :: standard_gravity, earth_mu, default_orbit_radius
 
@@ -53,6 +53,17 @@ module pynet_scene
    end type trigger_type
 
 contains
+
+   !> a direction as a unit vector; scaled by its largest component first, so
+   !> that neither tiny nor huge vectors under- or overflow in the norm
+   pure function unit_vector(vector) result(unit)
+      !> a finite non-zero vector
+      real(dp), intent(in) :: vector(3)
+      real(dp) :: unit(3)
+
+      unit = vector/maxval(abs(vector))
+      unit = unit/sqrt(sum(unit**2))
+   end function unit_vector
 
    !> scene kind from its name; -1 if unknown
    pure function scene_kind_id(name) result(kind)
@@ -116,7 +127,7 @@ contains
             call fatal_error(error, "launch: trigger_node("//int_text(k)//") must be a node in 0 to "// &
                & int_text(n_node - 1)//", got "//int_text(triggers(k)%node - 1)); return
          end if
-         if (.not. (norm2(triggers(k)%axis) > 0.0_dp .and. all(ieee_is_finite(triggers(k)%axis)))) then
+         if (.not. (maxval(abs(triggers(k)%axis)) > 0.0_dp .and. all(ieee_is_finite(triggers(k)%axis)))) then
             call fatal_error(error, "launch: trigger_axis(:, "//int_text(k)//") must be a finite non-zero vector")
             return
          end if
