@@ -11,8 +11,8 @@ from .dataset import energy_budget, momentum, open_dataset
 from . import indexes  # registers the ds.pynet accessor
 from .exceptions import InputError, OutputError, PynetError, SolverError
 from .launch import Canister, OneStep, TwoStep, equal_energy_bullet_mass, one_step, stow, two_step
-from .mesh import KEVLAR_49, Material, Mesh, read_mesh, square_net, write_mesh
-from .nets import rhombic_net
+from .mesh import KEVLAR_49, Material, Mesh, read_mesh, write_mesh
+from .nets import rhombic_net, square_net
 
 __version__ = _core_version()
 

@@ -5,7 +5,6 @@ from Python in-process or by the ``pynet-run`` executable.
 
 from __future__ import annotations
 
-import math
 import os
 import tempfile
 from dataclasses import dataclass, field, fields, replace

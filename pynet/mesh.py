@@ -1,4 +1,4 @@
-"""Nets as arrays, their NetCDF mesh file, and the square rhombic net.
+"""Nets as arrays and their NetCDF mesh file.
 
 A :class:`Mesh` holds nodes (initial state, point masses, hold groups) and
 tether elements (geometry, optionally per-element material). It is what the
@@ -17,7 +17,7 @@ import numpy as np
 
 from .exceptions import InputError, OutputError
 
-__all__ = ["Mesh", "Material", "KEVLAR_49", "square_net", "write_mesh", "read_mesh",
+__all__ = ["Mesh", "Material", "KEVLAR_49", "write_mesh", "read_mesh",
            "HOLD_FREE", "HOLD_FIXED", "HOLD_STOWED"]
 
 #: node_hold_group values (k > 0: held until trigger k fires)
@@ -177,59 +177,6 @@ class Mesh:
         """Mass of the tethers [kg] (per-element density where set)."""
         density = material.density if self.density is None else self.density
         return float(np.sum(density * math.pi / 4 * self.diameter**2 * self.rest_length))
-
-
-def square_net(diameter: float, grid: float, *, mass: float | None = None,
-               tether_diameter: float | None = None, material: Material = KEVLAR_49,
-               corner_mass: float = 0.0, centre_mass: float = 0.0, z: float = 0.0) -> Mesh:
-    """A square net with a rhombic (square-cell) mesh, diagonals along x and y.
-
-    ``diameter`` is the design diameter D_d, corner to opposite corner [m]. The
-    cells' sides are parallel to the outline's edges; their count per edge is
-    the even number closest to edge/grid, so that the centre is a node (the
-    cap attaches there) and every element has the same rest length. Give
-    either the net ``mass`` [kg] (the tether diameter follows) or the
-    ``tether_diameter`` [m] (the mass follows). ``corner_mass`` and
-    ``centre_mass`` [kg] are point masses added to the 4 corners and the centre.
-    Node ``attributes`` record the corner and centre indices.
-    """
-    if not (diameter > 0 and math.isfinite(diameter)):
-        raise InputError(f"square_net: diameter must be > 0 and finite [m], got {diameter!r}")
-    if not (grid > 0 and grid <= diameter):
-        raise InputError(f"square_net: grid must be in (0, diameter] [m], got {grid!r}")
-    if (mass is None) == (tether_diameter is None):
-        raise InputError("square_net: give exactly one of mass [kg] or tether_diameter [m]")
-    edge = diameter / math.sqrt(2.0)
-    cells = max(2, 2 * round(edge / (2 * grid)))
-    if cells > 4000:
-        raise InputError(f"square_net: {cells} cells per edge is too many (at most 4000): raise grid")
-    step = edge / cells
-    half = diameter / 2
-    u = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
-    w = np.array([-1.0, 1.0, 0.0]) / math.sqrt(2.0)
-    i, j = np.meshgrid(np.arange(cells + 1), np.arange(cells + 1), indexing="ij")
-    index = i * (cells + 1) + j
-    position = (np.array([0.0, -half, z]) + step * (i.reshape(-1, 1) * u + j.reshape(-1, 1) * w))
-    along_i = np.stack([index[:-1, :].ravel(), index[1:, :].ravel()], axis=1)
-    along_j = np.stack([index[:, :-1].ravel(), index[:, 1:].ravel()], axis=1)
-    elements = np.concatenate([along_i, along_j])
-    rest = np.full(len(elements), step)
-    total_length = rest.sum()
-    if mass is not None:
-        if not (mass > 0 and math.isfinite(mass)):
-            raise InputError(f"square_net: mass must be > 0 and finite [kg], got {mass!r}")
-        tether_diameter = math.sqrt(4 * mass / (math.pi * material.density * total_length))
-    elif not (tether_diameter > 0 and math.isfinite(tether_diameter)):
-        raise InputError(f"square_net: tether_diameter must be > 0 and finite [m], got {tether_diameter!r}")
-    corners = [int(index[0, 0]), int(index[cells, 0]), int(index[cells, cells]), int(index[0, cells])]
-    centre = int(index[cells // 2, cells // 2])
-    point_mass = np.zeros(len(position))
-    point_mass[corners] += corner_mass
-    point_mass[centre] += centre_mass
-    return Mesh(position=position, element_nodes=elements, rest_length=rest,
-                diameter=np.full(len(elements), tether_diameter), point_mass=point_mass,
-                attributes={"outline": "square", "design_diameter": diameter, "grid": step,
-                            "corner_nodes": corners, "centre_node": centre})
 
 
 _NODE_VARIABLES = {

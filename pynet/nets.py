@@ -26,7 +26,7 @@ import numpy as np
 from .exceptions import InputError
 from .mesh import KEVLAR_49, Material, Mesh
 
-__all__ = ["rhombic_net", "polygon_corners", "rest_length_spread"]
+__all__ = ["rhombic_net", "square_net", "polygon_corners", "rest_length_spread"]
 
 #: most cells per side (about 10^7 elements): beyond that a net does not fit in memory here
 MAX_CELLS = 2000
@@ -156,3 +156,19 @@ def rest_length_spread(rest_length: np.ndarray) -> dict:
     scale = rest_length.max()
     distinct = len(np.unique(np.round(rest_length / (scale * 1e-9))))
     return {"min": float(rest_length.min()), "max": float(rest_length.max()), "distinct": int(distinct)}
+
+
+def square_net(diameter: float, grid: float, *, mass: float | None = None,
+               tether_diameter: float | None = None, material: Material = KEVLAR_49,
+               corner_mass: float = 0.0, centre_mass: float = 0.0, z: float = 0.0) -> Mesh:
+    """The square rhombic net (``rhombic_net(4, ...)``) with point masses:
+    ``corner_mass`` [kg] on each of the 4 corners, ``centre_mass`` [kg] on the
+    centre, the net in the plane at height ``z`` [m]. For tests and cases that
+    place their own bullets; launches use :func:`rhombic_net` and a launch."""
+    net = rhombic_net(4, diameter, grid, mass=mass, tether_diameter=tether_diameter, material=material)
+    if not (corner_mass >= 0 and centre_mass >= 0 and math.isfinite(corner_mass + centre_mass + z)):
+        raise InputError("square_net: corner_mass and centre_mass must be >= 0 [kg] and z finite [m]")
+    net.point_mass[net.attributes["corner_nodes"]] += corner_mass
+    net.point_mass[net.attributes["centre_node"]] += centre_mass
+    net.position[:, 2] += z
+    return net

@@ -1029,20 +1029,27 @@ def test_executable_progress_lines_and_quiet(tmp_path):
 # ======================================================== one-off measurements
 
 
-def _measure_kills(n, seed=2024):
-    """n kills of each signal of the deployment run, at uniform random moments
-    over 1.05 x its wall time, plus n kills in its first 60 ms (startup)."""
+def _reference_run(case, prefix, name):
+    """A complete run of ``case`` in a fresh folder: (folder, namelist, wall time, records)."""
     import json
     import tempfile
 
-    folder = Path(tempfile.mkdtemp(prefix="pynet-kills-"))
-    nml = deployment_case().write(folder, "deploy")
+    folder = Path(tempfile.mkdtemp(prefix=prefix))
+    nml = case.write(folder, name)
     out = folder / "reference.nc"
     start = time.perf_counter()
     subprocess.run([EXE, "-q", "-o", str(out), str(nml)], cwd=folder, check=True)
     wall = time.perf_counter() - start
     print(json.dumps({"reference_wall_s": wall, "folder": str(folder)}), flush=True)
-    reference = load(out)
+    return folder, nml, wall, load(out)
+
+
+def _measure_kills(n, seed=2024):
+    """n kills of each signal of the deployment run, at uniform random moments
+    over 1.05 x its wall time, plus n kills in its first 60 ms (startup)."""
+    import json
+
+    folder, nml, wall, reference = _reference_run(deployment_case(), "pynet-kills-", "deploy")
     rng = np.random.default_rng(seed)
     plans = [(signal.SIGKILL, rng.uniform(0, 1.05 * wall, n)), (signal.SIGINT, rng.uniform(0, 1.05 * wall, n)),
              (signal.SIGKILL, rng.uniform(0, 0.06, n))]
@@ -1061,16 +1068,8 @@ def _measure_write_kills(n, seed=2025):
     """n SIGKILLs of a write-bound run (3249 nodes, 201 records of 0.2 MB in
     about half a second): most kills land inside nf90_put_var / nf90_sync."""
     import json
-    import tempfile
 
-    folder = Path(tempfile.mkdtemp(prefix="pynet-write-kills-"))
-    nml = memory_case(56, 0.4).write(folder, "writes")
-    out = folder / "reference.nc"
-    start = time.perf_counter()
-    subprocess.run([EXE, "-q", "-o", str(out), str(nml)], cwd=folder, check=True)
-    wall = time.perf_counter() - start
-    print(json.dumps({"reference_wall_s": wall, "folder": str(folder)}), flush=True)
-    reference = load(out)
+    folder, nml, wall, reference = _reference_run(memory_case(56, 0.4), "pynet-write-kills-", "writes")
     delays = np.random.default_rng(seed).uniform(0, 1.05 * wall, n)
     outcomes = kill_experiment(folder, nml, reference, signal.SIGKILL, delays,
                                log=lambda o: print(json.dumps({"signal": "SIGKILL", **o}), flush=True))

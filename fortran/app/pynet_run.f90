@@ -8,7 +8,7 @@ program pynet_run
    use, intrinsic :: iso_fortran_env, only : output_unit, error_unit, int64
    use pynet_kinds, only : dp
    use pynet_error, only : error_type
-   use pynet_session, only : session_type, open_session, advance_session, close_session
+   use pynet_session, only : session_type, open_session, advance_session
    use pynet_version, only : pynet_version_string
    implicit none
 

@@ -3,7 +3,7 @@
 !> docs/namelist.md; the defaults are those of the declarations below.
 module pynet_case
    use pynet_kinds, only : dp
-   use pynet_error, only : error_type, fatal_error, code_io, code_invalid_input
+   use pynet_error, only : error_type, fatal_error, code_io
    use pynet_text, only : real_text, int_text
    use pynet_scene, only : scene_type, trigger_type, scene_kind_id, standard_gravity, earth_mu, &
       & default_orbit_radius

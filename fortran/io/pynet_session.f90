@@ -12,7 +12,7 @@ module pynet_session
    use pynet_net_model, only : net_model, build_net_model, energy_type
    use pynet_simulation, only : simulation_type
    use pynet_output, only : output_file_type
-   use pynet_scene, only : scene_vacuum, scene_ground, scene_orbit
+   use pynet_scene, only : scene_ground, scene_orbit
    implicit none
    private
    public :: session_type, open_session, advance_session, close_session
