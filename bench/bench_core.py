@@ -349,10 +349,10 @@ def bench_deployment(pynet, mode: dict, workdir: Path, kernel_ground_ns: float) 
 
     # the kernel's own cost at the run's first and last states, for comparison
     # with item 1's stretched state (the cost may depend on the state)
-    y0 = np.concatenate([case.mesh.position.ravel(), case.mesh.velocity.ravel(), [0.0, 0.0]])
+    y0 = np.concatenate([case.mesh.position.ravel(), case.mesh.velocity.ravel(), [0.0, 0.0, 0.0]])
     last = dataset.isel(time=-1)
     y1 = np.concatenate([last.position.values.ravel(), last.velocity.values.ravel(),
-                         [float(last.energy_damping), float(last.energy_air)]])
+                         [float(last.energy_damping), float(last.energy_air), float(last.energy_frame)]])
     kernel_initial = kernel_at(pynet, case, y0, workdir / "kernel_initial", mode)
     kernel_final = kernel_at(pynet, case, y1, workdir / "kernel_final", mode)
 
