@@ -11,8 +11,6 @@ fc = meson.get_compiler('fortran')
 # netcdf-fortran's .pc lists -I/usr/include, which pkg-config drops as a system
 # path; gfortran does not search it for .mod files, so say it again.
 netcdf_fortran = dependency('netcdf-fortran')
-# the C library too: the writer calls nc_set_var_chunk_cache directly
-netcdf_c = dependency('netcdf')
 netcdf_moddir = netcdf_fortran.get_variable(pkgconfig : 'fmoddir', default_value : '')
 
 fortran_args = fc.get_supported_arguments('-fno-range-check', '-Wno-compare-reals', '-fno-trapping-math', '-ffp-contract=off')
@@ -51,10 +49,10 @@ core_sources = files(
 pynet_lib = static_library('pynet',
   core_sources, version_source,
   fortran_args : fortran_args,
-  dependencies : [netcdf_fortran, netcdf_c],
+  dependencies : [netcdf_fortran],
   pic : true,
 )
-pynet_dep = declare_dependency(link_with : pynet_lib, dependencies : [netcdf_fortran, netcdf_c])
+pynet_dep = declare_dependency(link_with : pynet_lib, dependencies : [netcdf_fortran])
 
 executable('pynet-run', 'fortran/app/pynet_run.f90',
   fortran_args : fortran_args,

@@ -292,28 +292,15 @@ class Case:
             os.close(handle)
             os.unlink(path)
         path = os.fspath(path)
-        backup = None
-        if overwrite and os.path.exists(path):
-            # move the old file aside: a dataset still open on it (xarray keeps
-            # files open) would make HDF5 refuse to clobber it; it comes back
-            # if the run is refused before writing anything
-            backup = f"{path}.pynet-previous"
-            os.replace(path, backup)
-        try:
-            with tempfile.TemporaryDirectory(prefix="pynet-case-") as folder:
-                namelist = self.write(folder)
-                try:
-                    _core.run_namelist(namelist, path, overwrite=overwrite, progress=progress)
-                except SolverError as error:
-                    error.path = path
-                    raise
-        except BaseException:
-            if backup is not None and not os.path.exists(path):
-                os.replace(backup, path)
-            raise
-        finally:
-            if backup is not None and os.path.exists(backup):
-                os.unlink(backup)
+        # the core writes under a temporary name and renames once the file is
+        # valid: a refused run leaves an older file of that name as it was
+        with tempfile.TemporaryDirectory(prefix="pynet-case-") as folder:
+            namelist = self.write(folder)
+            try:
+                _core.run_namelist(namelist, path, overwrite=overwrite, progress=progress)
+            except SolverError as error:
+                error.path = path
+                raise
         dataset = open_dataset(path)
         if not keep:
             dataset.load()

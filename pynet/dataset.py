@@ -20,8 +20,9 @@ def open_dataset(path: str | os.PathLike, **kwargs) -> xr.Dataset:
     kwargs.setdefault("decode_times", False)
     kwargs.setdefault("decode_timedelta", False)
     dataset = xr.open_dataset(os.fspath(path), **kwargs)
-    coords = {"spatial": ["x", "y", "z"], "node": np.arange(dataset.sizes["node"]),
-              "element": np.arange(dataset.sizes["element"])}
+    coords = {"spatial": ["x", "y", "z"], "node": np.arange(dataset.sizes["node"])}
+    if "element" in dataset.sizes:  # a net without elements has no element dimension
+        coords["element"] = np.arange(dataset.sizes["element"])
     return dataset.assign_coords(coords)
 
 

@@ -148,8 +148,7 @@ def check_partial_file(path, reference, synced, status):
     with nc:
         has_schema = "node" in nc.dimensions and "time" in nc.variables
         n_time = len(nc.dimensions["time"]) if "time" in nc.dimensions else 0
-    if synced == 0 and not has_schema:
-        return 0  # killed while the schema was being defined: nothing was promised
+    # the file gets its final name only once its schema and static data are written
     assert has_schema, "the file lacks its schema"
     try:
         values, attrs, records = load(path)
@@ -157,8 +156,9 @@ def check_partial_file(path, reference, synced, status):
         raise AssertionError(f"the header opens but the data cannot be read ({synced} records reported "
                              f"written): {type(error).__name__}: {error}") from None
     allowed = [status]
-    if status == "killed":
-        allowed = ["running"] + (["completed"] if n_time == len(ref_values["time"]) else [])
+    if status in ("killed", "interrupted"):
+        allowed = ["running" if status == "killed" else "interrupted"]
+        allowed += ["completed"] if n_time == len(ref_values["time"]) else []
     assert attrs["status"] in allowed, f"status {attrs['status']!r}, expected {' or '.join(allowed)}"
     assert synced <= n_time <= synced + 1, f"{n_time} records in the file, {synced} reported written"
     if synced == 0 and n_time == 0:
@@ -209,7 +209,8 @@ def kill_experiment(folder, nml, reference, sig, delays, log=None, prefix="kille
                 outcome["records"] = check_partial_file(out, reference, synced, "completed")
                 outcome["result"] = "finished before the signal"
             else:
-                outcome["records"] = check_partial_file(out, reference, synced, "killed")
+                expected = "interrupted" if sig == signal.SIGINT else "killed"
+                outcome["records"] = check_partial_file(out, reference, synced, expected)
                 outcome["result"] = "valid" if out.exists() else "no file yet"
         except AssertionError as error:
             outcome["result"] = "INVALID"
@@ -251,16 +252,15 @@ def deployment(tmp_path_factory):
 
 # =============================================================== 1. data safety
 #
-# pynet-run killed at seeded random moments of a ~2 s run. The executable has
-# no signal handler, so SIGINT ends it like SIGKILL: the file cannot be closed
-# and keeps status 'running'; what matters is that it is a valid file holding
-# every record the executable had reported written.
+# pynet-run killed at seeded random moments of a ~2 s run. SIGKILL leaves the
+# file as it was (status 'running'); SIGINT is caught: the run stops after the
+# record being computed and closes the file as 'interrupted', exit code 130.
+# Either way the file must be valid and hold every record the executable had
+# reported written.
 
 KILLS_PER_SIGNAL = 10
 
 
-@pytest.mark.xfail(strict=False, reason="a kill inside a record's write can leave a last record of fill values "
-                   "(2 of 400 random kills; issue 6, open): most runs of this test pass")
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
 def test_killed_executable_leaves_every_complete_record(deployment, sig):
     folder, nml, _, wall, reference = deployment
@@ -275,11 +275,13 @@ def test_killed_executable_leaves_every_complete_record(deployment, sig):
     assert not bad, f"{len(bad)} of {len(outcomes)} files invalid:\n{report}"
     killed = [o for o in outcomes if o["exit_code"] != 0]
     assert len(killed) >= KILLS_PER_SIGNAL - 2, f"most runs finished before the signal:\n{report}"
-    # no handler: the runtime's default action, death by the signal, no output on stderr
-    assert all(o["exit_code"] == -sig for o in killed), report
+    if sig == signal.SIGKILL:
+        assert all(o["exit_code"] == -sig for o in killed), report
+    else:  # caught: the exit code a shell gives a death by SIGINT, and a diagnosis
+        assert all(o["exit_code"] == 130 for o in killed), report
+        assert all("interrupted by signal 2" in o["stderr"] for o in killed), report
 
 
-@pytest.mark.xfail(strict=True, reason="HDF5 file locking keeps readers out of a file being written (issue 6, open)")
 def test_a_running_output_can_be_read(deployment, tmp_path):
     """docs/output.md: records are synced as the run goes and "a reader never
     sees a time without its data", so a reader may look at a run in progress.
@@ -297,8 +299,7 @@ def test_a_running_output_can_be_read(deployment, tmp_path):
         try:
             values, attrs, _ = load(out)
         except OSError as error:
-            raise AssertionError(f"a reader cannot open the file of a run in progress: {error} (HDF5 file "
-                                 "locking; HDF5_USE_FILE_LOCKING=FALSE lets it read)") from None
+            raise AssertionError(f"a reader cannot open the file of a run in progress: {error}") from None
         assert attrs["status"] == "running"
         n_time = len(values["time"])
         assert n_time >= 10
@@ -308,34 +309,42 @@ def test_a_running_output_can_be_read(deployment, tmp_path):
         process.communicate(timeout=30)
 
 
-@pytest.mark.xfail(strict=False, reason="a kill while the file is created leaves a file that is not NetCDF (issue 6, open)")
-def test_killed_while_the_output_file_is_created(tmp_path):
-    """Kill pynet-run the moment its output file appears (nf90_create has run,
-    the schema is being defined): the file left behind must still be a valid
-    NetCDF file (or not exist). Nothing had been reported written."""
+@pytest.mark.parametrize("moment", ["partial", "final"])
+def test_killed_while_the_output_file_is_created(tmp_path, moment):
+    """Kill pynet-run the moment its output file appears: under its temporary
+    name (the schema is being defined) the final name must not exist yet, and
+    an older file of that name (run with --overwrite) must be intact; under its
+    final name the file must be a valid NetCDF file with its schema."""
     nml = small_case().write(tmp_path, "case")
+    older = b"an older file that --overwrite replaces only with a complete new one"
     results = []
     for k in range(3):
         out = tmp_path / f"created_{k}.nc"
-        process = subprocess.Popen([EXE, "-o", str(out), str(nml)], cwd=tmp_path, stdout=subprocess.PIPE,
-                                   stderr=subprocess.PIPE, text=True)
+        partial = out.with_name(out.name + ".partial")
+        out.write_bytes(older)
+        watched = partial if moment == "partial" else out
+        process = subprocess.Popen([EXE, "--overwrite", "-o", str(out), str(nml)], cwd=tmp_path,
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 20
-        while not out.exists() and process.poll() is None and time.monotonic() < deadline:
-            pass
+        while process.poll() is None and time.monotonic() < deadline:
+            if watched.exists() and (moment == "partial" or out.read_bytes()[:3] == b"CDF"):
+                break
         process.kill()
         stdout, _ = process.communicate(timeout=30)
-        size = out.stat().st_size if out.exists() else None
+        if moment == "partial":
+            assert records_reported(stdout) == 0
+        if out.read_bytes() == older:
+            results.append("older file intact")
+            continue
         try:
-            with netCDF4.Dataset(out):
-                results.append((size, "valid"))
-        except FileNotFoundError:
-            results.append((size, "no file"))
-        except OSError as error:
-            results.append((size, f"INVALID: {error}"))
-        assert records_reported(stdout) == 0
-    invalid = [r for r in results if r[1].startswith("INVALID")]
-    assert not invalid, (f"{len(invalid)} of {len(results)} runs killed at file creation left a file that is not "
-                         f"NetCDF (size in bytes, outcome): {results}")
+            with netCDF4.Dataset(out) as nc:
+                assert "node" in nc.dimensions and "position" in nc.variables
+                results.append("valid")
+        except (OSError, AssertionError) as error:
+            results.append(f"INVALID: {error!r}")
+    assert not [r for r in results if r.startswith("INVALID")], results
+    expected = "older file intact" if moment == "partial" else "valid"
+    assert results.count(expected) >= 2, results  # the kill usually lands in the window watched
 
 
 #: an LD_PRELOAD library that counts the write calls of a process to files
@@ -411,7 +420,6 @@ def write_killer(tmp_path_factory):
     return library
 
 
-@pytest.mark.xfail(strict=True, reason="some kill points inside a write damage the file (issue 6, open)")
 def test_killed_after_each_write_call(tmp_path, write_killer):
     """Every state a kill can leave on disk: pynet-run killed after its k-th
     write call to the output file, for every k of a 3-record run. Each file
@@ -961,13 +969,17 @@ def test_fortran_reads_the_namelist_as_python_wrote_it(case, name):
     np.testing.assert_array_equal(position0, mesh.position)
     if velocity0 is not None:
         np.testing.assert_array_equal(velocity0, mesh.velocity)
+    m = mesh.n_element
+    element_keys = (("element_node", "element_nodes"), ("element_rest_length", "rest_length"),
+                    ("element_diameter", "diameter"))
     for key, attribute in (("node_point_mass", "point_mass"), ("node_drag_area", "drag_area"),
                            ("node_hold_group", "hold_group"), ("node_release_velocity", "release_velocity"),
-                           ("element_node", "element_nodes"), ("element_rest_length", "rest_length"),
-                           ("element_diameter", "diameter")):
+                           *(element_keys if m else ())):
         expected = getattr(mesh, attribute)
         np.testing.assert_array_equal(static[key].reshape(expected.shape), expected, err_msg=key)
-    m = mesh.n_element
+    if m == 0:  # a classic file has no zero-length dimension: no element variables at all
+        assert not [key for key in static if key.startswith("element_")], sorted(static)
+        return
     for key, attribute, fallback in (("element_density", "density", material.density),
                                      ("element_modulus", "modulus", material.modulus),
                                      ("element_damping_ratio", "damping_ratio", material.damping_ratio)):
@@ -976,7 +988,7 @@ def test_fortran_reads_the_namelist_as_python_wrote_it(case, name):
         np.testing.assert_array_equal(static[key].reshape(-1), expected, err_msg=key)
     coefficients = (np.tile(effective_coefficients(material), (m, 1)) if mesh.stress_coefficients is None
                     else mesh.stress_coefficients)
-    got = static["element_stress_coefficients"].reshape(-1, 4) if m else np.zeros((0, 4))
+    got = static["element_stress_coefficients"].reshape(-1, 4)
     np.testing.assert_array_equal(got, coefficients, err_msg="element_stress_coefficients")
 
 

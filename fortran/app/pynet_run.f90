@@ -4,33 +4,99 @@
 !>
 !> Prints a progress line per output interval with an ETA (unless --quiet),
 !> a summary at the end, and on failure "error: ..." on stderr with exit code 1.
+!> Ctrl-C (SIGINT) or SIGTERM ends the run after the record being computed:
+!> the file is closed with status 'interrupted' and the exit code is 130 or
+!> 143, as a shell reports a death by that signal. A second signal kills at
+!> once (the file then keeps every record written, with status 'running').
+
+!> the executable's signal handling: a flag that the run loop polls
+module pynet_run_signals
+   use, intrinsic :: iso_c_binding, only : c_int, c_funptr, c_funloc, c_null_funptr
+   implicit none
+   private
+   public :: catch_stop_signals, stop_signal
+
+   integer(c_int), parameter :: sigint = 2, sigterm = 15
+
+   !> the signal received, 0 while none
+   integer(c_int), volatile :: received = 0
+
+   interface
+      !> C's signal(2); SIG_DFL is the null function pointer
+      type(c_funptr) function c_signal(signum, handler) bind(c, name="signal")
+         import :: c_int, c_funptr
+         integer(c_int), value :: signum
+         type(c_funptr), value :: handler
+      end function c_signal
+   end interface
+
+contains
+
+   !> route SIGINT and SIGTERM to the flag
+   subroutine catch_stop_signals()
+      type(c_funptr) :: previous
+
+      previous = c_signal(sigint, c_funloc(on_stop_signal))
+      previous = c_signal(sigterm, c_funloc(on_stop_signal))
+   end subroutine catch_stop_signals
+
+   !> the signal received so far (0: none)
+   integer function stop_signal()
+      stop_signal = int(received)
+   end function stop_signal
+
+   !> async-signal-safe: set the flag, and let a second signal kill at once
+   subroutine on_stop_signal(signum) bind(c)
+      integer(c_int), value :: signum
+      type(c_funptr) :: previous
+
+      received = signum
+      previous = c_signal(signum, c_null_funptr)
+   end subroutine on_stop_signal
+end module pynet_run_signals
+
 program pynet_run
    use, intrinsic :: iso_fortran_env, only : output_unit, error_unit, int64
    use pynet_kinds, only : dp
    use pynet_error, only : error_type
-   use pynet_session, only : session_type, open_session, advance_session
+   use pynet_session, only : session_type, open_session, advance_session, close_session
    use pynet_version, only : pynet_version_string
+   use pynet_run_signals, only : catch_stop_signals, stop_signal
    implicit none
 
    type(session_type) :: session
    type(error_type), allocatable :: error
    character(len=:), allocatable :: namelist_path, output_path
    logical :: quiet, overwrite
-   real(dp) :: elapsed, eta, t_record
+   real(dp) :: elapsed, eta, t_record, wall_last, seconds_per_record
+   !> weight of the newest record in the ETA's moving average (tqdm's default):
+   !> a net slows down as it unfolds, so the mean rate since the start
+   !> promises too early an end
+   real(dp), parameter :: eta_smoothing = 0.3_dp
 
    call parse_arguments(namelist_path, output_path, quiet, overwrite)
+   call catch_stop_signals()
    call open_session(session, namelist_path, output_path, overwrite, error)
    if (allocated(error)) call fail(error%message)
    if (.not. quiet) write(output_unit, '(a)') "pynet-run: "//namelist_path//" -> "//session%case%output%file// &
       & " ("//trim(itoa(session%simulation%model%n_node))//" nodes, "// &
       & trim(itoa(session%simulation%model%n_element))//" elements, "//trim(itoa(session%n_records))//" records)"
+   wall_last = wall_now()
+   seconds_per_record = -1
    do while (session%records_done < session%n_records)
+      if (stop_signal() /= 0) call interrupt()
       call advance_session(session, 1, error)
       if (allocated(error)) call fail(error%message)
       if (.not. quiet) then
          elapsed = wall_now() - session%wall_start
          t_record = min((session%records_done - 1)*session%case%output%interval, session%case%output%t_end)
-         eta = elapsed/max(t_record, 1.0e-300_dp)*(session%case%output%t_end - t_record)
+         if (seconds_per_record < 0) then
+            seconds_per_record = wall_now() - wall_last
+         else
+            seconds_per_record = eta_smoothing*(wall_now() - wall_last) + (1 - eta_smoothing)*seconds_per_record
+         end if
+         wall_last = wall_now()
+         eta = seconds_per_record*(session%n_records - session%records_done)
          write(output_unit, '(a, f10.4, a, i0, a, i0, a, i0, a, i0, a, f9.2, a, f9.2, a)') &
             & "t = ", t_record, " s  record ", &
             & session%records_done, "/", session%n_records, "  steps ", &
@@ -42,13 +108,26 @@ program pynet_run
    if (.not. quiet) then
       associate (stats => session%simulation%integrator%stats)
          write(output_unit, '(a)') "pynet-run: "//session%status//": "//session%case%output%file
-         write(output_unit, '(a, i0, a, i0, a, i0, a, f0.3, a)') "  steps accepted ", stats%n_accepted, &
-            & ", rejected ", stats%n_rejected, ", rhs evaluations ", stats%n_rhs, ", wall time ", &
-            & wall_now() - session%wall_start, " s"
+         write(output_unit, '(a, i0, a, i0, a, i0, a)') "  steps accepted ", stats%n_accepted, &
+            & ", rejected ", stats%n_rejected, ", rhs evaluations ", stats%n_rhs, ", wall time "// &
+            & trim(seconds(wall_now() - session%wall_start))//" s"
       end associate
    end if
 
 contains
+
+   !> close the file as 'interrupted' and exit as the shell reports a signal
+   subroutine interrupt()
+      integer :: signum
+
+      signum = stop_signal()
+      call close_session(session, "")
+      write(error_unit, '(a, i0, a)') "pynet-run: interrupted by signal ", signum, " at t = "// &
+         & trim(rtoa(session%simulation%integrator%t))//" s; "//trim(itoa(session%records_done))// &
+         & " records kept in "//session%case%output%file
+      if (signum == 15) stop 143, quiet=.true.
+      stop 130, quiet=.true.
+   end subroutine interrupt
 
    subroutine parse_arguments(namelist_path, output_path, quiet, overwrite)
       character(len=:), allocatable, intent(out) :: namelist_path, output_path
@@ -120,6 +199,22 @@ contains
       call system_clock(count, rate)
       wall_now = real(count, dp)/real(rate, dp)
    end function wall_now
+
+   !> a duration with three decimals and its leading zero ("0.040", not ".040")
+   function seconds(value) result(text)
+      real(dp), intent(in) :: value
+      character(len=24) :: text
+
+      write(text, '(f24.3)') value
+      text = adjustl(text)
+   end function seconds
+
+   function rtoa(value) result(text)
+      real(dp), intent(in) :: value
+      character(len=24) :: text
+
+      write(text, '(g0.6)') value
+   end function rtoa
 
    function itoa(value) result(text)
       integer, intent(in) :: value

@@ -1,10 +1,19 @@
 !> The trajectory file: one writer for the executable and for Python.
 !>
-!> A netCDF-4 file following CF-1.8 where it fits: a `time` record dimension,
+!> A netCDF file following CF-1.8 where it fits: a `time` record dimension,
 !> every variable with `units` and `long_name`, the input namelist and the
 !> solver's statistics as global attributes. Records are written and synced as
 !> the run goes, so a run that stops midway (error or kill) leaves a valid
 !> file with every complete record; the `status` attribute says how it ended.
+!>
+!> Why the classic CDF-5 format and not netCDF-4/HDF5: a kill inside an HDF5
+!> write can leave its metadata torn, and HDF5 locks a file being written
+!> against readers. A classic file is a header and records appended after
+!> it; the record count in the header is written only when a record's data
+!> is on disk, so a kill at any moment leaves the records counted so far,
+!> and readers may open a run in progress. The file is created under a
+!> temporary name and renamed once its schema and static data are written,
+!> so the final name never holds a half-made file.
 module pynet_output
    use netcdf
    use pynet_kinds, only : dp
@@ -13,20 +22,33 @@ module pynet_output
    use pynet_mesh, only : mesh_type
    use pynet_integrator, only : integrator_stats
    use pynet_version, only : pynet_version_string
-   use, intrinsic :: iso_c_binding, only : c_int, c_size_t, c_float
+   use, intrinsic :: iso_c_binding, only : c_int, c_char, c_null_char
    implicit none
    private
    public :: output_file_type
 
    interface
-      !> netCDF-C's per-variable chunk cache (netcdf-fortran 4.5 has no nf90 form)
-      integer(c_int) function nc_set_var_chunk_cache(ncid, varid, size, nelems, preemption) bind(c)
-         import :: c_int, c_size_t, c_float
-         integer(c_int), value :: ncid, varid
-         integer(c_size_t), value :: size, nelems
-         real(c_float), value :: preemption
-      end function nc_set_var_chunk_cache
+      !> C's rename(3): atomic replacement of the final name on POSIX
+      integer(c_int) function c_rename(old_path, new_path) bind(c, name="rename")
+         import :: c_int, c_char
+         character(kind=c_char), intent(in) :: old_path(*), new_path(*)
+      end function c_rename
+      !> C's remove(3)
+      integer(c_int) function c_remove(file_path) bind(c, name="remove")
+         import :: c_int, c_char
+         character(kind=c_char), intent(in) :: file_path(*)
+      end function c_remove
    end interface
+
+   !> header space kept free at creation, so that the statistics added when
+   !> the run ends fit without moving the data (the header is then rewritten
+   !> in place, in one write: see `io_buffer_bytes`)
+   integer, parameter :: header_reserve_bytes = 65536
+   !> netCDF-C's I/O buffer: larger than any header we write, so that a
+   !> header rewrite reaches the disk in one write call, which a kill cannot tear
+   integer, parameter :: io_buffer_bytes = 4194304
+   !> suffix of the file while it is being created
+   character(len=*), parameter :: partial_suffix = ".partial"
 
    character(len=*), parameter :: paper_reference = "Study on launch scheme of space-net capturing "// &
       & "system, PLOS ONE 12(8): e0183770 (2017), doi:10.1371/journal.pone.0183770"
@@ -69,7 +91,7 @@ contains
       !> the file cannot be created
       type(error_type), allocatable, intent(out) :: error
       integer :: stat, mode, time_dim, node_dim, element_dim, spatial_dim, end_dim, coefficient_dim
-      integer :: trigger_dim, varid, static_id(15)
+      integer :: trigger_dim, varid, static_id(15), old_fill, buffer_bytes
       logical :: exists
 
       inquire(file=path, exist=exists)
@@ -78,20 +100,24 @@ contains
             & "(or pass --overwrite / overwrite=True) to replace it", code_io)
          return
       end if
-      mode = ior(nf90_netcdf4, nf90_clobber)
-      stat = nf90_create(path, mode, self%ncid)
+      mode = ior(nf90_64bit_data, nf90_clobber)
+      buffer_bytes = io_buffer_bytes
+      stat = nf90_create(path//partial_suffix, mode, self%ncid, chunksize=buffer_bytes)
       if (stat /= nf90_noerr) then
-         call fatal_error(error, "output: cannot create '"//path//"': "//trim(nf90_strerror(stat)), code_io)
+         call fatal_error(error, "output: cannot create '"//path//partial_suffix//"': "// &
+            & trim(nf90_strerror(stat)), code_io)
          return
       end if
       self%with_velocity = with_velocity
-      self%with_tension = with_tension
+      self%with_tension = with_tension .and. model%n_element > 0
       self%record = 0
 
       associate (ncid => self%ncid)
          call check(nf90_def_dim(ncid, "time", nf90_unlimited, time_dim))
          call check(nf90_def_dim(ncid, "node", model%n_node, node_dim))
-         call check(nf90_def_dim(ncid, "element", model%n_element, element_dim))
+         ! a classic file reads a zero-length dimension as a second record
+         ! dimension: a net without elements has no element dimension at all
+         if (model%n_element > 0) call check(nf90_def_dim(ncid, "element", model%n_element, element_dim))
          call check(nf90_def_dim(ncid, "spatial", 3, spatial_dim))
          call check(nf90_def_dim(ncid, "end", 2, end_dim))
          call check(nf90_def_dim(ncid, "coefficient", 4, coefficient_dim))
@@ -114,21 +140,13 @@ contains
          call check(nf90_put_att(ncid, self%time_id, "axis", "T"))
          self%position_id = define("position", nf90_double, [spatial_dim, node_dim, time_dim], "m", &
             & "node position (canister frame; orbit: relative to the reference point)")
-         call check(nf90_def_var_chunking(ncid, self%position_id, nf90_chunked, [3, model%n_node, 1]))
-         call small_cache(self%position_id, 24*model%n_node)
          if (with_velocity) then
             self%velocity_id = define("velocity", nf90_double, [spatial_dim, node_dim, time_dim], "m s-1", &
                & "node velocity")
-            call check(nf90_def_var_chunking(ncid, self%velocity_id, nf90_chunked, [3, model%n_node, 1]))
-            call small_cache(self%velocity_id, 24*model%n_node)
          end if
-         if (with_tension) then
+         if (self%with_tension) then
             self%tension_id = define("tension", nf90_double, [element_dim, time_dim], "N", &
                & "element tension (clamped at >= 0)")
-            if (model%n_element > 0) then
-               call check(nf90_def_var_chunking(ncid, self%tension_id, nf90_chunked, [model%n_element, 1]))
-               call small_cache(self%tension_id, 8*model%n_element)
-            end if
          end if
          self%kinetic_id = define("energy_kinetic", nf90_double, [time_dim], "J", &
             & "kinetic energy relative to the frame")
@@ -159,25 +177,28 @@ contains
             & "0 free; k > 0 held until trigger k fires; -1 held for the whole run; -2 stowed until pulled")
          static_id(5) = define("node_release_velocity", nf90_double, [spatial_dim, node_dim], "m s-1", &
             & "velocity set on a held node when its trigger fires")
-         static_id(6) = define("element_node", nf90_int, [end_dim, element_dim], "1", &
-            & "end nodes of each element, counted from 0")
-         static_id(7) = define("element_rest_length", nf90_double, [element_dim], "m", "element rest length")
-         static_id(8) = define("element_diameter", nf90_double, [element_dim], "m", "tether diameter")
-         static_id(9) = define("element_density", nf90_double, [element_dim], "kg m-3", "tether material density")
-         static_id(10) = define("element_modulus", nf90_double, [element_dim], "Pa", &
-            & "Young's modulus in the damping term")
-         static_id(11) = define("element_stress_coefficients", nf90_double, [coefficient_dim, element_dim], "Pa", &
-            & "stress polynomial sigma = c1 e + c2 e^2 + c3 e^3 + c4 e^4")
-         static_id(12) = define("element_damping_ratio", nf90_double, [element_dim], "1", "damping ratio zeta")
-         static_id(13) = define("element_damping_coefficient", nf90_double, [element_dim], "N s m-1", &
-            & "damping coefficient 2 zeta sqrt(lambda E A)")
+         if (model%n_element > 0) then
+            static_id(6) = define("element_node", nf90_int, [end_dim, element_dim], "1", &
+               & "end nodes of each element, counted from 0")
+            static_id(7) = define("element_rest_length", nf90_double, [element_dim], "m", "element rest length")
+            static_id(8) = define("element_diameter", nf90_double, [element_dim], "m", "tether diameter")
+            static_id(9) = define("element_density", nf90_double, [element_dim], "kg m-3", "tether material density")
+            static_id(10) = define("element_modulus", nf90_double, [element_dim], "Pa", &
+               & "Young's modulus in the damping term")
+            static_id(11) = define("element_stress_coefficients", nf90_double, [coefficient_dim, element_dim], "Pa", &
+               & "stress polynomial sigma = c1 e + c2 e^2 + c3 e^3 + c4 e^4")
+            static_id(12) = define("element_damping_ratio", nf90_double, [element_dim], "1", "damping ratio zeta")
+            static_id(13) = define("element_damping_coefficient", nf90_double, [element_dim], "N s m-1", &
+               & "damping coefficient 2 zeta sqrt(lambda E A)")
+         end if
          if (size(model%trigger) > 0) then
             call check(nf90_def_dim(ncid, "trigger", size(model%trigger), trigger_dim))
             self%trigger_time_id = define("trigger_time", nf90_double, [trigger_dim], "s", &
                & "time at which each trigger fired; -1 if it has not")
          end if
-         call check(nf90_enddef(ncid))
-         ! static data only after enddef: netCDF-4 refuses definitions once data is written
+         ! every value is written, so netCDF's prefill of each new record is wasted work
+         call check(nf90_set_fill(ncid, nf90_nofill, old_fill))
+         call check(nf90_enddef(ncid, h_minfree=header_reserve_bytes))
          call check(nf90_put_var(ncid, static_id(1), model%node_mass))
          call check(nf90_put_var(ncid, static_id(2), mesh%point_mass))
          call check(nf90_put_var(ncid, static_id(3), mesh%drag_area))
@@ -197,18 +218,18 @@ contains
             & [(-1.0_dp, varid = 1, size(model%trigger))]))
          call check(nf90_sync(ncid))
       end associate
+      if (.not. allocated(error)) then
+         if (c_rename(path//partial_suffix//c_null_char, path//c_null_char) /= 0) &
+            & call fatal_error(error, "output: cannot rename '"//path//partial_suffix//"' to '"//path//"'", code_io)
+      end if
+      if (allocated(error)) then
+         ! a file that never got its final name holds nothing of value
+         stat = nf90_close(self%ncid)
+         stat = c_remove(path//partial_suffix//c_null_char)
+         self%ncid = -1
+      end if
 
    contains
-
-      !> records are written once and never read back: a cache of one chunk
-      !> keeps memory bounded by the mesh, not by the run length (the default
-      !> cache keeps every chunk written, up to 16 MiB per variable)
-      subroutine small_cache(varid, chunk_bytes)
-         integer, intent(in) :: varid, chunk_bytes
-
-         call check(int(nc_set_var_chunk_cache(int(self%ncid, c_int), int(varid - 1, c_int), &
-            & int(chunk_bytes, c_size_t), 1_c_size_t, 1.0_c_float)))
-      end subroutine small_cache
 
       !> the mesh file's own global attributes (net construction, launch
       !> parameters) travel into the trajectory file, except the generic ones
