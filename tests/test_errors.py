@@ -244,6 +244,21 @@ def test_parameter_out_of_range_executable(tmp_path, name):
     assert not (tmp_path / "out.nc").exists(), "a refused case left an output file"
 
 
+@pytest.mark.parametrize("key", ["atol", "fac_max", "h_init", "h_max", "energy_atol"])
+def test_largest_finite_knob_is_accepted_and_infinity_refused(tmp_path, key):
+    """These knobs are bounded only by 'finite': the largest double is in range
+    (it means no limit in practice) and runs; infinity is refused by name, and
+    the message keeps its exponent (1.797693E+308 once printed as 1.797693+308)."""
+    ds = base_case(solver=pynet.Solver(**{key: sys.float_info.max})).run(tmp_path / "largest.nc")
+    assert ds.attrs["status"] == "completed"
+    with pytest.raises(pynet.InputError) as info:
+        base_case(solver=pynet.Solver(**{key: math.inf})).run(tmp_path / "inf.nc")
+    assert_names(info.value, key, "finite", "Infinity")
+    nml = base_case(solver=pynet.Solver(**{key: -sys.float_info.max})).write(tmp_path, "case")
+    result = run_executable("-o", "out.nc", nml, cwd=tmp_path)
+    assert_executable_failed(result, tmp_path, key, "-1.797693E+308")
+
+
 # ------------------------------------------------ faults the Fortran core sees
 #
 # Each fault is a case folder whose namelist or mesh file was edited by hand.

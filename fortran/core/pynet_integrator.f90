@@ -136,7 +136,7 @@ contains
          if (.not. (c%rtol > 0.0_dp .and. c%rtol < 1.0_dp)) then
             call fatal_error(error, "solver: rtol must be in (0, 1), got "//real_text(c%rtol)); return
          end if
-         if (.not. (c%atol > 0.0_dp .and. c%atol < huge(1.0_dp))) then
+         if (.not. (c%atol > 0.0_dp .and. c%atol <= huge(1.0_dp))) then
             call fatal_error(error, "solver: atol must be > 0 and finite, got "//real_text(c%atol)); return
          end if
          if (.not. (c%safety > 0.0_dp .and. c%safety < 1.0_dp)) then
@@ -145,20 +145,22 @@ contains
          if (.not. (c%fac_min > 0.0_dp .and. c%fac_min < 1.0_dp)) then
             call fatal_error(error, "solver: fac_min must be in (0, 1), got "//real_text(c%fac_min)); return
          end if
-         if (.not. (c%fac_max > 1.0_dp .and. c%fac_max < huge(1.0_dp))) then
+         if (.not. (c%fac_max > 1.0_dp .and. c%fac_max <= huge(1.0_dp))) then
             call fatal_error(error, "solver: fac_max must be > 1 and finite, got "//real_text(c%fac_max)); return
          end if
          if (.not. (c%beta >= 0.0_dp .and. c%beta <= 0.2_dp)) then
             call fatal_error(error, "solver: beta must be in [0, 0.2], got "//real_text(c%beta)); return
          end if
-         if (.not. (c%h_init >= 0.0_dp .and. c%h_init < huge(1.0_dp))) then
-            call fatal_error(error, "solver: h_init must be >= 0 (0 = automatic), got "//real_text(c%h_init)); return
+         if (.not. (c%h_init >= 0.0_dp .and. c%h_init <= huge(1.0_dp))) then
+            call fatal_error(error, "solver: h_init must be >= 0 (0 = automatic) and finite, got "// &
+               & real_text(c%h_init)); return
          end if
-         if (.not. (c%h_max >= 0.0_dp .and. c%h_max < huge(1.0_dp))) then
-            call fatal_error(error, "solver: h_max must be >= 0 (0 = no limit), got "//real_text(c%h_max)); return
+         if (.not. (c%h_max >= 0.0_dp .and. c%h_max <= huge(1.0_dp))) then
+            call fatal_error(error, "solver: h_max must be >= 0 (0 = no limit) and finite, got "// &
+               & real_text(c%h_max)); return
          end if
-         if (.not. (c%energy_atol >= 0.0_dp .and. c%energy_atol < huge(1.0_dp))) then
-            call fatal_error(error, "solver: energy_atol must be >= 0 (0 = automatic), got "// &
+         if (.not. (c%energy_atol >= 0.0_dp .and. c%energy_atol <= huge(1.0_dp))) then
+            call fatal_error(error, "solver: energy_atol must be >= 0 (0 = automatic) and finite, got "// &
                & real_text(c%energy_atol)); return
          end if
          if (c%max_steps < 1) then

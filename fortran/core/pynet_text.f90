@@ -14,7 +14,7 @@ contains
       character(len=:), allocatable :: text
       character(len=32) :: buffer
 
-      write(buffer, '(es13.6)') value
+      write(buffer, '(es15.6e3)') value
       text = trim(adjustl(buffer))
    end function real_text
 
