@@ -14,7 +14,12 @@ contains
       character(len=:), allocatable :: text
       character(len=32) :: buffer
 
-      write(buffer, '(es15.6e3)') value
+      ! es13.6 drops the E of a three-digit exponent (1.797693+308): widen it there
+      if (abs(value) >= 1.0e100_dp .or. (value /= 0.0_dp .and. abs(value) < 1.0e-99_dp)) then
+         write(buffer, '(es15.6e3)') value
+      else
+         write(buffer, '(es13.6)') value
+      end if
       text = trim(adjustl(buffer))
    end function real_text
 
