@@ -7,10 +7,13 @@ Ctrl-C closes the output file cleanly before KeyboardInterrupt propagates.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import signal
 import sys
 import sysconfig
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -48,14 +51,26 @@ class Session:
 
     def __init__(self, namelist_path: str | os.PathLike, output_path: str | os.PathLike = "",
                  overwrite: bool = False):
-        # bytes, so that any path the file system takes (non-ASCII too) crosses f2py
-        handle, n_records, stat, errmsg = _pynet.pynet_api.api_open(
-            os.fsencode(namelist_path), os.fsencode(output_path), int(bool(overwrite)))
-        _check(stat, errmsg)
-        self.handle = int(handle)
-        self.n_records = int(n_records)
+        self.handle = 0
+        self.n_records = 0
         self.output_path = os.fspath(output_path)
         self.done = False
+        # Ctrl-C during api_open would surface as KeyboardInterrupt just after
+        # the call returns, before its handle is stored, and the run's file
+        # would never be closed: hold the signal until the handle is safe
+        with _sigint_held() as held:
+            # bytes, so that any path the file system takes (non-ASCII too) crosses f2py
+            handle, n_records, stat, errmsg = _pynet.pynet_api.api_open(
+                os.fsencode(namelist_path), os.fsencode(output_path), int(bool(overwrite)))
+            if stat == 0:
+                self.handle = int(handle)
+                self.n_records = int(n_records)
+        try:
+            held.deliver()
+        except BaseException:
+            self.close()
+            raise
+        _check(stat, errmsg)
 
     def advance(self, max_records: int = 1) -> bool:
         """Compute up to ``max_records`` records; True when the run has ended."""
@@ -96,8 +111,8 @@ class Session:
 
     def close(self) -> None:
         if self.handle:
-            stat, errmsg = _pynet.pynet_api.api_close(self.handle)
-            self.handle = 0
+            handle, self.handle = self.handle, 0  # forgotten first: closed once even if Ctrl-C lands here
+            stat, errmsg = _pynet.pynet_api.api_close(handle)
             _check(stat, errmsg)
 
     def __enter__(self):
@@ -112,6 +127,41 @@ class Session:
             self.close()
         except Exception:
             pass
+
+
+class _HeldSigint:
+    """SIGINTs received while held, and their delivery to the previous handler."""
+
+    def __init__(self):
+        self.previous = None
+        self.received = False
+
+    def hold(self, signum, frame):
+        self.received = True
+
+    def deliver(self) -> None:
+        if not self.received:
+            return
+        self.received = False
+        if callable(self.previous):
+            self.previous(signal.SIGINT, None)  # Python's default handler raises KeyboardInterrupt
+        elif self.previous == signal.SIG_DFL:
+            signal.raise_signal(signal.SIGINT)
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """Hold SIGINT for the block; call ``deliver()`` after it. Only the main
+    thread receives signals (and may set handlers): elsewhere nothing is held."""
+    held = _HeldSigint()
+    if threading.current_thread() is not threading.main_thread():
+        yield held
+        return
+    held.previous = signal.signal(signal.SIGINT, held.hold)
+    try:
+        yield held
+    finally:
+        signal.signal(signal.SIGINT, held.previous)
 
 
 def run_namelist(namelist_path, output_path="", overwrite=False, progress=True) -> dict[str, int]:

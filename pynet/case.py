@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import os
 import tempfile
+import unicodedata
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
+import f90nml
 import numpy as np
 
 from . import _core
@@ -138,6 +140,16 @@ def _typed(path, group, key, value):
                          f"({value!r}): expected {expected}") from None
 
 
+class _VerbatimNamelist(f90nml.Namelist):
+    """f90nml writes strings with repr(), which turns a character that is not
+    printable (a no-break space in a pasted file name) into an escape such as
+    \\xa0 that Fortran reads as four characters: write strings as they are,
+    quotes doubled the Fortran way."""
+
+    def _f90str(self, value):
+        return "'" + str(value).replace("'", "''") + "'"
+
+
 def _group(obj, exclude=()) -> list[tuple[str, object]]:
     pairs = []
     for f in fields(obj):
@@ -192,8 +204,6 @@ class Case:
     # ------------------------------------------------------------------ files
     def to_namelist(self, mesh_file: str = "mesh.nc"):
         """The case's namelist as an f90nml.Namelist (groups in a fixed order)."""
-        import f90nml
-
         material = self.material
         launch = []
         if self.triggers:
@@ -210,7 +220,12 @@ class Case:
             ("solver", _group(self.solver)),
             ("output", _group(self.output)),
         ]
-        return f90nml.Namelist([(name, f90nml.Namelist(pairs)) for name, pairs in groups])
+        for name, pairs in groups:
+            for key, value in pairs:
+                if isinstance(value, str) and any(unicodedata.category(c) == "Cc" for c in value):
+                    raise InputError(f"{name}: {key} must not contain control characters (a namelist "
+                                     f"string is one line), got {value!r}")
+        return _VerbatimNamelist([(name, _VerbatimNamelist(pairs)) for name, pairs in groups])
 
     def write(self, folder: str | os.PathLike, name: str = "case") -> Path:
         """Write ``<name>.nml`` and ``<name>_mesh.nc`` into ``folder``; return the namelist path."""
@@ -229,8 +244,6 @@ class Case:
         The same checks as the executable: unknown groups or keys, a group
         given twice and values of the wrong type raise InputError naming them.
         """
-        import f90nml
-
         path = Path(path)
         if not path.is_file():
             raise InputError(f"cannot open namelist file '{path}'")

@@ -557,7 +557,6 @@ except OSError as error:
 """
 
 
-@pytest.mark.xfail(strict=False, reason="Ctrl-C while api_open returns loses the handle (issue 6, open)")
 def test_ctrl_c_while_the_session_opens(tmp_path):
     """Ctrl-C that lands while the Fortran core opens the session (reading the
     mesh, creating the file, writing record 0): the file must still be closed
@@ -859,13 +858,23 @@ def test_namelist_round_trip_in_python(case, name):
         assert str(back.to_namelist(f"{name}_mesh.nc")) == str(case.to_namelist(f"{name}_mesh.nc"))
 
 
-@pytest.mark.xfail(strict=True, reason="f90nml writes non-printable characters with repr() (issue 6, open)")
-def test_file_name_with_a_non_printable_character(tmp_path):
-    """A no-break space (U+00A0, common in pasted text) in a file name: f90nml
-    writes strings with repr(), so the namelist names '\\xa0' instead."""
-    case = small_case(output=pynet.Output(t_end=0.02, interval=0.01, file="run\u00a01.nc"))
+@pytest.mark.parametrize("name", ["run\u00a01.nc", "it's \"one\".nc"], ids=["no-break space", "quotes"])
+def test_file_name_with_a_non_printable_character_or_quotes(tmp_path, name):
+    """A no-break space (U+00A0, common in pasted text) or quotes in a file
+    name: f90nml writes strings with repr(), which once wrote '\\xa0' for it;
+    the namelist must carry the name as it is to both readers."""
+    case = small_case(output=pynet.Output(t_end=0.02, interval=0.01, file=name))
     nml = case.write(tmp_path, "case")
-    assert pynet.Case.from_namelist(nml).output.file == "run\u00a01.nc", nml.read_text().splitlines()[-4]
+    assert pynet.Case.from_namelist(nml).output.file == name, nml.read_text().splitlines()[-4]
+    result = subprocess.run([EXE, "-q", str(nml)], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert load(tmp_path / name)[1]["status"] == "completed"
+
+
+def test_file_name_with_a_control_character_is_refused(tmp_path):
+    case = small_case(output=pynet.Output(t_end=0.02, interval=0.01, file="run\n1.nc"))
+    with pytest.raises(pynet.InputError, match=r"output: file must not contain control characters"):
+        case.write(tmp_path, "case")
 
 
 def test_non_ascii_paths_at_both_doors(tmp_path):
