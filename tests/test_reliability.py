@@ -420,12 +420,21 @@ def write_killer(tmp_path_factory):
     return library
 
 
-def test_killed_after_each_write_call(tmp_path, write_killer):
+@pytest.mark.parametrize("size", ["one buffer", "many buffers"])
+def test_killed_after_each_write_call(tmp_path, write_killer, size):
     """Every state a kill can leave on disk: pynet-run killed after its k-th
-    write call to the output file, for every k of a 3-record run. Each file
-    left must be valid with every reported record, bit-identical to the
-    complete run's (no fill values, no unreadable variable or attribute)."""
-    nml = small_case(output=pynet.Output(t_end=0.02, interval=0.01)).write(tmp_path, "case")
+    write call to the output file, for every k. Each file left must be valid
+    with every reported record, bit-identical to the complete run's (no fill
+    values, no unreadable variable or attribute). 'one buffer': a 3-record
+    run of a 9-node net, whose whole file fits netCDF's 4 MiB I/O buffer;
+    'many buffers': 21 records of a 3249-node net (8.5 MB), so record data
+    and the header's record count sit in different buffers and reach the
+    disk in separate writes, whose order is what the test checks."""
+    if size == "one buffer":
+        case = small_case(output=pynet.Output(t_end=0.02, interval=0.01))
+    else:
+        case = memory_case(56, t_end=0.04)
+    nml = case.write(tmp_path, "case")
     out = tmp_path / "complete.nc"
     env = {**os.environ, "LD_PRELOAD": str(write_killer), "PYNET_WRITE_COUNT_FILE": str(tmp_path / "count")}
     subprocess.run([EXE, "-o", str(out), str(nml)], env=env, check=True, capture_output=True, timeout=60)

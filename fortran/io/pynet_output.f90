@@ -44,9 +44,11 @@ module pynet_output
    !> the run ends fit without moving the data (the header is then rewritten
    !> in place, in one write: see `io_buffer_bytes`)
    integer, parameter :: header_reserve_bytes = 65536
-   !> netCDF-C's I/O buffer: larger than any header we write, so that a
-   !> header rewrite reaches the disk in one write call, which a kill cannot tear
-   integer, parameter :: io_buffer_bytes = 4194304
+   !> netCDF-C's I/O page (256 KiB): larger than any header we write, so that a
+   !> header rewrite reaches the disk in one write call, which a kill cannot
+   !> tear. Not larger: netCDF-C writes a whole page (two at most) per sync,
+   !> and at 4 MiB each record's sync rewrote the first 8 MiB of the file.
+   integer, parameter :: io_buffer_bytes = 262144
    !> suffix of the file while it is being created
    character(len=*), parameter :: partial_suffix = ".partial"
 
