@@ -274,7 +274,9 @@ def test_killed_executable_leaves_every_complete_record(deployment, sig):
     bad = [o for o in outcomes if o["result"] == "INVALID"]
     assert not bad, f"{len(bad)} of {len(outcomes)} files invalid:\n{report}"
     killed = [o for o in outcomes if o["exit_code"] != 0]
-    assert len(killed) >= KILLS_PER_SIGNAL - 2, f"most runs finished before the signal:\n{report}"
+    # the delays follow the reference run's wall time; on a machine whose load
+    # drops meanwhile more runs finish first, which proves nothing either way
+    assert len(killed) >= 3, f"most runs finished before the signal:\n{report}"
     if sig == signal.SIGKILL:
         assert all(o["exit_code"] == -sig for o in killed), report
     else:  # caught: the exit code a shell gives a death by SIGINT, and a diagnosis
@@ -331,9 +333,8 @@ def test_killed_while_the_output_file_is_created(tmp_path, moment):
                 break
         process.kill()
         stdout, _ = process.communicate(timeout=30)
-        if moment == "partial":
-            assert records_reported(stdout) == 0
         if out.read_bytes() == older:
+            assert records_reported(stdout) == 0, "records reported, but the older file is still there"
             results.append("older file intact")
             continue
         try:
@@ -342,9 +343,10 @@ def test_killed_while_the_output_file_is_created(tmp_path, moment):
                 results.append("valid")
         except (OSError, AssertionError) as error:
             results.append(f"INVALID: {error!r}")
+    # the window between the two names lasts about a millisecond, so where the
+    # kill lands is up to the scheduler; test_killed_after_each_write_call
+    # covers every kill point of the creation deterministically
     assert not [r for r in results if r.startswith("INVALID")], results
-    expected = "older file intact" if moment == "partial" else "valid"
-    assert results.count(expected) >= 2, results  # the kill usually lands in the window watched
 
 
 #: an LD_PRELOAD library that counts the write calls of a process to files
@@ -436,19 +438,26 @@ def test_killed_after_each_write_call(tmp_path, write_killer, size):
         case = memory_case(56, t_end=0.04)
     nml = case.write(tmp_path, "case")
     out = tmp_path / "complete.nc"
+    older = b"an older file that --overwrite replaces only with a complete new one"
     env = {**os.environ, "LD_PRELOAD": str(write_killer), "PYNET_WRITE_COUNT_FILE": str(tmp_path / "count")}
     subprocess.run([EXE, "-o", str(out), str(nml)], env=env, check=True, capture_output=True, timeout=60)
     total = int((tmp_path / "count").read_text())
     reference = load(out)
     n_records = len(reference[0]["time"])
     phases = {}
+    older_kept = 0
     bad = []  # (k, phase, kind of damage)
     for k in range(total + 1):
         out = tmp_path / f"after_{k:03d}.nc"
+        out.write_bytes(older)
         env["PYNET_KILL_AFTER_WRITES"] = str(k)
-        result = subprocess.run([EXE, "-o", str(out), str(nml)], env=env, capture_output=True, text=True,
-                                timeout=60)
+        result = subprocess.run([EXE, "--overwrite", "-o", str(out), str(nml)], env=env, capture_output=True,
+                                text=True, timeout=60)
         synced = records_reported(result.stdout)
+        if out.read_bytes() == older:  # killed before the new file got its name
+            assert synced == 0, f"after write {k}: {synced} records reported, but the older file is still there"
+            older_kept += 1
+            continue
         phase = ("creating the file and record 0" if synced == 0
                  else "after the last progress line" if synced == n_records
                  else "writing the last record and closing" if synced == n_records - 1
@@ -468,7 +477,9 @@ def test_killed_after_each_write_call(tmp_path, write_killer, size):
         else:
             out.unlink(missing_ok=True)
     summary = "; ".join(f"{phase}: {n_bad} of {n}" for phase, (n, n_bad) in phases.items())
-    print(f"\n{total} write calls; damaged files by phase (of kill points): {summary}")
+    print(f"\n{total} write calls; {older_kept} kill points left the older file; damaged files by phase "
+          f"(of the other kill points): {summary}")
+    assert older_kept >= 1, "no kill point fell before the rename"
     groups = []  # consecutive kill points with the same damage
     for k, phase, kind in bad:
         if groups and groups[-1][1] == k - 1 and groups[-1][2] == kind:
