@@ -640,9 +640,12 @@ contains
       end do
       self%n_stowed = self%n_stowed - released
    end function release_pulled
-   !> a step that keeps an explicit one-step method with the stability interval
-   !> [0, 2] on the imaginary axis (velocity Verlet) stable on the axial
-   !> springs [s]: h = safety 2 / (sqrt(w^2 + g^2/4) + g/2), with the
+   !> a step that keeps velocity Verlet (its damping evaluated at the predicted
+   !> velocity v + h a, pynet_verlet) stable on the axial springs [s]:
+   !> h = safety 2 / (sqrt(w^2 + g^2) + g). That is the exact limit of the
+   !> scheme on x'' = -w^2 x - g x' (spectral radius of its (x, v, a) map = 1);
+   !> the textbook 2 / (sqrt(w^2 + g^2/4) + g/2) is that of a different damping
+   !> treatment and is 21 % too long at g/w = 0.4, a net's value with zeta 0.1. With the
    !> Gershgorin bounds w^2 <= max_i sum_j 2 k_ij / m_i on the stiffness
    !> (k the tangent stiffness A sigma'(e)/l0, its largest over strains 0 to
    !> 5 %) and g <= max_i sum_j 2 c_ij / m_i on the damping. Nodes held for
@@ -679,6 +682,6 @@ contains
       omega = sqrt(max(0.0_dp, maxval(stiffness/self%node_mass)))
       gamma = max(0.0_dp, maxval(damping/self%node_mass))
       h = 0.0_dp
-      if (omega + gamma > 0.0_dp) h = safety*2.0_dp/(sqrt(omega**2 + 0.25_dp*gamma**2) + 0.5_dp*gamma)
+      if (omega + gamma > 0.0_dp) h = safety*2.0_dp/(sqrt(omega**2 + gamma**2) + gamma)
    end function stable_step
 end module pynet_net_model
