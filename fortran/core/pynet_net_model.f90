@@ -21,8 +21,12 @@ module pynet_net_model
    public :: crossflow_skin_friction, crossflow_normal
 
    real(dp), parameter :: pi = acos(-1.0_dp)
-   !> elements per block in the vectorised element loops
+   !> elements (and nodes) per block in the vectorised loops; also the unit
+   !> of the power partial sums, so results do not depend on the thread count
    integer, parameter :: block_size = 64
+   !> smallest net (elements) whose right-hand side runs in an OpenMP team:
+   !> below it, starting the team costs more than the second thread gains
+   integer, parameter :: parallel_min_elements = 512
    !> skin-friction coefficient of the cross-flow principle (paper eq. 4) [-]
    real(dp), parameter :: crossflow_skin_friction = 0.022_dp
    !> cross-flow drag coefficient of a cylinder (paper eq. 4) [-]
@@ -87,6 +91,23 @@ module pynet_net_model
       logical :: has_air = .false.
       real(dp) :: gravity(3) = 0.0_dp, wind(3) = 0.0_dp
       real(dp) :: mu = 0.0_dp, orbit_radius = 1.0_dp, mean_motion = 0.0_dp
+      !> node -> incident elements, built once (CSR, ascending element order):
+      !> node i's elements are node_element(node_element_start(i):node_element_start(i + 1) - 1),
+      !> with node_element_sign +1 where i is the element's first end, -1 its second.
+      !> Each node sums its own elements' forces (a gather): no two threads write
+      !> the same node, and the order of the sum is fixed (no atomics, deterministic).
+      integer, allocatable :: node_element_start(:), node_element(:)
+      real(dp), allocatable :: node_element_sign(:)
+      !> index of each node in drag_node, 0 for a node without bluff drag
+      integer, allocatable :: drag_slot(:)
+      !> compute the energy quadratures' powers (off only to measure their cost)
+      logical :: quadratures = .true.
+      !> right-hand-side workspace, allocated at build (a step allocates nothing):
+      !> tension force on each element's first end and the air force of each
+      !> element [N], (3, n_element); power partial sums per block [W]
+      real(dp), allocatable :: tether_force(:, :), air_force(:, :)
+      real(dp), allocatable :: block_damping_power(:), block_air_power(:), block_frame_power(:)
+      real(dp), allocatable :: drag_power(:)
    contains
       procedure :: rhs => net_rhs
       procedure :: n_state
@@ -181,6 +202,24 @@ contains
       model%orbit_radius = scene%orbit_radius
       model%mean_motion = sqrt(scene%mu/scene%orbit_radius**3)
 
+      call build_adjacency(model)
+      allocate(model%drag_slot(n))
+      model%drag_slot = 0
+      do k = 1, size(model%drag_node)
+         model%drag_slot(model%drag_node(k)) = k
+      end do
+      allocate(model%tether_force(3, m), model%air_force(3, m), &
+         & model%block_damping_power((m + block_size - 1)/block_size), &
+         & model%block_air_power((m + block_size - 1)/block_size), &
+         & model%block_frame_power((n + block_size - 1)/block_size), &
+         & model%drag_power(size(model%drag_node)))
+      model%tether_force = 0.0_dp
+      model%air_force = 0.0_dp
+      model%block_damping_power = 0.0_dp
+      model%block_air_power = 0.0_dp
+      model%block_frame_power = 0.0_dp
+      model%drag_power = 0.0_dp
+
       model%trigger = triggers
       allocate(model%trigger_origin(3, size(triggers)))
       do k = 1, size(triggers)
@@ -188,6 +227,38 @@ contains
          model%trigger_origin(:, k) = mesh%position(:, triggers(k)%node)
       end do
    end subroutine build_net_model
+
+   !> the node -> element adjacency (CSR), each node's elements in ascending
+   !> order: the gather then adds a node's forces in the order the former
+   !> serial scatter did, so the results are the same to the bit
+   pure subroutine build_adjacency(model)
+      type(net_model), intent(inout) :: model
+      integer, allocatable :: fill(:)
+      integer :: e, k, i
+
+      allocate(model%node_element_start(model%n_node + 1), fill(model%n_node))
+      fill = 0
+      do e = 1, model%n_element
+         do k = 1, 2
+            i = model%element_node(k, e)
+            fill(i) = fill(i) + 1
+         end do
+      end do
+      model%node_element_start(1) = 1
+      do i = 1, model%n_node
+         model%node_element_start(i + 1) = model%node_element_start(i) + fill(i)
+      end do
+      allocate(model%node_element(2*model%n_element), model%node_element_sign(2*model%n_element))
+      fill = model%node_element_start(1:model%n_node)
+      do e = 1, model%n_element
+         do k = 1, 2
+            i = model%element_node(k, e)
+            model%node_element(fill(i)) = e
+            model%node_element_sign(fill(i)) = merge(1.0_dp, -1.0_dp, k == 1)
+            fill(i) = fill(i) + 1
+         end do
+      end do
+   end subroutine build_adjacency
 
    !> length of the state vector
    pure integer function n_state(self)
@@ -224,64 +295,133 @@ contains
          & dydt(6*n + 1), dydt(6*n + 2), dydt(6*n + 3))
    end subroutine net_rhs
 
-   !> forces on every node, then accelerations; held nodes get zero
+   !> forces on every node, then accelerations; held nodes get zero.
+   !>
+   !> Two passes in one OpenMP team, each conflict-free: the element passes
+   !> (tension, air) write one force per element, then the node pass gathers
+   !> each node's body force, its elements' forces (in the CSR's fixed order)
+   !> and its bluff drag. Powers are summed per block of 64 inside the passes
+   !> and the block sums in order after them, so the result is the same to the
+   !> bit for every thread count.
    subroutine net_derivative(self, t, n, position, velocity, dposition, acceleration, &
          & damping_power, air_power, frame_power)
-      type(net_model), intent(in) :: self
+      type(net_model), intent(inout) :: self
       real(dp), intent(in) :: t
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
       real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
       !> power dissipated by damping, of air on the system, of the frame's field [W]
       real(dp), intent(out) :: damping_power, air_power, frame_power
-      integer :: i
+      real(dp) :: reference(3), velocity_ref(3)
+      integer :: b, k
 
-      ! held nodes carry zero velocity in the state, so dx/dt = v holds for all
-      dposition = velocity
-      call body_forces(self, t, n, position, acceleration, frame_power)
-      call tether_forces(self, n, position, velocity, acceleration, damping_power)
+      reference = 0.0_dp
+      velocity_ref = 0.0_dp
+      if (self%scene == scene_orbit) call self%reference_orbit(t, reference, velocity_ref)
+      !$omp parallel default(shared) if (self%n_element >= parallel_min_elements)
+      call tether_forces(self, n, position, velocity)
+      if (self%has_air) call element_air_forces(self, n, position, velocity)
+      ! every element force is stored before any node gathers it
+      !$omp barrier
+      call gather_forces(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+      !$omp end parallel
+
+      damping_power = 0.0_dp
       air_power = 0.0_dp
-      if (self%has_air) then
-         call element_air_forces(self, n, position, velocity, acceleration, air_power)
-         call bluff_drag_forces(self, n, velocity, acceleration, air_power)
-      end if
-      do i = 1, n
-         acceleration(:, i) = acceleration(:, i)*self%inverse_mass_free(i)
+      frame_power = 0.0_dp
+      if (.not. self%quadratures) return
+      do b = 1, size(self%block_damping_power)
+         damping_power = damping_power + self%block_damping_power(b)
       end do
+      if (self%has_air) then
+         do b = 1, size(self%block_air_power)
+            air_power = air_power + self%block_air_power(b)
+         end do
+         do k = 1, size(self%drag_power)
+            air_power = air_power + self%drag_power(k)
+         end do
+      end if
+      if (self%scene == scene_orbit) then
+         do b = 1, size(self%block_frame_power)
+            frame_power = frame_power + self%block_frame_power(b)
+         end do
+      end if
    end subroutine net_derivative
 
-   !> gravity on every node's whole mass (the sum of half element weights, eq. 1),
-   !> and in orbit the power of the tidal field's time dependence: at fixed rho,
-   !> dU/dt = m (-(g(r) - g(R)).V - mu (V.rho)/R^3) (first orders cancel)
-   pure subroutine body_forces(self, t, n, position, force, frame_power)
-      type(net_model), intent(in) :: self
-      real(dp), intent(in) :: t
+   !> the node pass: per block of nodes, the body forces (gravity on every
+   !> node's whole mass, the sum of half element weights, eq. 1); then each
+   !> node adds its elements' tension and air forces and its bluff drag, and
+   !> divides by its mass. In orbit also the power of the tidal field's time
+   !> dependence: at fixed rho, dU/dt = m (-(g(r) - g(R)).V - mu (V.rho)/R^3)
+   !> (first orders cancel). Called inside a parallel region (orphaned loop).
+   subroutine gather_forces(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+      type(net_model), intent(inout) :: self
       integer, intent(in) :: n
-      real(dp), intent(in) :: position(3, n)
-      real(dp), intent(out) :: force(3, n)
-      real(dp), intent(out) :: frame_power
-      real(dp) :: reference(3), velocity_ref(3), tidal(3), r3
-      integer :: i
+      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      !> the orbit's reference point and its velocity [m, m/s]
+      real(dp), intent(in) :: reference(3), velocity_ref(3)
+      real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
+      real(dp) :: body(3, block_size), tidal(3, block_size), f(3), relative(3), r3, s, half
+      integer :: b, first, last, count, i, k, p, e, slot
 
-      frame_power = 0.0_dp
-      select case (self%scene)
-      case (scene_ground)
-         do i = 1, n
-            force(:, i) = (self%node_mass(i)*self%support(i))*self%gravity
+      r3 = self%orbit_radius**3
+      !$omp do schedule(static)
+      do b = 1, (n + block_size - 1)/block_size
+         first = (b - 1)*block_size + 1
+         last = min(first + block_size - 1, n)
+         count = last - first + 1
+         select case (self%scene)
+         case (scene_ground)
+            do k = 1, count
+               i = first + k - 1
+               body(:, k) = (self%node_mass(i)*self%support(i))*self%gravity
+            end do
+         case (scene_orbit)
+            do k = 1, count
+               i = first + k - 1
+               tidal(:, k) = tidal_acceleration(self%mu, reference, position(:, i))
+               body(:, k) = (self%node_mass(i)*self%support(i))*tidal(:, k)
+            end do
+            if (self%quadratures) then
+               s = 0.0_dp
+               do k = 1, count
+                  i = first + k - 1
+                  s = s - self%node_mass(i)*(dot_product(tidal(:, k), velocity_ref) &
+                     & + self%mu*dot_product(velocity_ref, position(:, i))/r3)
+               end do
+               self%block_frame_power(b) = s
+            end if
+         case default
+            body(:, 1:count) = 0.0_dp
+         end select
+         do k = 1, count
+            i = first + k - 1
+            dposition(:, i) = velocity(:, i)
+            f = body(:, k)
+            do p = self%node_element_start(i), self%node_element_start(i + 1) - 1
+               e = self%node_element(p)
+               f = f + self%node_element_sign(p)*self%tether_force(:, e)
+            end do
+            if (self%has_air) then
+               ! a stowed node is shielded by the canister (support 0)
+               half = 0.5_dp*self%support(i)
+               do p = self%node_element_start(i), self%node_element_start(i + 1) - 1
+                  f = f + half*self%air_force(:, self%node_element(p))
+               end do
+               slot = self%drag_slot(i)
+               if (slot > 0) then
+                  ! bluff-body drag 1/2 rho Cd A |w - v| (w - v) on a point mass that has one
+                  relative = self%wind - velocity(:, i)
+                  relative = (self%drag_factor(slot)*self%support(i))*length_of(relative)*relative
+                  self%drag_power(slot) = dot_product(relative, velocity(:, i))
+                  f = f + relative
+               end if
+            end if
+            acceleration(:, i) = f*self%inverse_mass_free(i)
          end do
-      case (scene_orbit)
-         call self%reference_orbit(t, reference, velocity_ref)
-         r3 = self%orbit_radius**3
-         do i = 1, n
-            tidal = tidal_acceleration(self%mu, reference, position(:, i))
-            force(:, i) = (self%node_mass(i)*self%support(i))*tidal
-            frame_power = frame_power - self%node_mass(i)*(dot_product(tidal, velocity_ref) &
-               & + self%mu*dot_product(velocity_ref, position(:, i))/r3)
-         end do
-      case default
-         force = 0.0_dp
-      end select
-   end subroutine body_forces
+      end do
+      !$omp end do nowait
+   end subroutine gather_forces
 
    !> -mu r/|r|^3 + mu R/|R|^3 for r = R + rho, without the cancellation of the
    !> textbook difference (Battin's f(q)): a = -mu/|r|^3 (rho - f(q) R)
@@ -349,25 +489,24 @@ contains
       tension = merge(max(0.0_dp, elastic_tension + damping_coefficient*length_rate), 0.0_dp, taut)
    end subroutine element_tension
 
-   !> tension force on each element end, and the power dissipated by damping.
+   !> the tension pass: the tension force on each element's first end (the
+   !> second gets its opposite), and per block the power dissipated by damping.
    !>
    !> Elements go in blocks: gather the relative positions and velocities into
    !> short structure-of-arrays buffers, evaluate the tension law on the whole
    !> block (a loop the compiler vectorises: sqrt and division are the cost),
-   !> then write the end forces.
-   pure subroutine tether_forces(self, n, position, velocity, force, damping_power)
-      type(net_model), intent(in) :: self
+   !> then store the forces. Called inside a parallel region (orphaned loop).
+   subroutine tether_forces(self, n, position, velocity)
+      type(net_model), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
-      !> node forces, added to [N]
-      real(dp), intent(inout) :: force(3, n)
-      real(dp), intent(out) :: damping_power
-      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, scale, power
-      real(dp) :: length, inverse_length, length_rate, strain, elastic, tension
-      integer :: first, last, e, k, i, j, count
+      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, scale, tension, elastic, rate
+      real(dp) :: length, inverse_length, strain
+      integer :: b, first, last, e, k, i, j, count
 
-      damping_power = 0.0_dp
-      do first = 1, self%n_element, block_size
+      !$omp do schedule(static)
+      do b = 1, (self%n_element + block_size - 1)/block_size
+         first = (b - 1)*block_size + 1
          last = min(first + block_size - 1, self%n_element)
          count = last - first + 1
          do k = 1, count
@@ -385,51 +524,52 @@ contains
             e = first + k - 1
             length = sqrt(dx(k)**2 + dy(k)**2 + dz(k)**2)
             inverse_length = 1.0_dp/merge(length, tiny(1.0_dp), length > tiny(1.0_dp))
-            length_rate = (du(k)*dx(k) + dv(k)*dy(k) + dw(k)*dz(k))*inverse_length
+            rate(k) = (du(k)*dx(k) + dv(k)*dy(k) + dw(k)*dz(k))*inverse_length
             strain = (length - self%rest_length(e))*self%inverse_rest_length(e)
-            elastic = self%area(e)*strain*(self%stress_coefficients(1, e) + strain &
+            elastic(k) = self%area(e)*strain*(self%stress_coefficients(1, e) + strain &
                & *(self%stress_coefficients(2, e) + strain*(self%stress_coefficients(3, e) &
                & + strain*self%stress_coefficients(4, e))))
             ! a tether never pushes: clamp also when damping would make T negative
-            tension = elastic + self%damping_coefficient(e)*length_rate
-            tension = merge(tension, 0.0_dp, tension > 0.0_dp .and. strain > 0.0_dp)
-            elastic = merge(elastic, 0.0_dp, strain > 0.0_dp)
-            ! power of the force actually applied minus its elastic part (SPEC §2)
-            power(k) = (tension - elastic)*length_rate
-            scale(k) = tension*inverse_length
+            tension(k) = elastic(k) + self%damping_coefficient(e)*rate(k)
+            tension(k) = merge(tension(k), 0.0_dp, tension(k) > 0.0_dp .and. strain > 0.0_dp)
+            elastic(k) = merge(elastic(k), 0.0_dp, strain > 0.0_dp)
+            scale(k) = tension(k)*inverse_length
          end do
-         damping_power = damping_power + sum(power(1:count))
          do k = 1, count
             e = first + k - 1
-            i = self%element_node(1, e)
-            j = self%element_node(2, e)
-            force(1, i) = force(1, i) + scale(k)*dx(k)
-            force(2, i) = force(2, i) + scale(k)*dy(k)
-            force(3, i) = force(3, i) + scale(k)*dz(k)
-            force(1, j) = force(1, j) - scale(k)*dx(k)
-            force(2, j) = force(2, j) - scale(k)*dy(k)
-            force(3, j) = force(3, j) - scale(k)*dz(k)
+            self%tether_force(1, e) = scale(k)*dx(k)
+            self%tether_force(2, e) = scale(k)*dy(k)
+            self%tether_force(3, e) = scale(k)*dz(k)
          end do
+         if (self%quadratures) then
+            ! power of the force actually applied minus its elastic part (SPEC §2)
+            do k = 1, count
+               scale(k) = (tension(k) - elastic(k))*rate(k)
+            end do
+            self%block_damping_power(b) = sum(scale(1:count))
+         end if
       end do
+      !$omp end do nowait
    end subroutine tether_forces
 
-   !> cross-flow drag and lift (eqs. 4-5), half to each end node (none to a
-   !> stowed end, which the canister shields), in the form
+   !> the air pass: cross-flow drag and lift (eqs. 4-5) of each element, half
+   !> to each end node (none to a stowed end, which the canister shields; the
+   !> node pass applies the halves), in the form
    !> F = 1/2 rho d l0 (0.022 |v_r| v_r + 1.1 |v_n| v_n), v_n the part of v_r normal
    !> to the element; it equals CD along v_r plus CL across it with a in [0, 90 deg].
    !> A zero-length element has no axis: it is taken as fully cross-flow (a = 90 deg).
-   pure subroutine element_air_forces(self, n, position, velocity, force, air_power)
-      type(net_model), intent(in) :: self
+   !> Called inside a parallel region (orphaned loop).
+   subroutine element_air_forces(self, n, position, velocity)
+      type(net_model), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
-      !> node forces, added to [N]
-      real(dp), intent(inout) :: force(3, n)
-      real(dp), intent(inout) :: air_power
-      real(dp), dimension(block_size) :: ax, ay, az, mx, my, mz, fx, fy, fz, power, si, sj
-      real(dp) :: rx, ry, rz, nx, ny, nz, length2, along, speed, normal_speed, q
-      integer :: first, last, count, k, e, i, j
+      real(dp), dimension(block_size) :: ax, ay, az, mx, my, mz, fx, fy, fz, power
+      real(dp) :: rx, ry, rz, nx, ny, nz, length2, along, speed, normal_speed, q, si, sj
+      integer :: b, first, last, count, k, e, i, j
 
-      do first = 1, self%n_element, block_size
+      !$omp do schedule(static)
+      do b = 1, (self%n_element + block_size - 1)/block_size
+         first = (b - 1)*block_size + 1
          last = min(first + block_size - 1, self%n_element)
          count = last - first + 1
          do k = 1, count
@@ -442,9 +582,6 @@ contains
             mx(k) = 0.5_dp*(velocity(1, i) + velocity(1, j))
             my(k) = 0.5_dp*(velocity(2, i) + velocity(2, j))
             mz(k) = 0.5_dp*(velocity(3, i) + velocity(3, j))
-            ! a stowed end is shielded by the canister (support 0)
-            si(k) = 0.5_dp*self%support(i)
-            sj(k) = 0.5_dp*self%support(j)
          end do
          do k = 1, count
             e = first + k - 1
@@ -467,40 +604,26 @@ contains
          end do
          do k = 1, count
             e = first + k - 1
-            i = self%element_node(1, e)
-            j = self%element_node(2, e)
-            force(1, i) = force(1, i) + si(k)*fx(k)
-            force(2, i) = force(2, i) + si(k)*fy(k)
-            force(3, i) = force(3, i) + si(k)*fz(k)
-            force(1, j) = force(1, j) + sj(k)*fx(k)
-            force(2, j) = force(2, j) + sj(k)*fy(k)
-            force(3, j) = force(3, j) + sj(k)*fz(k)
-            ! power of the forces applied: half at each (unshielded) end
-            power(k) = si(k)*(fx(k)*velocity(1, i) + fy(k)*velocity(2, i) + fz(k)*velocity(3, i)) &
-               & + sj(k)*(fx(k)*velocity(1, j) + fy(k)*velocity(2, j) + fz(k)*velocity(3, j))
+            self%air_force(1, e) = fx(k)
+            self%air_force(2, e) = fy(k)
+            self%air_force(3, e) = fz(k)
          end do
-         air_power = air_power + sum(power(1:count))
+         if (self%quadratures) then
+            ! power of the forces applied: half at each (unshielded) end
+            do k = 1, count
+               e = first + k - 1
+               i = self%element_node(1, e)
+               j = self%element_node(2, e)
+               si = 0.5_dp*self%support(i)
+               sj = 0.5_dp*self%support(j)
+               power(k) = si*(fx(k)*velocity(1, i) + fy(k)*velocity(2, i) + fz(k)*velocity(3, i)) &
+                  & + sj*(fx(k)*velocity(1, j) + fy(k)*velocity(2, j) + fz(k)*velocity(3, j))
+            end do
+            self%block_air_power(b) = sum(power(1:count))
+         end if
       end do
+      !$omp end do nowait
    end subroutine element_air_forces
-
-   !> bluff-body drag 1/2 rho Cd A |w - v| (w - v) on the point masses that have one
-   pure subroutine bluff_drag_forces(self, n, velocity, force, air_power)
-      type(net_model), intent(in) :: self
-      integer, intent(in) :: n
-      real(dp), intent(in) :: velocity(3, n)
-      real(dp), intent(inout) :: force(3, n)
-      real(dp), intent(inout) :: air_power
-      real(dp) :: relative(3), f(3)
-      integer :: k, i
-
-      do k = 1, size(self%drag_node)
-         i = self%drag_node(k)
-         relative = self%wind - velocity(:, i)
-         f = (self%drag_factor(k)*self%support(i))*length_of(relative)*relative
-         air_power = air_power + dot_product(f, velocity(:, i))
-         force(:, i) = force(:, i) + f
-      end do
-   end subroutine bluff_drag_forces
 
    !> tension of every element at state y [N]
    pure subroutine tensions(self, y, tension)
