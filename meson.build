@@ -12,6 +12,9 @@ fc = meson.get_compiler('fortran')
 # path; gfortran does not search it for .mod files, so say it again.
 netcdf_fortran = dependency('netcdf-fortran')
 netcdf_moddir = netcdf_fortran.get_variable(pkgconfig : 'fmoddir', default_value : '')
+# threads over elements and nodes in the right-hand side and the stage
+# updates (OMP_NUM_THREADS; docs/performance.md)
+openmp = dependency('openmp', language : 'fortran')
 
 fortran_args = fc.get_supported_arguments('-fno-range-check', '-Wno-compare-reals', '-fno-trapping-math', '-ffp-contract=off')
 if netcdf_moddir != ''
@@ -29,6 +32,7 @@ version_source = configure_file(
 
 core_sources = files(
   'fortran/core/pynet_kinds.f90',
+  'fortran/core/pynet_threads.f90',
   'fortran/core/pynet_error.f90',
   'fortran/core/pynet_text.f90',
   'fortran/core/pynet_ode.f90',
@@ -49,10 +53,10 @@ core_sources = files(
 pynet_lib = static_library('pynet',
   core_sources, version_source,
   fortran_args : fortran_args,
-  dependencies : [netcdf_fortran],
+  dependencies : [netcdf_fortran, openmp],
   pic : true,
 )
-pynet_dep = declare_dependency(link_with : pynet_lib, dependencies : [netcdf_fortran])
+pynet_dep = declare_dependency(link_with : pynet_lib, dependencies : [netcdf_fortran, openmp])
 
 executable('pynet-run', 'fortran/app/pynet_run.f90',
   fortran_args : fortran_args,

@@ -5,7 +5,7 @@ driven from Python or from the ``pynet-run`` namelist executable, writing
 NetCDF trajectories analysed with xarray. See README.md.
 """
 
-from ._core import Session, version as _core_version
+from ._core import Session, threads, version as _core_version
 from .case import Case, Output, Scene, Solver, Trigger
 from .dataset import energy_budget, momentum, open_dataset
 from . import indexes  # registers the ds.pynet accessor
@@ -17,7 +17,7 @@ from .nets import rhombic_net, square_net
 __version__ = _core_version()
 
 __all__ = [
-    "Case", "Scene", "Solver", "Output", "Trigger", "Session",
+    "Case", "Scene", "Solver", "Output", "Trigger", "Session", "threads",
     "Mesh", "Material", "KEVLAR_49", "square_net", "rhombic_net", "read_mesh", "write_mesh",
     "Canister", "OneStep", "TwoStep", "one_step", "two_step", "stow", "equal_energy_bullet_mass",
     "open_dataset", "energy_budget", "momentum", "indexes",

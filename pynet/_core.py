@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from . import _pynet
-from .exceptions import SolverError, from_status
+from .exceptions import InputError, SolverError, from_status
 
-__all__ = ["run_namelist", "Session", "version", "executable"]
+__all__ = ["run_namelist", "Session", "version", "threads", "executable"]
 
 
 def _text(raw) -> str:
@@ -40,6 +40,22 @@ def _check(stat: int, errmsg) -> None:
 def version() -> str:
     """The version compiled into the Fortran core."""
     return _text(_pynet.pynet_api.api_version())
+
+
+def threads(count: int = 0) -> dict:
+    """OpenMP of the Fortran core: ``{"openmp": bool, "threads": int, "proc_bind": str}``.
+
+    ``threads`` is the count the core's next parallel region uses: the
+    ``OMP_NUM_THREADS`` of the process when the extension was loaded (default:
+    one per core). ``count >= 1`` sets it first, for the rest of the process
+    (as ``omp_set_num_threads``); 0 only reports. ``proc_bind`` is the
+    ``OMP_PROC_BIND`` policy in force ("false" when unset). Results are the
+    same to the bit for any count (docs/reliability.md).
+    """
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 0:
+        raise InputError(f"threads: count must be an integer >= 0 (0 = keep the current count), got {count!r}")
+    used, openmp, bind = _pynet.pynet_api.api_threads(int(count))
+    return {"openmp": bool(openmp), "threads": int(used), "proc_bind": _text(bind)}
 
 
 class Session:
@@ -108,6 +124,12 @@ class Session:
         dydt, stat, errmsg = _pynet.pynet_api.api_evaluate_rhs(self.handle, float(t), y, int(repeat))
         _check(stat, errmsg)
         return dydt
+
+    def set_quadratures(self, on: bool) -> None:
+        """Compute (True, the default) or skip the energy quadratures' powers in
+        the right-hand side; skipping only serves to measure their cost."""
+        stat, errmsg = _pynet.pynet_api.api_set_quadratures(self.handle, int(bool(on)))
+        _check(stat, errmsg)
 
     def close(self) -> None:
         if self.handle:

@@ -113,11 +113,13 @@ def _info(args) -> int:
 
 
 def main(argv=None) -> int:
-    from . import __version__
+    from . import __version__, threads
     from .exceptions import PynetError
 
+    omp = threads()
+    core = (f"OpenMP, {omp['threads']} threads, bind {omp['proc_bind']}" if omp["openmp"] else "no OpenMP")
     parser = argparse.ArgumentParser(prog="pynet", description="space-net deployment simulator")
-    parser.add_argument("--version", action="version", version=f"pynet {__version__}")
+    parser.add_argument("--version", action="version", version=f"pynet {__version__} ({core})")
     commands = parser.add_subparsers(dest="command", required=True)
     demo = commands.add_parser("demo", help="run the default case: summary, NetCDF file, figure")
     demo.add_argument("--output-dir", default="pynet-demo", help="folder for the files (default pynet-demo)")

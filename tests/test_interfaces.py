@@ -310,7 +310,10 @@ def test_executable_version(tmp_path):
     for flag in ("--version", "-V"):
         result = run_executable(flag, cwd=tmp_path)
         assert result.returncode == 0, result.stderr
-        assert result.stdout.strip() == f"pynet-run {pynet.__version__}"
+        # the version and the core's OpenMP threads (OMP_NUM_THREADS, as in this process)
+        omp = pynet.threads()
+        assert result.stdout.strip() == (f"pynet-run {pynet.__version__} (OpenMP, {omp['threads']} threads, "
+                                         f"bind {omp['proc_bind']})")
 
 
 @pytest.mark.parametrize("args, fragment", [
@@ -336,7 +339,9 @@ def test_executable_missing_namelist(tmp_path):
 def test_module_version(tmp_path):
     result = run_module("--version", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert result.stdout.strip() == f"pynet {pynet.__version__}"
+    omp = pynet.threads()
+    assert result.stdout.strip() == (f"pynet {pynet.__version__} (OpenMP, {omp['threads']} threads, "
+                                     f"bind {omp['proc_bind']})")
 
 
 def test_module_info(both_doors, tmp_path):

@@ -9,10 +9,11 @@ module pynet_api
    use pynet_error, only : error_type
    use pynet_session, only : session_type, open_session, advance_session, close_session
    use pynet_version, only : pynet_version_string
+   use pynet_threads, only : openmp_enabled, max_threads, set_threads, proc_bind_name
    implicit none
    private
    public :: api_open, api_advance, api_close, api_progress, api_statistics, api_evaluate_rhs, &
-      & api_state_size, api_version
+      & api_state_size, api_version, api_threads, api_set_quadratures
 
    !> a slot for one run
    type :: slot_type
@@ -181,6 +182,32 @@ contains
 
       version = pynet_version_string
    end subroutine api_version
+
+   !> OpenMP threads of the core: requested >= 1 sets the count first (as
+   !> omp_set_num_threads; 0 keeps OMP_NUM_THREADS' choice); then the count the
+   !> next parallel region uses, 1 if the core was built with OpenMP, and the
+   !> binding policy (OMP_PROC_BIND)
+   subroutine api_threads(requested, threads, openmp, proc_bind)
+      integer(c_int), intent(in) :: requested
+      integer(c_int), intent(out) :: threads, openmp
+      character(len=16), intent(out) :: proc_bind
+
+      call set_threads(int(requested))
+      threads = int(max_threads(), c_int)
+      openmp = merge(1_c_int, 0_c_int, openmp_enabled())
+      proc_bind = proc_bind_name()
+   end subroutine api_threads
+
+   !> switch the energy quadratures' powers off (0) or on (1) in the
+   !> right-hand side of a run; off only to measure their cost (bench/scene_cost.py)
+   subroutine api_set_quadratures(handle, on, stat, errmsg)
+      integer(c_int), intent(in) :: handle, on
+      integer(c_int), intent(out) :: stat
+      character(len=1024), intent(out) :: errmsg
+
+      if (.not. valid(handle, stat, errmsg)) return
+      slots(handle)%session%simulation%model%quadratures = on /= 0
+   end subroutine api_set_quadratures
 
    !> is `handle` an open run? sets stat/errmsg if not
    logical function valid(handle, stat, errmsg)

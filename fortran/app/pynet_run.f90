@@ -62,6 +62,7 @@ program pynet_run
    use pynet_session, only : session_type, open_session, advance_session, close_session
    use pynet_version, only : pynet_version_string
    use pynet_run_signals, only : catch_stop_signals, stop_signal
+   use pynet_threads, only : openmp_enabled, max_threads, proc_bind_name
    implicit none
 
    type(session_type) :: session
@@ -80,7 +81,8 @@ program pynet_run
    if (allocated(error)) call fail(error%message)
    if (.not. quiet) write(output_unit, '(a)') "pynet-run: "//namelist_path//" -> "//session%case%output%file// &
       & " ("//trim(itoa(session%simulation%model%n_node))//" nodes, "// &
-      & trim(itoa(session%simulation%model%n_element))//" elements, "//trim(itoa(session%n_records))//" records)"
+      & trim(itoa(session%simulation%model%n_element))//" elements, "//trim(itoa(session%n_records))// &
+      & " records, "//threads_text()//")"
    wall_last = wall_now()
    seconds_per_record = -1
    do while (session%records_done < session%n_records)
@@ -129,6 +131,17 @@ contains
       stop 130, quiet=.true.
    end subroutine interrupt
 
+   !> "OpenMP, 2 threads, bind close" (OMP_NUM_THREADS, OMP_PROC_BIND), or "no OpenMP"
+   function threads_text() result(text)
+      character(len=:), allocatable :: text
+
+      if (openmp_enabled()) then
+         text = "OpenMP, "//trim(itoa(max_threads()))//" threads, bind "//proc_bind_name()
+      else
+         text = "no OpenMP"
+      end if
+   end function threads_text
+
    subroutine parse_arguments(namelist_path, output_path, quiet, overwrite)
       character(len=:), allocatable, intent(out) :: namelist_path, output_path
       logical, intent(out) :: quiet, overwrite
@@ -149,7 +162,7 @@ contains
             call print_help()
             stop
          case ("-V", "--version")
-            write(output_unit, '(a)') "pynet-run "//pynet_version_string
+            write(output_unit, '(a)') "pynet-run "//pynet_version_string//" ("//threads_text()//")"
             stop
          case ("-q", "--quiet")
             quiet = .true.

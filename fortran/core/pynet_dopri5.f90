@@ -37,6 +37,11 @@ module pynet_dopri5
       & d7 = 69997945.0_dp/29380423.0_dp
    !> order of the error estimate, sets the controller exponent
    real(dp), parameter :: estimate_order = 4.0_dp
+   !> smallest state whose stage updates and error norm run in an OpenMP team
+   integer, parameter :: parallel_min_components = 8192
+   !> components per partial sum of the error norm (fixed: results must not
+   !> depend on the thread count)
+   integer, parameter :: norm_block = 1024
 
    !> the integrator's state between steps
    type, extends(integrator_type) :: dopri5_type
@@ -44,6 +49,8 @@ module pynet_dopri5
       real(dp), allocatable :: k1(:), k2(:), k3(:), k4(:), k5(:), k6(:), k7(:)
       !> stage state
       real(dp), allocatable :: y_stage(:)
+      !> partial sums of the error norm, one per block of norm_block components
+      real(dp), allocatable, private :: block_sums(:)
       !> previous scaled error, for PI control
       real(dp), private :: err_old = 1.0e-4_dp
       !> the last attempt was rejected
@@ -90,8 +97,11 @@ contains
       self%atol_tail = atol_tail
       if (allocated(self%y)) deallocate(self%y, self%y_old, self%k1, self%k2, self%k3, &
          & self%k4, self%k5, self%k6, self%k7, self%y_stage)
+      if (allocated(self%block_sums)) deallocate(self%block_sums)
       allocate(self%y(n), self%y_old(n), self%k1(n), self%k2(n), self%k3(n), self%k4(n), &
-         & self%k5(n), self%k6(n), self%k7(n), self%y_stage(n))
+         & self%k5(n), self%k6(n), self%k7(n), self%y_stage(n), &
+         & self%block_sums(max(1, (n_error + norm_block - 1)/norm_block)))
+      self%block_sums = 0.0_dp
       self%y = y0
       self%y_old = y0
       self%k7 = 0.0_dp
@@ -163,11 +173,12 @@ contains
             self%stats%n_accepted = self%stats%n_accepted + 1
             self%stats%h_last = h
             self%t_old = self%t
-            self%y_old = self%y
+            ! y -> y_old and y_stage -> y by exchange (no copy); y_stage is scratch
+            call swap(self%y_old, self%y)
+            call swap(self%y, self%y_stage)
             self%t = self%t + h
             if (self%t_stop - self%t <= 4.0_dp*epsilon(1.0_dp)*abs(self%t_stop)) self%t = self%t_stop
             self%h_done = self%t - self%t_old
-            self%y = self%y_stage
             self%h = h*factor
             self%last_rejected = .false.
             ! FSAL: k1 of the next step is k7 of this one; swap by copy-free exchange
@@ -192,21 +203,43 @@ contains
       !> the trial state is finite
       logical, intent(out) :: finite
       real(dp) :: t
+      integer :: i, n
 
       t = self%t
+      n = size(self%y)
       associate (y => self%y, ys => self%y_stage, k1 => self%k1, k2 => self%k2, k3 => self%k3, &
          & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7)
-         ys = y + h*(a21*k1)
+         ! stage updates: one loop each, shared among OpenMP threads on large
+         ! nets (each component on one thread: the same numbers for any count)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         do i = 1, n
+            ys(i) = y(i) + h*(a21*k1(i))
+         end do
          call system%rhs(t + c2*h, ys, k2)
-         ys = y + h*(a31*k1 + a32*k2)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         do i = 1, n
+            ys(i) = y(i) + h*(a31*k1(i) + a32*k2(i))
+         end do
          call system%rhs(t + c3*h, ys, k3)
-         ys = y + h*(a41*k1 + a42*k2 + a43*k3)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         do i = 1, n
+            ys(i) = y(i) + h*(a41*k1(i) + a42*k2(i) + a43*k3(i))
+         end do
          call system%rhs(t + c4*h, ys, k4)
-         ys = y + h*(a51*k1 + a52*k2 + a53*k3 + a54*k4)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         do i = 1, n
+            ys(i) = y(i) + h*(a51*k1(i) + a52*k2(i) + a53*k3(i) + a54*k4(i))
+         end do
          call system%rhs(t + c5*h, ys, k5)
-         ys = y + h*(a61*k1 + a62*k2 + a63*k3 + a64*k4 + a65*k5)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         do i = 1, n
+            ys(i) = y(i) + h*(a61*k1(i) + a62*k2(i) + a63*k3(i) + a64*k4(i) + a65*k5(i))
+         end do
          call system%rhs(t + h, ys, k6)
-         ys = y + h*(a71*k1 + a73*k3 + a74*k4 + a75*k5 + a76*k6)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         do i = 1, n
+            ys(i) = y(i) + h*(a71*k1(i) + a73*k3(i) + a74*k4(i) + a75*k5(i) + a76*k6(i))
+         end do
          call system%rhs(t + h, ys, k7)
          self%stats%n_rhs = self%stats%n_rhs + 6
          err = error_norm(self, h)
@@ -219,23 +252,34 @@ contains
    !> (state) components, or the largest scaled error of a trailing quadrature
    !> if larger. The quadratures need their own check: where the state's error
    !> is tiny (a clamped element exerts no force) the dissipated power can still
-   !> have a kink that a step must resolve.
+   !> have a kink that a step must resolve. The sum of squares goes by blocks of
+   !> fixed size (threads share the blocks), then over the blocks in order: the
+   !> same number for any thread count.
    function error_norm(self, h) result(err)
-      type(dopri5_type), intent(in) :: self
+      type(dopri5_type), intent(inout) :: self
       real(dp), intent(in) :: h
       real(dp) :: err
-      real(dp) :: local, scale, rtol, atol
-      integer :: i
+      real(dp) :: local, scale, rtol, atol, partial
+      integer :: i, b
 
       rtol = self%controller%rtol
       atol = self%controller%atol
       err = 0.0_dp
       associate (y => self%y, ys => self%y_stage, k1 => self%k1, k3 => self%k3, &
-         & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7)
-         do i = 1, self%n_error
-            local = h*(e1*k1(i) + e3*k3(i) + e4*k4(i) + e5*k5(i) + e6*k6(i) + e7*k7(i))
-            scale = atol + rtol*max(abs(y(i)), abs(ys(i)))
-            err = err + (local/scale)**2
+         & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7, sums => self%block_sums)
+         !$omp parallel do schedule(static) private(partial, local, scale, i) &
+         !$omp & if (self%n_error >= parallel_min_components)
+         do b = 1, size(sums)
+            partial = 0.0_dp
+            do i = (b - 1)*norm_block + 1, min(b*norm_block, self%n_error)
+               local = h*(e1*k1(i) + e3*k3(i) + e4*k4(i) + e5*k5(i) + e6*k6(i) + e7*k7(i))
+               scale = atol + rtol*max(abs(y(i)), abs(ys(i)))
+               partial = partial + (local/scale)**2
+            end do
+            sums(b) = partial
+         end do
+         do b = 1, size(sums)
+            err = err + sums(b)
          end do
          err = sqrt(err/max(self%n_error, 1))
          do i = self%n_error + 1, size(y)

@@ -21,6 +21,9 @@ module pynet_verlet
    private
    public :: verlet_type
 
+   !> smallest position block (3 n) whose updates run in an OpenMP team
+   integer, parameter :: parallel_min_components = 8192
+
    !> fixed-step velocity Verlet
    type, extends(integrator_type) :: verlet_type
       !> derivative at t (velocity part = the velocities) and at t_old
@@ -79,13 +82,17 @@ contains
       self%need_f = .true.
    end subroutine restart
 
-   !> one kick-drift-kick step of size h (shortened to land on t_stop)
+   !> one kick-drift-kick step of size h (shortened to land on t_stop).
+   !> The state and derivative at t become the old ones by exchange, not copy;
+   !> the updates are fused loops over nodes, shared among OpenMP threads on
+   !> large nets (each component on one thread: the same numbers for any count)
    subroutine step(self, system, error)
       class(verlet_type), intent(inout) :: self
       class(ode_system), intent(inout) :: system
       type(error_type), allocatable, intent(out) :: error
       real(dp) :: h
-      integer :: n3, n6
+      integer :: n3, n6, k
+      logical :: finite
 
       n3 = self%n_error/2
       n6 = self%n_error
@@ -96,29 +103,40 @@ contains
       end if
       h = self%h
       if (self%t + 1.01_dp*h >= self%t_stop) h = self%t_stop - self%t
-      associate (y => self%y, ys => self%y_stage, f => self%f)
-         self%y_old = y
-         self%f_old = f
-         ! kick + drift: new positions from the half-step velocity
-         ys(1:n3) = y(1:n3) + h*(y(n3 + 1:n6) + 0.5_dp*h*f(n3 + 1:n6))
-         ! forces at the new positions with the predicted velocity v + h a
-         ys(n3 + 1:n6) = y(n3 + 1:n6) + h*f(n3 + 1:n6)
-         ys(n6 + 1:) = y(n6 + 1:)
+      call swap(self%y, self%y_old)
+      call swap(self%f, self%f_old)
+      associate (y => self%y, yo => self%y_old, ys => self%y_stage, f => self%f, fo => self%f_old)
+         ! kick + drift: new positions from the half-step velocity; and the
+         ! predicted velocity v + h a at which the forces are evaluated
+         !$omp parallel do simd schedule(static) if (n3 >= parallel_min_components)
+         do k = 1, n3
+            ys(k) = yo(k) + h*(yo(n3 + k) + 0.5_dp*h*fo(n3 + k))
+            ys(n3 + k) = yo(n3 + k) + h*fo(n3 + k)
+         end do
+         ys(n6 + 1:) = yo(n6 + 1:)
          call system%rhs(self%t + h, ys, f)
          self%stats%n_rhs = self%stats%n_rhs + 1
-         ! kick: v(t + h) = v + h (a_old + a_new)/2; quadratures by the trapezoidal rule
-         y(1:n3) = ys(1:n3)
-         y(n3 + 1:n6) = y(n3 + 1:n6) + 0.5_dp*h*(self%f_old(n3 + 1:n6) + f(n3 + 1:n6))
-         y(n6 + 1:) = y(n6 + 1:) + 0.5_dp*h*(self%f_old(n6 + 1:) + f(n6 + 1:))
-         ! the position derivative at the new point is the new velocity
-         f(1:n3) = y(n3 + 1:n6)
+         ! kick: v(t + h) = v + h (a_old + a_new)/2; the position derivative at
+         ! the new point is the new velocity; quadratures by the trapezoidal rule
+         finite = .true.
+         !$omp parallel do simd schedule(static) reduction(.and.: finite) if (n3 >= parallel_min_components)
+         do k = 1, n3
+            y(k) = ys(k)
+            y(n3 + k) = yo(n3 + k) + 0.5_dp*h*(fo(n3 + k) + f(n3 + k))
+            f(k) = y(n3 + k)
+            finite = finite .and. ieee_is_finite(y(k)) .and. ieee_is_finite(y(n3 + k))
+         end do
+         y(n6 + 1:) = yo(n6 + 1:) + 0.5_dp*h*(fo(n6 + 1:) + f(n6 + 1:))
+         finite = finite .and. all(ieee_is_finite(y(n6 + 1:)))
       end associate
-      if (.not. all(ieee_is_finite(self%y))) then
+      if (.not. finite) then
          call fatal_error(error, "non-finite state at t = "//real_text(self%t + h)//" s with the fixed "// &
             & "Verlet step h = "//real_text(h)//" s: the step is above the stability limit of this state "// &
             & "(lower solver safety or set h_init)", code_nonfinite)
-         self%y = self%y_old
-         self%f = self%f_old
+         call swap(self%y, self%y_old)
+         call swap(self%f, self%f_old)
+         self%y_old = self%y
+         self%f_old = self%f
          return
       end if
       self%t_old = self%t
@@ -128,6 +146,16 @@ contains
       self%stats%n_accepted = self%stats%n_accepted + 1
       self%stats%h_last = h
    end subroutine step
+
+   !> exchange two allocatable arrays without copying
+   subroutine swap(a, b)
+      real(dp), allocatable, intent(inout) :: a(:), b(:)
+      real(dp), allocatable :: tmp(:)
+
+      call move_alloc(a, tmp)
+      call move_alloc(b, a)
+      call move_alloc(tmp, b)
+   end subroutine swap
 
    !> cubic Hermite interpolation on [t_old, t]
    subroutine dense(self, t_out, y_out)

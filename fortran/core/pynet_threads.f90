@@ -1,0 +1,61 @@
+!> OpenMP threads of the solver core, as seen by the caller.
+!>
+!> The thread count is OpenMP's: OMP_NUM_THREADS (default: one per core),
+!> or set_threads from the API. Placement follows OMP_PROC_BIND / OMP_PLACES
+!> (docs/performance.md recommends OMP_PROC_BIND=close OMP_PLACES=cores); the
+!> core sets neither itself. Built without OpenMP, everything here reports
+!> one thread and set_threads does nothing.
+module pynet_threads
+   !$ use omp_lib, only : omp_get_max_threads, omp_set_num_threads, omp_get_proc_bind, &
+   !$    & omp_proc_bind_false, omp_proc_bind_true, omp_proc_bind_master, omp_proc_bind_close, &
+   !$    & omp_proc_bind_spread
+   implicit none
+   private
+   public :: openmp_enabled, max_threads, set_threads, proc_bind_name
+
+contains
+
+   !> the core was compiled with OpenMP
+   pure logical function openmp_enabled()
+
+      openmp_enabled = .false.
+      !$ openmp_enabled = .true.
+   end function openmp_enabled
+
+   !> threads that the next parallel region of the core will use
+   integer function max_threads()
+
+      max_threads = 1
+      !$ max_threads = omp_get_max_threads()
+   end function max_threads
+
+   !> use `threads` (>= 1) threads in the core's parallel regions from now on
+   subroutine set_threads(threads)
+      integer, intent(in) :: threads
+
+      !$ if (threads >= 1) call omp_set_num_threads(threads)
+      if (threads < 1) return
+   end subroutine set_threads
+
+   !> the thread-binding policy in force (OMP_PROC_BIND): false, true, master,
+   !> close, spread; "none" without OpenMP
+   function proc_bind_name() result(name)
+      character(len=:), allocatable :: name
+
+      name = "none"
+      !$ select case (omp_get_proc_bind())
+      !$ case (omp_proc_bind_false)
+      !$    name = "false"
+      !$ case (omp_proc_bind_true)
+      !$    name = "true"
+      !$ case (omp_proc_bind_master)
+      !$    name = "master"
+      !$ case (omp_proc_bind_close)
+      !$    name = "close"
+      !$ case (omp_proc_bind_spread)
+      !$    name = "spread"
+      !$ case default
+      !$    name = "unknown"
+      !$ end select
+   end function proc_bind_name
+end module pynet_threads
