@@ -6,7 +6,7 @@ fixed order and sums powers per block of fixed size, and every stage update
 gives each component to one thread: so 1 and 2 threads must give the same
 numbers to the bit. Each thread count runs in its own process
 (OMP_NUM_THREADS is read when the extension loads). The net is large enough
-that every parallel region is active (their thresholds: 512 elements,
+that every parallel region is active (their thresholds: 2048 elements,
 8192 position or state components).
 """
 
@@ -113,7 +113,7 @@ def test_one_and_two_threads_give_identical_results(runs, method):
     (info1, one), (info2, two) = runs[(method, 1)], runs[(method, 2)]
     assert info1["threads"]["threads"] == 1 and info2["threads"]["threads"] == 2
     # every parallel region of the core is active at this size
-    assert info1["n_element"] >= 512 and 3 * info1["n_node"] >= 8192
+    assert info1["n_element"] >= 2048 and 3 * info1["n_node"] >= 8192
     assert set(one) == set(two)
     for name in one:
         assert one[name].dtype == two[name].dtype and one[name].shape == two[name].shape, name

@@ -26,7 +26,7 @@ module pynet_net_model
    integer, parameter :: block_size = 64
    !> smallest net (elements) whose right-hand side runs in an OpenMP team:
    !> below it, starting the team costs more than the second thread gains
-   integer, parameter :: parallel_min_elements = 512
+   integer, parameter :: parallel_min_elements = 2048
    !> skin-friction coefficient of the cross-flow principle (paper eq. 4) [-]
    real(dp), parameter :: crossflow_skin_friction = 0.022_dp
    !> cross-flow drag coefficient of a cylinder (paper eq. 4) [-]
