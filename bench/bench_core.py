@@ -33,8 +33,10 @@ from __future__ import annotations
 import os
 
 # Single-threaded numpy (a fair, reproducible baseline on a 2-core machine):
-# must be set before numpy is first imported.
-for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+# must be set before numpy is first imported. OMP_NUM_THREADS is left alone:
+# it is the Fortran core's; the benchmark sets the core's threads itself
+# (pynet.threads) for each measurement.
+for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_name] = "1"
 
 import argparse  # noqa: E402
@@ -58,10 +60,16 @@ SCENES = ("vacuum", "ground", "orbit")
 MODES = {
     # 99 x 99 = 9,801 nodes, 19,404 elements (98 cells per edge); 2 kg = the default case's 1.28 g/m^2
     "full": dict(diameter=56.0, grid=0.4, mass=2.0, t_end=0.1,
-                 rhs_repeats=11, rhs_target_s=0.15, deploy_repeats=5, deploy_budget_s=150.0),
+                 rhs_repeats=11, rhs_target_s=0.15, deploy_repeats=5, deploy_budget_s=150.0,
+                 verlet_t=0.02, verlet_repeats=3, window_t=0.1, window_rtols=(1e-3, 1e-4, 1e-5),
+                 window_reference_rtol=1e-7, window_check_rtol=1e-6,
+                 scipy_t=0.04, scipy_rtols=(1e-6,), scipy_budget_s=300.0),
     # 25 x 25 nodes, 1,200 elements; same areal density (so the same tether diameter)
     "quick": dict(diameter=14.0, grid=0.4, mass=2.0 * (14.0 / 56.0) ** 2, t_end=0.05,
-                  rhs_repeats=7, rhs_target_s=0.04, deploy_repeats=5, deploy_budget_s=20.0),
+                  rhs_repeats=7, rhs_target_s=0.04, deploy_repeats=5, deploy_budget_s=20.0,
+                  verlet_t=0.02, verlet_repeats=3, window_t=0.1, window_rtols=(1e-3, 1e-4, 1e-5),
+                  window_reference_rtol=1e-8, window_check_rtol=1e-7,
+                  scipy_t=0.05, scipy_rtols=(1e-6,), scipy_budget_s=60.0),
 }
 CORNER_MASS = 1.5       # kg, each of the 4 bullets
 LAUNCH_SPEED = 15.0     # m/s
@@ -260,21 +268,26 @@ def bench_rhs(pynet, mode: dict, workdir: Path, rng) -> dict:
         diffs = relative_differences(fortran_out, numpy_out, numpy_powers, n)
         calls = {
             "fortran": lambda s=session: s.rhs(RHS_TIME, y, repeat=1),
+            "fortran_2threads": lambda s=session: s.rhs(RHS_TIME, y, repeat=1),
             "numpy": lambda mo=model: ref.rhs(mo, RHS_TIME, state),
             "numpy_powers": lambda mo=model: (ref.rhs(mo, RHS_TIME, state),
                                               ref.powers(mo, RHS_TIME, positions, velocities)),
         }
+        pynet.threads(1)
         counts = {name: calibrate(call, mode["rhs_target_s"]) for name, call in calls.items()}
         setups[kind] = dict(session=session, model=model, diffs=diffs, counts=counts, calls=calls)
 
-    raw = {kind: {name: [] for name in ("fortran", "numpy", "numpy_powers")} for kind in SCENES}
+    names = ("fortran", "fortran_2threads", "numpy", "numpy_powers")
+    raw = {kind: {name: [] for name in names} for kind in SCENES}
     for _ in range(mode["rhs_repeats"]):
         for kind in SCENES:       # interleaved: scenes and implementations share the noise
             s = setups[kind]
-            for name in ("fortran", "numpy", "numpy_powers"):
+            for name in names:
                 count = s["counts"][name]
-                if name == "fortran":  # R evaluations inside the Fortran, one Python call
+                if name.startswith("fortran"):  # R evaluations inside the Fortran, one Python call
+                    pynet.threads(2 if name == "fortran_2threads" else 1)
                     wall, cpu, _ = timed(lambda: s["session"].rhs(RHS_TIME, y, repeat=count))
+                    pynet.threads(1)
                 else:
                     call = s["calls"][name]
                     wall, cpu, _ = timed(lambda: [call() for _ in range(count)])
@@ -293,6 +306,10 @@ def bench_rhs(pynet, mode: dict, workdir: Path, rng) -> dict:
             "fortran_ns_per_element": median(ns["fortran"]),
             "fortran_iqr_fraction": iqr_fraction(ns["fortran"]),
             "fortran_us_per_rhs": median(ns["fortran"]) * m * 1e-3,
+            "fortran_2threads_ns_per_element": median(ns["fortran_2threads"]),
+            "speedup_2threads": median([a / b for a, b in zip(ns["fortran"], ns["fortran_2threads"])]),
+            "node_rhs_per_s_per_core_1thread": n / (median(ns["fortran"]) * m * 1e-9),
+            "node_rhs_per_s_per_core_2threads": n / (median(ns["fortran_2threads"]) * m * 1e-9) / 2,
             "numpy_ns_per_element": median(ns["numpy"]),
             "numpy_iqr_fraction": iqr_fraction(ns["numpy"]),
             "numpy_powers_ns_per_element": median(ns["numpy_powers"]),
@@ -389,9 +406,156 @@ def bench_deployment(pynet, mode: dict, workdir: Path, kernel_ground_ns: float) 
     }
 
 
+# --------------------------------------------------------------------------- issue 5 targets
+
+def window_case(pynet, mode: dict, t_end: float, solver):
+    """The deployment case over [0, t_end], one record at the end."""
+    case = deployment_case(pynet, mode)
+    return case.replace(solver=solver, output=pynet.Output(t_end=t_end, interval=t_end, write_tension=False))
+
+
+def run_case(pynet, case, threads: int) -> dict:
+    """One run at ``threads`` core threads: final positions and costs."""
+    pynet.threads(threads)
+    wall, cpu, ds = timed(lambda: case.run(progress=False))
+    if ds.attrs.get("status") != "completed":
+        raise SystemExit(f"bench_core: run {ds.attrs.get('status')}: {ds.attrs.get('status_message')}")
+    return {"final": ds.position.values[-1], "wall_own_s": wall, "cpu_own_s": cpu,
+            "wall_core_s": float(ds.attrs["wall_time_s"]), "steps_accepted": int(ds.attrs["steps_accepted"]),
+            "steps_rejected": int(ds.attrs["steps_rejected"]), "rhs_evaluations": int(ds.attrs["rhs_evaluations"]),
+            "threads": threads}
+
+
+def relative_error(final: np.ndarray, reference: np.ndarray) -> float:
+    """max |r - r_ref| over nodes and axes / the reference net's span."""
+    span = float(np.ptp(reference, axis=0).max()) or 1.0
+    return float(np.abs(final - reference).max()) / span
+
+
+def bench_verlet_throughput(pynet, mode: dict) -> dict:
+    """Node-steps per second on the fixed-step path: the deployment case with
+    Verlet over a short window, 1 and 2 threads interleaved; per core = / threads."""
+    t_end = mode["verlet_t"]
+    case = window_case(pynet, mode, t_end, pynet.Solver(method="verlet"))
+    n = case.mesh.n_node
+    runs = {1: [], 2: []}
+    for _ in range(mode["verlet_repeats"]):
+        for threads in (1, 2):
+            r = run_case(pynet, case, threads)
+            r.pop("final")
+            runs[threads].append(r)
+    out = {"n_node": n, "n_element": case.mesh.n_element, "t_end_s": t_end, "runs": runs}
+    for threads, rs in runs.items():
+        per_s = [n * r["steps_accepted"] / r["wall_core_s"] for r in rs]
+        out[f"node_steps_per_s_{threads}t"] = median(per_s)
+        out[f"node_steps_per_s_per_core_{threads}t"] = median(per_s) / threads
+        out[f"steps_{threads}t"] = rs[0]["steps_accepted"]
+        out[f"wall_core_s_{threads}t"] = median([r["wall_core_s"] for r in rs])
+        out[f"cpu_over_wall_min_{threads}t"] = min(r["cpu_own_s"] / r["wall_own_s"] for r in rs)
+    out["speedup_2threads"] = median([a["wall_core_s"] / b["wall_core_s"] for a, b in zip(runs[1], runs[2])])
+    out["target_node_steps_per_s_per_core"] = 1e8
+    return out
+
+
+def bench_deployment_window(pynet, mode: dict) -> dict:
+    """The 10^4-node deployment over a window of the 3 s target at 2 threads:
+    wall time and final relative error of Verlet and DOPRI5 ladders against a
+    tight DOPRI5 reference; the 3 s wall time extrapolated linearly (the
+    steps per second of simulated time of a fixed-step method do not change;
+    an adaptive one's may, so its extrapolation is rougher)."""
+    t_end = mode["window_t"]
+    tight, loose = mode["window_reference_rtol"], mode["window_check_rtol"]
+    reference = run_case(pynet, window_case(pynet, mode, t_end, pynet.Solver(rtol=tight, atol=tight)), 2)
+    check = run_case(pynet, window_case(pynet, mode, t_end, pynet.Solver(rtol=loose, atol=loose)), 2)
+    rows = []
+    settings = [("verlet", dict(method="verlet", safety=0.9)), ("verlet", dict(method="verlet", safety=0.5))]
+    settings += [("dopri5", dict(rtol=r, atol=r)) for r in mode["window_rtols"]]
+    for label, knobs in settings:
+        r = run_case(pynet, window_case(pynet, mode, t_end, pynet.Solver(**knobs)), 2)
+        rows.append({"method": label, "setting": {k: v for k, v in knobs.items() if k != "method"},
+                     "wall_core_s": r["wall_core_s"], "steps_accepted": r["steps_accepted"],
+                     "steps_rejected": r["steps_rejected"], "rhs_evaluations": r["rhs_evaluations"],
+                     "relative_error": relative_error(r["final"], reference["final"]),
+                     "wall_3s_extrapolated_s": r["wall_core_s"] * 3.0 / t_end})
+    good = [row for row in rows if row["relative_error"] <= 1e-3]
+    best = min(good, key=lambda row: row["wall_core_s"]) if good else None
+    return {"t_end_s": t_end, "threads": 2, "n_node": reference["final"].shape[0],
+            "reference": {"method": "dopri5", "rtol": tight, "wall_core_s": reference["wall_core_s"],
+                          "steps_accepted": reference["steps_accepted"]},
+            "reference_check": {"rtol": loose, "relative_error": relative_error(check["final"], reference["final"])},
+            "rows": rows, "best_at_1e-3": best,
+            "target": {"relative_error": 1e-3, "wall_3s_s": 5.0}}
+
+
+def run_scipy(pynet, case, method: str, rtol: float, budget_s: float) -> dict:
+    """solve_ivp on the numpy model (pynet.reference) of the case; None final past the budget."""
+    from scipy.integrate import solve_ivp
+
+    ref = pynet.reference
+    model = reference_model(pynet, case.mesh, case.scene, case.material)
+    n = case.mesh.n_node
+    y0 = np.concatenate([case.mesh.position.ravel(), case.mesh.velocity.ravel()])
+    calls = [0]
+    start = time.perf_counter()
+
+    def rhs(t, y):
+        calls[0] += 1
+        if time.perf_counter() - start > budget_s:
+            raise TimeoutError
+        return ref.rhs(model, t, y)
+
+    try:
+        result = solve_ivp(rhs, (0.0, case.output.t_end), y0, method=method, rtol=rtol, atol=rtol)
+    except TimeoutError:
+        return {"final": None, "wall_s": float("nan"), "rhs_evaluations": calls[0], "completed": False}
+    return {"final": result.y[:3 * n, -1].reshape(n, 3), "wall_s": time.perf_counter() - start,
+            "rhs_evaluations": calls[0], "steps": int(result.t.size - 1), "completed": True}
+
+
+def bench_scipy_ratio(pynet, mode: dict) -> dict:
+    """scipy solve_ivp(DOP853) with the numpy RHS against pynet at equal error,
+    on a short window of the deployment (scipy is too slow for the full 3 s):
+    the wall time of the cheapest pynet run whose error is at most scipy's."""
+    t_end = mode["scipy_t"]
+    reference = run_case(pynet, window_case(pynet, mode, t_end, pynet.Solver(rtol=1e-10, atol=1e-10)), 2)
+    scipy_runs = []
+    for rtol in mode["scipy_rtols"]:
+        case = window_case(pynet, mode, t_end, pynet.Solver())
+        r = run_scipy(pynet, case, "DOP853", rtol, mode["scipy_budget_s"])
+        r["rtol"] = rtol
+        r["relative_error"] = relative_error(r.pop("final"), reference["final"]) if r["completed"] else None
+        scipy_runs.append(r)
+    pynet_runs = []
+    settings = [dict(method="verlet", safety=s) for s in (0.9, 0.5, 0.25)]
+    settings += [dict(rtol=r, atol=r) for r in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)]
+    for knobs in settings:
+        case = window_case(pynet, mode, t_end, pynet.Solver(**knobs))
+        r2, r1 = run_case(pynet, case, 2), run_case(pynet, case, 1)
+        pynet_runs.append({"setting": knobs, "wall_core_s_2t": r2["wall_core_s"], "wall_core_s_1t": r1["wall_core_s"],
+                           "rhs_evaluations": r2["rhs_evaluations"],
+                           "relative_error": relative_error(r2["final"], reference["final"])})
+    pairs = []
+    for s in scipy_runs:
+        if not s["completed"]:
+            continue
+        ok = [p for p in pynet_runs if p["relative_error"] <= s["relative_error"]]
+        if not ok:
+            pairs.append({"scipy_rtol": s["rtol"], "scipy_error": s["relative_error"], "pynet": None})
+            continue
+        best = min(ok, key=lambda p: p["wall_core_s_2t"])
+        pairs.append({"scipy_rtol": s["rtol"], "scipy_error": s["relative_error"], "scipy_wall_s": s["wall_s"],
+                      "pynet": best["setting"], "pynet_error": best["relative_error"],
+                      "pynet_wall_s_2t": best["wall_core_s_2t"], "pynet_wall_s_1t": best["wall_core_s_1t"],
+                      "ratio_2t": s["wall_s"] / best["wall_core_s_2t"],
+                      "ratio_1t": s["wall_s"] / best["wall_core_s_1t"]})
+    return {"t_end_s": t_end, "reference": {"method": "dopri5", "rtol": 1e-10,
+                                            "wall_core_s": reference["wall_core_s"]},
+            "scipy": scipy_runs, "pynet": pynet_runs, "pairs": pairs, "target_ratio": 50.0}
+
+
 # --------------------------------------------------------------------------- report
 
-def table_rows(rhs: dict, deploy: dict) -> list[dict]:
+def table_rows(rhs: dict, deploy: dict, targets: dict) -> list[dict]:
     """The table as rows (section, name, value, unit); printed, and written to CSV/JSON."""
     rows = []
 
@@ -429,10 +593,38 @@ def table_rows(rhs: dict, deploy: dict) -> list[dict]:
     add(sec, "kernel_final_state", d["kernel_ns_per_element_final_state"], "ns/element/rhs")
     add(sec, "overhead_fraction_vs_run_states", d["overhead_fraction_vs_run_states"], "fraction",
         "same, kernel timed at the run's own first/last states")
+    for kind, r in rhs["scenes"].items():
+        add(f"rhs/{kind}", "fortran_2threads", r["fortran_2threads_ns_per_element"], "ns/element/rhs")
+        add(f"rhs/{kind}", "speedup_2threads", r["speedup_2threads"], "x", "median of paired ratios")
+        add(f"rhs/{kind}", "node_rhs_per_s_per_core_1thread", r["node_rhs_per_s_per_core_1thread"], "1/s")
+        add(f"rhs/{kind}", "node_rhs_per_s_per_core_2threads", r["node_rhs_per_s_per_core_2threads"], "1/s")
+    if "verlet" in targets:
+        v = targets["verlet"]
+        for threads in (1, 2):
+            add("target/verlet", f"node_steps_per_s_per_core_{threads}t", v[f"node_steps_per_s_per_core_{threads}t"],
+                "1/s", f"deployment, verlet, {v['t_end_s']} s, {v['steps_1t']} steps; target 1e8")
+            add("target/verlet", f"wall_core_{threads}t", v[f"wall_core_s_{threads}t"], "s")
+        add("target/verlet", "speedup_2threads", v["speedup_2threads"], "x")
+    if "window" in targets:
+        w = targets["window"]
+        add("target/window", "reference_check", w["reference_check"]["relative_error"], "-",
+            f"dopri5 rtol {w['reference_check']['rtol']:g} against the rtol {w['reference']['rtol']:g} reference")
+        for row in w["rows"]:
+            label = row["method"] + " " + ",".join(f"{k}={v:g}" for k, v in row["setting"].items())
+            add("target/window", label + " wall", row["wall_core_s"], "s", f"window {w['t_end_s']} s, 2 threads")
+            add("target/window", label + " error", row["relative_error"], "-", "max |dr| / span")
+            add("target/window", label + " wall_3s", row["wall_3s_extrapolated_s"], "s", "extrapolated x 3/window")
+    if "scipy" in targets:
+        for pair in targets["scipy"]["pairs"]:
+            if pair.get("pynet") is None:
+                continue
+            add("target/scipy", f"ratio_2t at scipy rtol {pair['scipy_rtol']:g}", pair["ratio_2t"], "x",
+                f"scipy DOP853 wall / pynet {pair['pynet']} wall at error <= {pair['scipy_error']:.2e}")
+            add("target/scipy", f"ratio_1t at scipy rtol {pair['scipy_rtol']:g}", pair["ratio_1t"], "x")
     return rows
 
 
-def format_table(mode_name: str, info: dict, rhs: dict, deploy: dict) -> str:
+def format_table(mode_name: str, info: dict, rhs: dict, deploy: dict, targets: dict) -> str:
     lines = []
     lines.append(f"pynet core benchmark ({mode_name}): {rhs['n_node']} nodes, {rhs['n_element']} elements | "
                  f"{info['cpu_model']}, {info['nproc']} cores | numpy {info['numpy']}, pynet {info['pynet']}")
@@ -469,6 +661,58 @@ def format_table(mode_name: str, info: dict, rhs: dict, deploy: dict) -> str:
     ]
     width = max(len(a) for a, _ in rows)
     lines.extend(f"{a:<{width}}  {b}" for a, b in rows)
+    lines.append("")
+    lines.append("RHS kernel with OpenMP (ns per element per RHS; node-RHS per second per core)")
+    head = f"{'scene':<8} {'1 thread':>9} {'2 threads':>10} {'speedup':>8} {'node-rhs/s/core 1t':>19} {'2t':>9}"
+    lines += [head, "-" * len(head)]
+    for kind, r in rhs["scenes"].items():
+        lines.append(f"{kind:<8} {r['fortran_ns_per_element']:9.2f} {r['fortran_2threads_ns_per_element']:10.2f} "
+                     f"{r['speedup_2threads']:7.2f}x {r['node_rhs_per_s_per_core_1thread']:19.3e} "
+                     f"{r['node_rhs_per_s_per_core_2threads']:9.3e}")
+    if "verlet" in targets:
+        v = targets["verlet"]
+        lines.append("")
+        lines.append(f"Target: node-steps/s per core, Verlet, the deployment case ({v['n_node']} nodes), "
+                     f"{v['t_end_s']} s = {v['steps_1t']} steps, median of {len(v['runs'][1])} (target 1e8)")
+        for threads in (1, 2):
+            lines.append(f"  {threads} thread(s): {v[f'node_steps_per_s_per_core_{threads}t']:.3e} per core "
+                         f"({v[f'node_steps_per_s_{threads}t']:.3e} in all), wall {v[f'wall_core_s_{threads}t']:.3f} s, "
+                         f"cpu/wall min {v[f'cpu_over_wall_min_{threads}t']:.2f}")
+        lines.append(f"  2 threads / 1 thread speedup {v['speedup_2threads']:.2f}x")
+    if "window" in targets:
+        w = targets["window"]
+        lines.append("")
+        lines.append(f"Target: the deployment over 3 s in <= 5 s at <= 1e-3 relative final error. Measured on "
+                     f"[0, {w['t_end_s']}] s at 2 threads, wall extrapolated x{3.0 / w['t_end_s']:.0f}; error "
+                     f"against dopri5 rtol {w['reference']['rtol']:g} ({w['reference']['wall_core_s']:.1f} s; rtol "
+                     f"{w['reference_check']['rtol']:g} differs by {w['reference_check']['relative_error']:.1e})")
+        head = f"  {'method':<26} {'wall [s]':>9} {'steps':>14} {'rhs':>8} {'error':>9} {'3 s wall [s]':>13}"
+        lines += [head, "  " + "-" * (len(head) - 2)]
+        for row in w["rows"]:
+            label = row["method"] + " " + ",".join(f"{k}={v:g}" for k, v in row["setting"].items())
+            lines.append(f"  {label:<26} {row['wall_core_s']:9.3f} "
+                         f"{str(row['steps_accepted']) + ' +' + str(row['steps_rejected']):>14} "
+                         f"{row['rhs_evaluations']:8d} {row['relative_error']:9.2e} {row['wall_3s_extrapolated_s']:13.1f}")
+    if "scipy" in targets:
+        sc = targets["scipy"]
+        lines.append("")
+        lines.append(f"Target: >= 50x less wall than scipy solve_ivp(DOP853) + numpy RHS at equal error, on "
+                     f"[0, {sc['t_end_s']}] s (error against dopri5 rtol 1e-10)")
+        for run in sc["scipy"]:
+            err = f"{run['relative_error']:.2e}" if run["relative_error"] is not None else "-"
+            wall = f"{run['wall_s']:.1f} s" if run["completed"] else "over budget"
+            lines.append(f"  scipy DOP853 rtol {run['rtol']:g}: {wall}, {run['rhs_evaluations']} RHS, error {err}")
+        for run in sc["pynet"]:
+            lines.append(f"  pynet {run['setting']}: {run['wall_core_s_2t']:.3f} s (2t), {run['wall_core_s_1t']:.3f} s "
+                         f"(1t), {run['rhs_evaluations']} RHS, error {run['relative_error']:.2e}")
+        for pair in sc["pairs"]:
+            if pair.get("pynet") is None:
+                lines.append(f"  at scipy rtol {pair['scipy_rtol']:g}: no pynet run reached error "
+                             f"{pair['scipy_error']:.2e}")
+            else:
+                lines.append(f"  at scipy rtol {pair['scipy_rtol']:g} (error {pair['scipy_error']:.2e}): pynet "
+                             f"{pair['pynet']} {pair['pynet_error']:.2e}, ratio {pair['ratio_2t']:.1f}x (2 threads), "
+                             f"{pair['ratio_1t']:.1f}x (1 thread)")
     return "\n".join(lines)
 
 
@@ -494,6 +738,9 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=str(HERE / "results"),
                         help="folder for the JSON and CSV (default bench/results/)")
     parser.add_argument("--seed", type=int, default=20240601, help="random state seed")
+    parser.add_argument("--skip-targets", action="store_true",
+                        help="skip items 4-6 (Verlet node-steps/s, the deployment window, scipy DOP853)")
+    parser.add_argument("--skip-scipy", action="store_true", help="skip item 6 (scipy DOP853 at equal error)")
     args = parser.parse_args(argv)
 
     wall0 = time.perf_counter()
@@ -501,6 +748,8 @@ def main(argv=None) -> int:
     mode_name = "quick" if args.quick else "full"
     mode = MODES[mode_name]
     info = machine_info(pynet)
+    info["openmp"] = pynet.threads()
+    start_threads = info["openmp"]["threads"]
     rng = np.random.default_rng(args.seed)
     print(f"bench_core {mode_name}: pynet {pynet.__version__} from {info['pynet_path']}", flush=True)
 
@@ -511,15 +760,29 @@ def main(argv=None) -> int:
         rhs_seconds = time.perf_counter() - t
         print(f"  rhs benchmark done in {rhs_seconds:.1f} s", flush=True)
         t = time.perf_counter()
+        pynet.threads(1)  # item 3 compares with item 1's one-thread kernel
         deploy = bench_deployment(pynet, mode, workdir,
                                   rhs["scenes"]["ground"]["fortran_ns_per_element"])
         deploy_seconds = time.perf_counter() - t
         print(f"  deployment benchmark done in {deploy_seconds:.1f} s", flush=True)
+        targets = {}
+        if not args.skip_targets:
+            t = time.perf_counter()
+            targets["verlet"] = bench_verlet_throughput(pynet, mode)
+            print(f"  verlet throughput done in {time.perf_counter() - t:.1f} s", flush=True)
+            t = time.perf_counter()
+            targets["window"] = bench_deployment_window(pynet, mode)
+            print(f"  deployment window done in {time.perf_counter() - t:.1f} s", flush=True)
+            if not args.skip_scipy:
+                t = time.perf_counter()
+                targets["scipy"] = bench_scipy_ratio(pynet, mode)
+                print(f"  scipy DOP853 ratio done in {time.perf_counter() - t:.1f} s", flush=True)
+        pynet.threads(start_threads)
 
     total = time.perf_counter() - wall0
     info["loadavg_end"] = list(os.getloadavg())
-    table = format_table(mode_name, info, rhs, deploy)
-    rows = table_rows(rhs, deploy)
+    table = format_table(mode_name, info, rhs, deploy, targets)
+    rows = table_rows(rhs, deploy, targets)
     print()
     print(table)
     print()
@@ -533,7 +796,7 @@ def main(argv=None) -> int:
         "benchmark": "bench_core", "mode": mode_name, "utc": stamp, "argv": sys.argv,
         "seed": args.seed, "config": mode, "machine": info,
         "runtime_s": {"total": total, "rhs": rhs_seconds, "deployment": deploy_seconds},
-        "rhs": rhs, "deployment": deploy, "table": rows, "table_text": table,
+        "rhs": rhs, "deployment": deploy, "targets": targets, "table": rows, "table_text": table,
     }
     stem.with_suffix(".json").write_text(json.dumps(jsonable(record), indent=1) + "\n")
     with open(stem.with_suffix(".csv"), "w", newline="") as handle:
