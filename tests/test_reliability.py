@@ -1047,7 +1047,9 @@ def test_executable_progress_lines_and_quiet(tmp_path):
     assert result.returncode == 0, result.stderr
     assert result.stderr == ""
     lines = result.stdout.splitlines()
-    assert lines[0] == f"pynet-run: {nml} -> loud.nc (9 nodes, 12 elements, 11 records)"
+    omp = pynet.threads()  # the executable inherits this process's OMP_* variables
+    assert lines[0] == (f"pynet-run: {nml} -> loud.nc (9 nodes, 12 elements, 11 records, "
+                        f"OpenMP, {omp['threads']} threads, bind {omp['proc_bind']})")
     progress = [RECORD_LINE.match(line) for line in lines[1:-2]]
     assert all(progress), lines
     # one line per record after record 0 (the header follows record 0)
