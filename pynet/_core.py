@@ -18,7 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _pynet
+# Threads that wait at a barrier sleep instead of spinning, unless the user
+# chose otherwise: on a shared machine (other jobs on the cores) spinning
+# waiters made a 2-thread right-hand side 5-30x slower than one thread, while
+# sleeping ones kept it at par (docs/performance.md). Read by libgomp when
+# the extension loads, so it must be set before the import below.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from . import _pynet  # noqa: E402
 from .exceptions import InputError, SolverError, from_status
 
 __all__ = ["run_namelist", "Session", "version", "threads", "executable"]
