@@ -43,6 +43,7 @@ core_sources = files(
   'fortran/core/pynet_scene.f90',
   'fortran/core/pynet_net_model.f90',
   'fortran/core/pynet_simulation.f90',
+  'fortran/core/pynet_budget.f90',
   'fortran/io/pynet_mesh_file.f90',
   'fortran/io/pynet_namelist_text.f90',
   'fortran/io/pynet_case.f90',

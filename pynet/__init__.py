@@ -9,7 +9,7 @@ from ._core import Session, threads, version as _core_version
 from .case import Case, Output, Scene, Solver, Trigger
 from .dataset import energy_budget, momentum, open_dataset
 from . import indexes  # registers the ds.pynet accessor
-from .exceptions import InputError, OutputError, PynetError, SolverError
+from .exceptions import AccuracyWarning, InputError, OutputError, PynetError, SolverError
 from .launch import Canister, OneStep, TwoStep, equal_energy_bullet_mass, one_step, stow, two_step
 from .mesh import KEVLAR_49, Material, Mesh, read_mesh, write_mesh
 from .nets import rhombic_net, square_net
@@ -21,6 +21,6 @@ __all__ = [
     "Mesh", "Material", "KEVLAR_49", "square_net", "rhombic_net", "read_mesh", "write_mesh",
     "Canister", "OneStep", "TwoStep", "one_step", "two_step", "stow", "equal_energy_bullet_mass",
     "open_dataset", "energy_budget", "momentum", "indexes",
-    "PynetError", "InputError", "OutputError", "SolverError",
+    "PynetError", "InputError", "OutputError", "SolverError", "AccuracyWarning",
     "__version__",
 ]

@@ -14,6 +14,7 @@ import signal
 import sys
 import sysconfig
 import threading
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +27,7 @@ import numpy as np
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from . import _pynet  # noqa: E402
-from .exceptions import InputError, SolverError, from_status
+from .exceptions import AccuracyWarning, InputError, SolverError, from_status
 
 __all__ = ["run_namelist", "Session", "version", "threads", "executable"]
 
@@ -120,6 +121,13 @@ class Session:
         return {"steps_accepted": int(accepted), "steps_rejected": int(rejected),
                 "rhs_evaluations": int(rhs)}
 
+    def energy_closure(self) -> tuple[float, str]:
+        """The energy budget's worst drift over the records written, relative
+        to the largest kinetic + elastic energy, and its warning ("" if none)."""
+        closure, warning, stat, errmsg = _pynet.pynet_api.api_energy_closure(self.handle)
+        _check(stat, errmsg)
+        return float(closure), _text(warning)
+
     def state_size(self) -> int:
         n, stat, errmsg = _pynet.pynet_api.api_state_size(self.handle)
         _check(stat, errmsg)
@@ -211,7 +219,11 @@ def run_namelist(namelist_path, output_path="", overwrite=False, progress=True) 
         finally:
             if bar is not None:
                 bar.close()
-        return session.statistics()
+        statistics = session.statistics()
+        statistics["energy_closure"], warning = session.energy_closure()
+        if warning:
+            warnings.warn(AccuracyWarning(warning), stacklevel=2)
+        return statistics
 
 
 def _progress_bar(total, enabled):

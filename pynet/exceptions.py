@@ -30,6 +30,13 @@ class SolverError(PynetError, RuntimeError):
         self.path = path
 
 
+class AccuracyWarning(UserWarning):
+    """A run completed, but a check of its result failed: its energy budget
+    is open by more than 1e-2 of the largest kinetic + elastic energy
+    (fortran/core/pynet_budget.f90), so the integrator did not resolve the
+    motion. The file's ``warning`` attribute says the same."""
+
+
 #: status code of the Fortran core -> exception class
 _BY_CODE = {1: InputError, 2: OutputError, 3: SolverError, 4: SolverError, 5: SolverError}
 

@@ -639,6 +639,7 @@ def test_failed_run_executable(tmp_path, name):
         np.testing.assert_array_equal(python_values[key], value, err_msg=key)
 
 
+@pytest.mark.filterwarnings("ignore::pynet.exceptions.AccuracyWarning")  # it may well be inaccurate
 def test_absurd_stress_polynomial_does_not_crash(tmp_path):
     """c2 = -1e20 makes sigma negative past a tiny strain; tension is clamped
     at >= 0, so the tether goes limp instead of pushing. Either way the run

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import re
+import subprocess
 
 import numpy as np
 import pytest
@@ -94,6 +95,9 @@ def verlet_limit(omega, gamma):
     return lo
 
 
+# at 0.99 of its stability limit Verlet is stable but far from accurate: its
+# damping quadrature leaves the budget open by ~5e-2, which the core reports
+@pytest.mark.filterwarnings("ignore::pynet.exceptions.AccuracyWarning")
 def test_verlet_step_keeps_the_damped_scheme_stable():
     """A taut chain of 31 damped elements (zeta 0.25) between two anchors,
     started in its alternating (stiffest) mode. On its free nodes the
@@ -219,6 +223,28 @@ def test_verlet_at_default_safety_snaps_right():
     ds = case.replace(solver=pynet.Solver(method="verlet")).run()
     assert ds.velocity.values[-1, 1, 0] / 1000.0 == pytest.approx(restitution, abs=5e-3)
     assert closure(ds) < 1e-2
+
+
+def test_an_open_energy_budget_is_reported(tmp_path):
+    """What the xfail above gets wrong is not silent: the core watches the
+    energy budget record by record (fortran/core/pynet_budget.f90), stores the
+    worst drift relative to the largest kinetic + elastic energy, the same
+    measure as closure() here, and warns above 1e-2, through both doors."""
+    case, _, _ = snap_case(1000.0)
+    with pytest.warns(pynet.AccuracyWarning, match=r"energy budget is open by .* use a smaller rtol"):
+        ds = case.replace(solver=pynet.Solver(method="verlet")).run()
+    assert ds.attrs["energy_closure"] == pytest.approx(closure(ds), rel=1e-12)
+    assert ds.attrs["energy_closure"] > 0.1
+    assert "energy budget is open" in ds.attrs["warning"]
+    nml = case.replace(solver=pynet.Solver(method="verlet")).write(tmp_path, "snap")
+    result = subprocess.run([pynet._core.executable(), "-q", "-o", "snap.nc", str(nml)], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.startswith("warning: the energy budget is open by"), result.stderr
+    resolved = case.replace(solver=pynet.Solver(method="dopri5")).run()  # no warning: the filter would raise
+    assert "warning" not in resolved.attrs
+    assert resolved.attrs["energy_closure"] == pytest.approx(closure(resolved), rel=1e-12)
+    assert resolved.attrs["energy_closure"] < 1e-3
 
 
 # ---------------------------------------------------------------------------

@@ -43,6 +43,9 @@ def run(method, t_end, interval, **solver):
     return ds, error, omega
 
 
+# h omega = 1.27 on a single mode holding all the energy: stable, not
+# accurate (its energy swings by ~8 %), which the core reports
+@pytest.mark.filterwarnings("ignore::pynet.exceptions.AccuracyWarning")
 def test_verlet_picks_its_step_from_the_stability_bound():
     """With no h_init the fixed step is safety x 2/omega_bound; here the
     Gershgorin bound 2k/M on the free node is 2 omega^2 (its one element counts

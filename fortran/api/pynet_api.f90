@@ -13,7 +13,7 @@ module pynet_api
    implicit none
    private
    public :: api_open, api_advance, api_close, api_progress, api_statistics, api_evaluate_rhs, &
-      & api_state_size, api_version, api_threads, api_set_quadratures
+      & api_state_size, api_version, api_threads, api_set_quadratures, api_energy_closure
 
    !> a slot for one run
    type :: slot_type
@@ -135,6 +135,22 @@ contains
          n_rhs = s%n_rhs
       end associate
    end subroutine api_statistics
+
+   !> the energy budget's worst drift over the records written, relative to
+   !> the largest kinetic + elastic energy, and the warning it calls for ("")
+   subroutine api_energy_closure(handle, closure, warning, stat, errmsg)
+      integer(c_int), intent(in) :: handle
+      real(c_double), intent(out) :: closure
+      character(len=1024), intent(out) :: warning
+      integer(c_int), intent(out) :: stat
+      character(len=1024), intent(out) :: errmsg
+
+      closure = 0.0_c_double
+      warning = ""
+      if (.not. valid(handle, stat, errmsg)) return
+      closure = slots(handle)%session%budget%relative_closure()
+      warning = slots(handle)%session%budget%warning()
+   end subroutine api_energy_closure
 
    !> length of the state vector of a run: 6 n_node + 2
    subroutine api_state_size(handle, n_state, stat, errmsg)

@@ -107,6 +107,8 @@ program pynet_run
          flush(output_unit)
       end if
    end do
+   ! even with --quiet: a completed run whose energy budget is open is wrong
+   if (len(session%budget%warning()) > 0) write(error_unit, '(a)') "warning: "//session%budget%warning()
    if (.not. quiet) then
       associate (stats => session%simulation%integrator%stats)
          write(output_unit, '(a)') "pynet-run: "//session%status//": "//session%case%output%file

@@ -342,7 +342,7 @@ contains
    end subroutine write_trigger_times
 
    !> write how the run ended and its statistics, then close
-   subroutine finish(self, status, message, stats, wall_time, t_reached)
+   subroutine finish(self, status, message, stats, wall_time, t_reached, energy_closure, warning)
       class(output_file_type), intent(inout) :: self
       !> 'completed' or 'failed'
       character(len=*), intent(in) :: status
@@ -354,6 +354,10 @@ contains
       real(dp), intent(in) :: wall_time
       !> time reached by the integrator [s]
       real(dp), intent(in) :: t_reached
+      !> worst energy-budget drift relative to the largest kinetic + elastic energy
+      real(dp), intent(in) :: energy_closure
+      !> what the reader should know about a completed run, or ""
+      character(len=*), intent(in) :: warning
       integer :: stat
 
       if (self%ncid < 0) return
@@ -366,6 +370,8 @@ contains
       stat = nf90_put_att(self%ncid, nf90_global, "last_step_s", stats%h_last)
       stat = nf90_put_att(self%ncid, nf90_global, "wall_time_s", wall_time)
       stat = nf90_put_att(self%ncid, nf90_global, "t_reached_s", t_reached)
+      stat = nf90_put_att(self%ncid, nf90_global, "energy_closure", energy_closure)
+      if (len(warning) > 0) stat = nf90_put_att(self%ncid, nf90_global, "warning", warning)
       stat = nf90_enddef(self%ncid)
       stat = nf90_close(self%ncid)
       self%ncid = -1

@@ -13,6 +13,7 @@ module pynet_session
    use pynet_simulation, only : simulation_type
    use pynet_output, only : output_file_type
    use pynet_scene, only : scene_ground, scene_orbit
+   use pynet_budget, only : budget_watch_type
    implicit none
    private
    public :: session_type, open_session, advance_session, close_session
@@ -32,6 +33,8 @@ module pynet_session
       character(len=:), allocatable :: status
       !> diagnosis of a failed run
       character(len=:), allocatable :: message
+      !> the energy budget's drift over the records written
+      type(budget_watch_type) :: budget
    end type session_type
 
 contains
@@ -123,7 +126,8 @@ contains
       call system_clock(count, rate)
       call session%output%write_trigger_times(session%simulation%fired_time)
       call session%output%finish(session%status, session%message, session%simulation%integrator%stats, &
-         & real(count, dp)/real(rate, dp) - session%wall_start, session%simulation%integrator%t)
+         & real(count, dp)/real(rate, dp) - session%wall_start, session%simulation%integrator%t, &
+         & session%budget%relative_closure(), session%budget%warning())
    end subroutine close_session
 
    !> time of record k (0-based); the last record is at t_end
@@ -148,6 +152,7 @@ contains
       call session%output%write_record(t, session%y, session%tension, energy, &
          & session%simulation%integrator%stats, error)
       if (allocated(error)) return
+      call session%budget%observe(t, energy)
       session%records_done = session%records_done + 1
       if (any(session%simulation%fired)) call session%output%write_trigger_times(session%simulation%fired_time)
    end subroutine write_current
