@@ -101,5 +101,6 @@ py.install_sources(
   'pynet/reference.py',
   'pynet/plot.py',
   'pynet/cli.py',
+  'pynet/sweep.py',
   subdir : 'pynet',
 )

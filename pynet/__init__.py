@@ -13,6 +13,7 @@ from .exceptions import AccuracyWarning, InputError, OutputError, PynetError, So
 from .launch import Canister, OneStep, TwoStep, equal_energy_bullet_mass, one_step, stow, two_step
 from .mesh import KEVLAR_49, Material, Mesh, read_mesh, write_mesh
 from .nets import rhombic_net, square_net
+from .sweep import sweep
 
 __version__ = _core_version()
 
@@ -20,7 +21,7 @@ __all__ = [
     "Case", "Scene", "Solver", "Output", "Trigger", "Session", "threads",
     "Mesh", "Material", "KEVLAR_49", "square_net", "rhombic_net", "read_mesh", "write_mesh",
     "Canister", "OneStep", "TwoStep", "one_step", "two_step", "stow", "equal_energy_bullet_mass",
-    "open_dataset", "energy_budget", "momentum", "indexes",
+    "open_dataset", "energy_budget", "momentum", "indexes", "sweep",
     "PynetError", "InputError", "OutputError", "SolverError", "AccuracyWarning",
     "__version__",
 ]

@@ -1,4 +1,4 @@
-"""Command line: ``python -m pynet demo | run | info`` (also installed as ``pynet``)."""
+"""Command line: ``python -m pynet demo | run | figures | info | sweep`` (also installed as ``pynet``)."""
 
 from __future__ import annotations
 
@@ -112,6 +112,88 @@ def _info(args) -> int:
     return 0
 
 
+def _value(text: str):
+    """A parameter value from the command line: integer, real, logical or string."""
+    lowered = text.strip().lower()
+    if lowered in ("true", ".true.", "false", ".false."):
+        return lowered.strip(".") == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text.strip()
+
+
+def _grid(items) -> dict:
+    grid = {}
+    for item in items:
+        name, sep, values = item.partition("=")
+        if not sep or not name.strip() or not values.strip():
+            raise ValueError(f"--grid takes NAME=V1,V2,... (e.g. launch.angle=20,25,30), got {item!r}")
+        grid[name.strip()] = [_value(v) for v in values.split(",")]
+    return grid
+
+
+def load_base(spec: str):
+    """A sweep's base from the command line: a namelist file (``case.nml``), or
+    a function returning a Case (``file.py:function`` or ``module:function``)."""
+    import importlib
+    import importlib.util
+
+    from .case import Case
+    from .exceptions import InputError
+
+    if spec.endswith(".nml"):
+        return Case.from_namelist(spec)
+    source, sep, function = spec.rpartition(":")
+    if not sep or not source or not function:
+        raise InputError(f"sweep: the base must be a namelist file (.nml) or 'file.py:function' or "
+                         f"'module:function', got {spec!r}")
+    if source.endswith(".py"):
+        path = Path(source).resolve()
+        if not path.is_file():
+            raise InputError(f"sweep: cannot open the base's file '{source}'")
+        module_name = f"pynet_sweep_base_{path.stem}"
+        loader = importlib.util.spec_from_file_location(module_name, path)
+        module = importlib.util.module_from_spec(loader)
+        sys.modules[module_name] = module
+        loader.loader.exec_module(module)
+        # the workers cannot import a file by path: ship its functions by value
+        import cloudpickle
+
+        cloudpickle.register_pickle_by_value(module)
+    else:
+        module = importlib.import_module(source)
+    if not callable(getattr(module, function, None)):
+        raise InputError(f"sweep: '{source}' has no function {function!r}")
+    return getattr(module, function)
+
+
+def _sweep(args) -> int:
+    from .sweep import sweep
+
+    try:
+        grid = _grid(args.grid)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    result = sweep(load_base(args.base), grid, folder=args.folder, scheduler=args.scheduler,
+                   n_workers=args.workers, time_series=args.time_series, progress=not args.quiet)
+    shape = " x ".join(str(len(v)) for v in grid.values())
+    completed = int((result.status == "completed").sum())
+    reused = int(result.reused.sum())
+    print(f"pynet sweep: {shape} runs: {completed} completed, {result.status.size - completed} failed, "
+          f"{reused} reused from an earlier sweep -> {Path(args.folder) / 'sweep.nc'}")
+    columns = [name for name in ("max_projected_area", "opening_time", "effective_time", "max_deployment_radius",
+                                 "force_overall_max") if name in result]
+    table = result[["status", *columns]].to_dataframe()
+    print(table.to_string(float_format=lambda v: f"{v:.4g}"))
+    for error in np.unique(result.error.values[result.status.values != "completed"]):
+        print(f"failed: {error}")
+    return 0
+
+
 def main(argv=None) -> int:
     from . import __version__, threads
     from .exceptions import PynetError
@@ -141,6 +223,17 @@ def main(argv=None) -> int:
     info = commands.add_parser("info", help="summarise a trajectory file")
     info.add_argument("file")
     info.set_defaults(func=_info)
+    sweeper = commands.add_parser("sweep", help="run a case over a grid of parameters on Dask (docs/sweeps.md)")
+    sweeper.add_argument("base", help="namelist file (.nml), or file.py:function / module:function returning a Case")
+    sweeper.add_argument("--grid", action="append", required=True, metavar="NAME=V1,V2,...",
+                         help="a swept parameter and its values (repeat for more): a Case field such as "
+                              "solver.rtol, launch.angle, or a keyword of the base function")
+    sweeper.add_argument("--folder", required=True, help="folder of the run files and sweep.nc (a restart reuses it)")
+    sweeper.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster)")
+    sweeper.add_argument("--workers", type=int, help="process workers of the local cluster (default: one per core)")
+    sweeper.add_argument("--time-series", action="store_true", help="keep every index over time in sweep.nc")
+    sweeper.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    sweeper.set_defaults(func=_sweep)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

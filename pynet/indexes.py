@@ -26,7 +26,8 @@ import xarray as xr
 __all__ = [
     "canister_axis", "bullet_nodes", "horizontal_distance", "vertical_descent", "deployment_radius",
     "internal_diameter", "external_diameter", "projected_area", "design_area", "opening",
-    "effective_deployment", "internal_force", "energy_attenuation", "summary", "DEFAULT_EFFECTIVE_FRACTION",
+    "effective_deployment", "internal_force", "energy_attenuation", "summary", "time_series",
+    "DEFAULT_EFFECTIVE_FRACTION",
 ]
 
 #: the net counts as effectively deployed while its projected area is at least
@@ -292,6 +293,21 @@ def summary(ds: xr.Dataset, fraction: float = DEFAULT_EFFECTIVE_FRACTION) -> xr.
     out["final_energy_attenuation"] = energy_attenuation(ds).isel(time=-1, drop=True)
     out["design_area"] = _attrs(xr.DataArray(design_area(ds)), "m2", "area of the design outline")
     return out
+
+
+def time_series(ds: xr.Dataset) -> xr.Dataset:
+    """Every index that is a function of time, in one Dataset over ``time``
+    (the curves of Figs 9-11, 14-15, 18-21; for sweeps and ensembles)."""
+    out = xr.Dataset({
+        "D_h": horizontal_distance(ds), "D_v": vertical_descent(ds), "deployment_radius": deployment_radius(ds),
+        "internal_diameter": internal_diameter(ds), "external_diameter": external_diameter(ds),
+        "projected_area": projected_area(ds), "energy_attenuation": energy_attenuation(ds),
+    })
+    if "tension" in ds:
+        force = internal_force(ds)
+        for name in ("max", "mean", "variance"):
+            out[f"force_{name}"] = force[name]
+    return out.reset_coords(drop=True)
 
 
 @xr.register_dataset_accessor("pynet")

@@ -1,0 +1,473 @@
+"""Parameter sweeps on Dask: one run per task, the same code on a laptop and on a cluster.
+
+``pynet.sweep(base, grid, folder=...)`` runs one case per combination of
+parameter values, each as a ``dask.distributed`` task writing its own
+NetCDF file, and returns one ``xarray.Dataset`` of the runs' indexes with the
+swept parameters as dimensions (docs/sweeps.md).
+
+- ``base`` is a :class:`pynet.Case` whose fields the parameters change
+  (dotted names: ``launch.angle``, ``solver.rtol``, ``scene.air_density``,
+  ``material.damping_ratio`` — ``tether.`` is accepted for ``material.``),
+  or a function returning a Case whose keyword arguments the parameters are
+  (for changes a field cannot express: the net's corner count, a bullet mass
+  that follows it).
+- By default the tasks run on a ``LocalCluster`` of process workers with one
+  thread each (the Fortran run holds the process; threads would only
+  compete for the core) and ``OMP_NUM_THREADS=1``; with a scheduler address
+  (or a ``distributed.Client``) they run on that cluster.
+- A run's file is named by its parameters and records them (global
+  attributes ``sweep_parameters``, JSON, and ``sweep_case_fingerprint``, a
+  hash of everything the run reads, written when the file is created). A
+  sweep started again reuses every file whose ``status`` is ``completed``
+  (written when the core closes the file at t_end) and whose fingerprint
+  matches, and runs the rest; a failed run is recorded with its error and
+  the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import inspect
+import itertools
+import json
+import logging
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .case import Case
+from .exceptions import InputError
+
+__all__ = ["sweep", "apply_changes", "case_fingerprint", "open_trajectories", "run_file", "RESULT_FILE"]
+
+#: the sweep's index Dataset, written into the sweep folder
+RESULT_FILE = "sweep.nc"
+#: top-level Case fields a dotted parameter may start with (``tether`` is the namelist's name of ``material``)
+_CASE_GROUPS = {"launch": "launch", "scene": "scene", "material": "material", "tether": "material",
+                "solver": "solver", "output": "output"}
+#: environment of the default LocalCluster's workers: one OpenMP thread per process worker
+WORKER_ENV = {"OMP_NUM_THREADS": "1"}
+
+
+# ------------------------------------------------------------------ parameters
+def _plain(value):
+    """A parameter value as a plain Python scalar (JSON, NetCDF and file names)."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return tuple(_plain(v) for v in value)
+    return value
+
+
+def _replaced(obj, path, value, name):
+    """``obj`` (a frozen dataclass) with the field at ``path`` set to ``value``."""
+    names = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) else []
+    if path[0] not in names:
+        raise InputError(f"sweep: unknown parameter {name!r}: {type(obj).__name__} has no field {path[0]!r}; "
+                         f"its fields are: {', '.join(names)}")
+    if len(path) == 1:
+        return dataclasses.replace(obj, **{path[0]: value})
+    return dataclasses.replace(obj, **{path[0]: _replaced(getattr(obj, path[0]), path[1:], value, name)})
+
+
+def apply_changes(base, changes: dict) -> Case:
+    """The case of one run: ``base(**changes)`` for a function, else ``base``
+    with each dotted field changed (the launch applied again to the design net)."""
+    if not isinstance(base, Case):
+        case = base(**changes)
+        if not isinstance(case, Case):
+            raise InputError(f"sweep: the base function must return a pynet.Case, got {type(case).__name__}")
+        return case
+    groups = {}
+    for name, value in changes.items():
+        group, *path = name.split(".")
+        if group not in _CASE_GROUPS or not path:
+            raise InputError(f"sweep: unknown parameter {name!r}: a parameter of a Case is "
+                             f"'<group>.<field>' with group one of {', '.join(_CASE_GROUPS)}")
+        group = _CASE_GROUPS[group]
+        current = groups.get(group, getattr(base, group))
+        if current is None:
+            raise InputError(f"sweep: parameter {name!r}: the base case has no {group} "
+                             "(a case read from a namelist has no launch object: sweep a function instead)")
+        groups[group] = _replaced(current, path, value, name)
+    return base.replace(**groups) if groups else base
+
+
+def _check_names(base, names) -> None:
+    """Refuse unknown parameter names before anything is submitted."""
+    if isinstance(base, Case):
+        for name in names:
+            group, *path = name.split(".")
+            if group not in _CASE_GROUPS or not path:
+                apply_changes(base, {name: None})  # raises the InputError naming it
+            obj = getattr(base, _CASE_GROUPS[group])
+            if obj is None:
+                apply_changes(base, {name: None})  # raises: the base case has no such group
+            for part in path:
+                if obj is None or not dataclasses.is_dataclass(obj):
+                    break
+                known = [f.name for f in dataclasses.fields(obj)]
+                if part not in known:
+                    raise InputError(f"sweep: unknown parameter {name!r}: {type(obj).__name__} has no field "
+                                     f"{part!r}; its fields are: {', '.join(known)}")
+                obj = getattr(obj, part)
+        return
+    if not callable(base):
+        raise InputError(f"sweep: base must be a pynet.Case or a function returning one, got {type(base).__name__}")
+    try:
+        signature = inspect.signature(base)
+    except (TypeError, ValueError):
+        return
+    if any(p.kind is p.VAR_KEYWORD for p in signature.parameters.values()):
+        return
+    for name in names:
+        if name not in signature.parameters:
+            raise InputError(f"sweep: unknown parameter {name!r}: {getattr(base, '__name__', 'the base')}() "
+                             f"takes {', '.join(signature.parameters)}")
+
+
+def case_fingerprint(case: Case) -> str:
+    """SHA-256 of everything a run reads: the effective namelist (output file
+    name aside) and every array and attribute of the mesh."""
+    digest = hashlib.sha256()
+    namelist = case.to_namelist("mesh.nc")
+    namelist["output"]["file"] = "run.nc"
+    namelist["output"]["overwrite"] = False
+    digest.update(str(namelist).encode())
+    mesh = case.mesh
+    for item in dataclasses.fields(mesh):
+        value = getattr(mesh, item.name)
+        if isinstance(value, np.ndarray):
+            digest.update(f"{item.name}{value.dtype.str}{value.shape}".encode())
+            digest.update(np.ascontiguousarray(value).tobytes())
+        elif value is None:
+            digest.update(f"{item.name}:None".encode())
+        else:
+            digest.update(f"{item.name}:{json.dumps(value, sort_keys=True, default=str)}".encode())
+    return digest.hexdigest()
+
+
+def run_file(changes: dict) -> str:
+    """File name of the run with these parameter values: a hash of them, so a
+    grid edited between restarts still finds the runs it shares."""
+    text = json.dumps({k: _plain(v) for k, v in changes.items()}, sort_keys=True)
+    return f"run-{hashlib.sha256(text.encode()).hexdigest()[:16]}.nc"
+
+
+# ---------------------------------------------------------------- one task
+def _completed_run(path: str, fingerprint: str) -> bool:
+    """The file is a complete run of this case (restart validity)."""
+    import netCDF4
+
+    if not os.path.isfile(path):
+        return False
+    try:
+        with netCDF4.Dataset(path) as nc:
+            return (getattr(nc, "status", "") == "completed"
+                    and getattr(nc, "sweep_case_fingerprint", "") == fingerprint)
+    except OSError:  # truncated or being written by a run that was killed
+        return False
+
+
+def _recorded(case: Case, changes: dict, fingerprint: str) -> Case:
+    """The case with the swept parameters and its fingerprint among the mesh
+    attributes, which the core copies into the run's file when it creates it
+    (so nothing is written into the file after the core has closed it)."""
+    attributes = {**case.mesh.attributes,
+                  "sweep_parameters": json.dumps({k: _plain(v) for k, v in changes.items()}, sort_keys=True),
+                  "sweep_case_fingerprint": fingerprint}
+    mesh = dataclasses.replace(case.mesh, attributes=attributes)
+    return Case(mesh=mesh, scene=case.scene, material=case.material, triggers=case.triggers, solver=case.solver,
+                output=case.output)
+
+
+#: the solver's effort, from a run file's global attributes: the cost of a setting
+_EFFORT = {"rhs_evaluations": "right-hand-side evaluations of the run",
+           "steps_accepted": "integrator steps accepted in the run",
+           "steps_rejected": "integrator steps rejected in the run"}
+
+
+def _indexes(path, fraction, time_series, indexes=None):
+    """The run's scalar indexes (and time series) as plain values, for the client.
+
+    ``indexes``: a function Dataset -> Dataset to use instead of pynet's
+    (its variables without dimensions are scalars, those over ``time`` series)."""
+    from .dataset import open_dataset
+    from .indexes import summary, time_series as series_of
+
+    with open_dataset(path) as ds:
+        if indexes is None:
+            scalars = summary(ds, fraction)
+            series = series_of(ds) if time_series else None
+        else:
+            computed = indexes(ds)
+            scalars = computed[[n for n in computed.data_vars if computed[n].dims == ()]]
+            series = computed[[n for n in computed.data_vars if computed[n].dims == ("time",)]]
+        out = {"summary": {name: (float(scalars[name]), dict(scalars[name].attrs)) for name in scalars.data_vars},
+               "series": None}
+        for name, long_name in _EFFORT.items():
+            if name in ds.attrs:
+                # "_total": the file's own variable of that name is the counter at each record
+                out["summary"][f"{name}_total"] = (float(ds.attrs[name]), {"units": "1", "long_name": long_name})
+        if series is not None and series.data_vars:
+            out["series"] = {"time": ds.time.values.copy(),
+                             **{name: (series[name].values.copy(), dict(series[name].attrs))
+                                for name in series.data_vars}}
+    return out
+
+
+#: the payloads this worker process has unpickled: sha256 -> (base, indexes)
+_PAYLOADS: dict = {}
+
+
+def _payload(blob: bytes):
+    """(base, indexes) from the bytes the client made with cloudpickle (unpickled once per worker)."""
+    import cloudpickle
+
+    key = hashlib.sha256(blob).hexdigest()
+    if key not in _PAYLOADS:
+        _PAYLOADS.clear()  # one sweep at a time per worker
+        _PAYLOADS[key] = cloudpickle.loads(blob)
+    return _PAYLOADS[key]
+
+
+def _run_task(blob: bytes, changes: dict, path: str, fraction: float, time_series: bool) -> dict:
+    """One run on a worker: build its case, reuse a valid file or run it, return its indexes.
+
+    Never raises for a failed run: the error is returned, so one bad case does
+    not stop the sweep (and Dask does not retry what would fail again)."""
+    record = {"changes": changes, "file": path, "status": "failed", "error": "", "reused": False,
+              "wall_time_s": math.nan, "summary": {}, "series": None}
+    started = time.perf_counter()
+    try:
+        base, indexes = _payload(blob)
+        case = apply_changes(base, changes)
+        fingerprint = case_fingerprint(case)
+        if _completed_run(path, fingerprint):
+            record["reused"] = True
+        else:
+            _recorded(case, changes, fingerprint).run(path, overwrite=True).close()
+            record["wall_time_s"] = time.perf_counter() - started
+        record.update(_indexes(path, fraction, time_series, indexes))
+        record["status"] = "completed"
+    except Exception as error:  # recorded, not raised: the sweep goes on
+        record["error"] = f"{type(error).__name__}: {error}"
+    return record
+
+
+# ---------------------------------------------------------------- the client
+@contextlib.contextmanager
+def _client(scheduler, n_workers):
+    """A distributed Client: on ``scheduler`` (an address or a Client), else on a
+    LocalCluster of ``n_workers`` one-thread process workers made for this sweep."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None and hasattr(scheduler, "submit"):
+        yield scheduler
+        return
+    if scheduler is not None:
+        with Client(scheduler) as client:
+            yield client
+        return
+    n_workers = n_workers or os.cpu_count() or 1
+    if not (isinstance(n_workers, (int, np.integer)) and n_workers >= 1):
+        raise InputError(f"sweep: n_workers must be an integer >= 1, got {n_workers!r}")
+    with LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True, env=WORKER_ENV,
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        yield client
+
+
+def _combinations(grid, changes):
+    """(dims, coords, list of change dicts in C order)."""
+    if (grid is None) == (changes is None):
+        raise InputError("sweep: give a grid (dict name -> values) or changes (list of dicts), one of them")
+    if grid is not None:
+        if not isinstance(grid, dict) or not grid:
+            raise InputError("sweep: grid must be a non-empty dict: parameter name -> list of values")
+        coords = {}
+        for name, values in grid.items():
+            values = [_plain(v) for v in (values.tolist() if isinstance(values, np.ndarray) else list(values))]
+            if not values:
+                raise InputError(f"sweep: grid parameter {name!r} has no values")
+            if len(set(map(repr, values))) != len(values):
+                raise InputError(f"sweep: grid parameter {name!r} repeats a value: {values}")
+            coords[name] = values
+        dims = tuple(coords)
+        runs = [dict(zip(dims, combo)) for combo in itertools.product(*coords.values())]
+        return dims, coords, runs
+    changes = [dict(c) for c in changes]
+    if not changes:
+        raise InputError("sweep: changes must be a non-empty list of dicts")
+    names = list(changes[0])
+    for k, item in enumerate(changes):
+        if list(item) != names and set(item) != set(names):
+            raise InputError(f"sweep: every change must set the same parameters ({', '.join(names)}); "
+                             f"change {k} sets {', '.join(item)}")
+    runs = [{name: _plain(item[name]) for name in names} for item in changes]
+    if len({run_file(r) for r in runs}) != len(runs):
+        raise InputError("sweep: two changes set the same parameter values")
+    return ("run",), {name: ("run", [r[name] for r in runs]) for name in names}, runs
+
+
+def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
+          folder: str | os.PathLike, scheduler=None, n_workers: int | None = None,
+          time_series: bool = False, trajectories: bool = False, fraction: float | None = None,
+          indexes=None, progress: bool = False) -> xr.Dataset:
+    """Run ``base`` once per parameter combination, one Dask task per run.
+
+    ``grid`` (dict name -> values) sweeps the outer product, the parameters
+    becoming the result's dimensions in the given order; ``changes`` (list of
+    dicts, each setting the same names) runs those, along a ``run`` dimension
+    with the parameters as its coordinates. Each run writes
+    ``folder/run-<hash>.nc``; the result (also written to ``folder/sweep.nc``)
+    holds every scalar index of ``ds.pynet.summary()`` per run, ``status``
+    ('completed' or 'failed'), ``error``, ``file``, ``reused`` (the file of
+    an earlier sweep was valid and kept) and ``wall_time_s``; with
+    ``time_series`` also the indexes over ``time``; with ``trajectories``
+    the run files opened lazily (``open_mfdataset``) and merged in.
+
+    ``scheduler``: None (a LocalCluster of ``n_workers`` process workers,
+    default one per core, one thread each), a scheduler address
+    ('tcp://host:8786') or a ``distributed.Client``. ``indexes``: a function
+    Dataset -> Dataset computed on each run instead of pynet's indexes (its
+    scalars and its variables over ``time``). The solver's effort
+    (``rhs_evaluations_total``, ``steps_accepted_total``,
+    ``steps_rejected_total``) is always kept.
+    """
+    from distributed import as_completed
+
+    from .indexes import DEFAULT_EFFECTIVE_FRACTION
+
+    fraction = DEFAULT_EFFECTIVE_FRACTION if fraction is None else float(fraction)
+    dims, coords, runs = _combinations(grid, changes)
+    _check_names(base, runs[0])
+    folder = Path(folder).resolve()
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = [str(folder / run_file(r)) for r in runs]
+    records = [None] * len(runs)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(runs), desc="pynet sweep", unit="run")
+    with _client(scheduler, n_workers) as client:
+        # the base and the index function travel as cloudpickle bytes: functions of a script
+        # (__main__) or of a module registered with cloudpickle.register_pickle_by_value go by
+        # value, so workers need not import the module that defined them
+        import cloudpickle
+
+        [shared] = client.scatter([cloudpickle.dumps((base, indexes))], broadcast=True, hash=False)
+        futures = {}
+        for k, (r, path) in enumerate(zip(runs, paths)):
+            future = client.submit(_run_task, shared, r, path, fraction, time_series, pure=False,
+                                   key=f"pynet-run-{Path(path).stem}-{os.urandom(4).hex()}")
+            futures[future] = k
+        try:
+            for future in as_completed(futures):
+                k = futures[future]
+                if future.status == "error":  # the worker died (KilledWorker) or the task could not start
+                    error = future.exception()
+                    records[k] = {"changes": runs[k], "file": paths[k], "status": "failed",
+                                  "error": f"{type(error).__name__}: {error}", "reused": False,
+                                  "wall_time_s": math.nan, "summary": {}, "series": None}
+                else:
+                    records[k] = future.result()
+                future.release()
+                if bar is not None:
+                    bar.update()
+        finally:
+            if bar is not None:
+                bar.close()
+            client.cancel(list(futures))
+    result = _assemble(records, dims, coords, folder)
+    result.to_netcdf(folder / RESULT_FILE)
+    if trajectories:
+        result = xr.merge([result, open_trajectories(result, folder)], combine_attrs="override")
+    return result
+
+
+# ------------------------------------------------------------- the result
+def _assemble(records, dims, coords, folder) -> xr.Dataset:
+    """The runs' records as one Dataset over the swept dimensions."""
+    if dims == ("run",):
+        shape = (len(records),)
+        coordinates = coords
+    else:
+        shape = tuple(len(coords[d]) for d in dims)
+        coordinates = {d: coords[d] for d in dims}
+
+    def array(values, dtype=None):
+        return np.asarray(values, dtype=dtype).reshape(shape)
+
+    data = {
+        "status": (dims, array([r["status"] for r in records], str),
+                   {"long_name": "status of the run: completed or failed"}),
+        "error": (dims, array([r["error"] for r in records], str),
+                  {"long_name": "the run's error (empty when completed)"}),
+        "file": (dims, array([os.path.relpath(r["file"], folder) for r in records], str),
+                 {"long_name": "the run's trajectory file, relative to the sweep folder"}),
+        "reused": (dims, array([r["reused"] for r in records], bool),
+                   {"long_name": "the file of an earlier sweep was complete and valid, and kept"}),
+        "wall_time_s": (dims, array([r["wall_time_s"] for r in records], float),
+                        {"units": "s", "long_name": "wall time of the run's task (NaN when reused or failed)"}),
+    }
+    names = {}
+    for r in records:
+        for name, (_, attrs) in r["summary"].items():
+            names.setdefault(name, attrs)
+    for name, attrs in names.items():
+        values = [r["summary"].get(name, (math.nan, None))[0] for r in records]
+        data[name] = (dims, array(values, float), attrs)
+    series = [r["series"] for r in records]
+    if any(s is not None for s in series):
+        times = np.unique(np.concatenate([s["time"] for s in series if s is not None]))
+        series_names = {}
+        for s in series:
+            for name, value in (s or {}).items():
+                if name != "time":
+                    series_names.setdefault(name, value[1])
+        for name, attrs in series_names.items():
+            values = np.full((len(records), len(times)), np.nan)
+            for k, s in enumerate(series):
+                if s is not None and name in s:
+                    values[k, np.searchsorted(times, s["time"])] = s[name][0]
+            data[name] = ((*dims, "time"), values.reshape(*shape, len(times)), attrs)
+        coordinates = {**coordinates, "time": ("time", times, {"units": "s", "long_name": "time since the launch"})}
+    result = xr.Dataset(data, coords=coordinates)
+    result.attrs = {"title": "pynet parameter sweep: indexes of each run",
+                    "sweep_dimensions": json.dumps(list(dims)),
+                    "runs_completed": int((result.status == "completed").sum()),
+                    "runs_failed": int((result.status == "failed").sum())}
+    return result
+
+
+def _label(ds: xr.Dataset) -> xr.Dataset:
+    coords = {"spatial": ["x", "y", "z"], "node": np.arange(ds.sizes["node"]),
+              "element": np.arange(ds.sizes["element"])}
+    return ds.assign_coords(coords)
+
+
+def open_trajectories(result: xr.Dataset, folder: str | os.PathLike) -> xr.Dataset:
+    """The run files of a sweep result opened lazily as one Dataset
+    (``xarray.open_mfdataset``), the swept dimensions first. Every run must
+    have completed; nets of different sizes are padded with NaN (outer join)."""
+    failed = result.status.values != "completed"
+    if failed.any():
+        bad = result.file.values[failed].ravel().tolist()
+        raise InputError(f"sweep: {len(bad)} run(s) did not complete, no trajectories to combine: "
+                         + ", ".join(bad[:5]))
+    dims = list(json.loads(result.attrs["sweep_dimensions"])) if "sweep_dimensions" in result.attrs \
+        else [d for d in result.status.dims]
+    paths = np.vectorize(lambda name: str(Path(folder) / name), otypes=[object])(result.file.values).tolist()
+    combined = xr.open_mfdataset(paths, combine="nested", concat_dim=dims, engine="netcdf4",
+                                 decode_times=False, decode_timedelta=False, preprocess=_label,
+                                 join="outer", data_vars="all", coords="different", compat="equals",
+                                 combine_attrs="drop_conflicts")
+    return combined.assign_coords({name: result[name] for name in result.coords if name != "time"
+                                   and set(result[name].dims) <= set(dims)})
