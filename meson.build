@@ -102,5 +102,6 @@ py.install_sources(
   'pynet/plot.py',
   'pynet/cli.py',
   'pynet/sweep.py',
+  'pynet/ensemble.py',
   subdir : 'pynet',
 )

@@ -14,6 +14,7 @@ from .launch import Canister, OneStep, TwoStep, equal_energy_bullet_mass, one_st
 from .mesh import KEVLAR_49, Material, Mesh, read_mesh, write_mesh
 from .nets import rhombic_net, square_net
 from .sweep import sweep
+from .ensemble import Perturbation, ensemble, error_against_spread
 
 __version__ = _core_version()
 
@@ -21,7 +22,8 @@ __all__ = [
     "Case", "Scene", "Solver", "Output", "Trigger", "Session", "threads",
     "Mesh", "Material", "KEVLAR_49", "square_net", "rhombic_net", "read_mesh", "write_mesh",
     "Canister", "OneStep", "TwoStep", "one_step", "two_step", "stow", "equal_energy_bullet_mass",
-    "open_dataset", "energy_budget", "momentum", "indexes", "sweep",
+    "open_dataset", "energy_budget", "momentum", "indexes", "sweep", "ensemble", "Perturbation",
+    "error_against_spread",
     "PynetError", "InputError", "OutputError", "SolverError", "AccuracyWarning",
     "__version__",
 ]

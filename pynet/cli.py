@@ -1,4 +1,4 @@
-"""Command line: ``python -m pynet demo | run | figures | info | sweep`` (also installed as ``pynet``)."""
+"""Command line: ``python -m pynet demo | run | figures | info | sweep | ensemble`` (also installed as ``pynet``)."""
 
 from __future__ import annotations
 
@@ -194,6 +194,48 @@ def _sweep(args) -> int:
     return 0
 
 
+def _distribution(text: str):
+    """NAME=normal:MEAN,SD or NAME=uniform:LOW,HIGH -> (name, scipy.stats frozen distribution)."""
+    from scipy import stats
+
+    name, sep, spec = text.partition("=")
+    kind, _, numbers = spec.partition(":")
+    try:
+        a, b = (float(v) for v in numbers.split(","))
+    except ValueError:
+        a = b = None
+    if not sep or kind not in ("normal", "uniform") or a is None or (kind == "normal" and b < 0) \
+            or (kind == "uniform" and b < a):
+        raise ValueError(f"--launch takes NAME=normal:MEAN,SD (SD >= 0) or NAME=uniform:LOW,HIGH (LOW <= HIGH), "
+                         f"e.g. angle=normal:25,0.5; got {text!r}")
+    return name.strip(), stats.norm(a, b) if kind == "normal" else stats.uniform(a, b - a)
+
+
+def _ensemble(args) -> int:
+    from .ensemble import Perturbation, ensemble
+
+    try:
+        launch = dict(_distribution(item) for item in args.launch or ())
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    perturb = Perturbation(position=args.position, launch=launch)
+    result = ensemble(load_base(args.base), args.members, perturb, seed=args.seed, folder=args.folder,
+                      scheduler=args.scheduler, n_workers=args.workers, progress=not args.quiet)
+    completed = int((result.status == "completed").sum())
+    print(f"pynet ensemble: {args.members} members: {completed} completed, {args.members - completed} failed "
+          f"(seed {args.seed}, position sd {args.position:g} m) -> {Path(args.folder) / 'sweep.nc'}")
+    names = [n for n, v in result.data_vars.items() if v.dims == ("member",) and np.issubdtype(v.dtype, np.floating)
+             and n != "wall_time_s" and f"{n}_mean" in result]
+    print(f"{'index':<28s} {'units':>6s} {'mean':>11s} {'sd':>11s} {'q05':>11s} {'q50':>11s} {'q95':>11s}")
+    for name in names:
+        q = result[f"{name}_quantile"]
+        print(f"{name:<28s} {result[name].attrs.get('units', ''):>6s} {float(result[f'{name}_mean']):11.4g} "
+              f"{float(result[f'{name}_std']):11.4g} {float(q.sel(quantile=0.05)):11.4g} "
+              f"{float(q.sel(quantile=0.5)):11.4g} {float(q.sel(quantile=0.95)):11.4g}")
+    return 0
+
+
 def main(argv=None) -> int:
     from . import __version__, threads
     from .exceptions import PynetError
@@ -234,6 +276,20 @@ def main(argv=None) -> int:
     sweeper.add_argument("--time-series", action="store_true", help="keep every index over time in sweep.nc")
     sweeper.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sweeper.set_defaults(func=_sweep)
+    members = commands.add_parser("ensemble", help="run n perturbed members of a case on Dask (docs/ensembles.md)")
+    members.add_argument("base", help="namelist file (.nml), or file.py:function / module:function returning a Case")
+    members.add_argument("-n", "--members", type=int, required=True, help="number of members (>= 2)")
+    members.add_argument("--position", type=float, default=1e-3,
+                         help="sd of the normal displacement of each free/stowed node coordinate [m] (default 1e-3)")
+    members.add_argument("--launch", action="append", metavar="NAME=normal:MEAN,SD",
+                         help="a perturbed launch field and its distribution (normal:MEAN,SD or uniform:LOW,HIGH); "
+                              "the base must be a function returning a Case with a launch")
+    members.add_argument("--seed", type=int, default=0, help="seed of the members' perturbations (default 0)")
+    members.add_argument("--folder", required=True, help="folder of the member files and sweep.nc")
+    members.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster)")
+    members.add_argument("--workers", type=int, help="process workers of the local cluster (default: one per core)")
+    members.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    members.set_defaults(func=_ensemble)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -1,0 +1,230 @@
+"""Ensembles: the intrinsic spread of a deployment, and numerical error measured against it.
+
+A stowed net's deployment is chaotic in its details (SPEC §7): one
+trajectory is one sample. ``pynet.ensemble(case, n, perturb)`` runs ``n``
+members that differ by seeded perturbations, on the Dask sweep machinery
+(one task and one file per member, restartable: docs/sweeps.md), and
+returns every index with a ``member`` dimension plus its mean, standard
+deviation and quantiles over the members (docs/ensembles.md).
+
+Member ``k`` of seed ``s`` draws from ``numpy.random.default_rng([s, k])``:
+first one value of each perturbed launch parameter (in the order of their
+names), then a normal displacement of standard deviation
+``Perturbation.position`` [m] for each coordinate of every node. The
+displacement is applied to the nodes that move from the start (free and
+stowed: the folded net and the cap); nodes held until a trigger (the
+bullets of a two-step launch) or for the whole run keep their positions. A
+member is the same case whatever ``n`` is and whichever worker runs it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+import xarray as xr
+
+from .case import Case, Solver
+from .exceptions import InputError
+from .mesh import HOLD_FREE, HOLD_STOWED
+
+__all__ = ["Perturbation", "ensemble", "member_case", "statistics", "error_against_spread", "DEFAULT_QUANTILES"]
+
+#: sweep variables that describe the task, not the deployment: no statistics
+_BOOKKEEPING = ("wall_time_s", "steps_rejected_total")
+#: quantiles reported over the members
+DEFAULT_QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+
+
+def _draw(distribution, rng):
+    """One value: a scipy.stats frozen distribution (``rvs``) or a function of the generator."""
+    if hasattr(distribution, "rvs"):
+        return float(distribution.rvs(random_state=rng))
+    return float(distribution(rng))
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """What differs between members.
+
+    ``position``: standard deviation [m] of the normal displacement of each
+    coordinate of every free or stowed node's initial position.
+    ``launch``: launch field -> distribution of its value (a
+    ``scipy.stats`` frozen distribution, e.g. ``scipy.stats.norm(25, 0.5)``,
+    or a function ``rng -> value``), e.g. ``angle``, ``speed`` (one step),
+    ``bullet_speed``, ``cap_speed``, ``ignition_length`` (two step).
+    """
+
+    position: float = 1.0e-3
+    launch: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not (math.isfinite(self.position) and self.position >= 0):
+            raise InputError(f"ensemble: perturbation position must be >= 0 and finite [m], got {self.position!r}")
+        for name, distribution in self.launch.items():
+            if not (hasattr(distribution, "rvs") or callable(distribution)):
+                raise InputError(f"ensemble: the distribution of launch.{name} must be a scipy.stats frozen "
+                                 f"distribution or a function rng -> value, got {type(distribution).__name__}")
+
+
+def _check(case: Case, perturb: Perturbation) -> None:
+    """Launch perturbations name fields of the case's launch."""
+    if not perturb.launch:
+        return
+    if case.launch is None:
+        raise InputError("ensemble: launch perturbations need a case with a launch (pynet.one_step/two_step); "
+                         "a case read from a namelist has its launch in the mesh already")
+    known = [f.name for f in dataclasses.fields(case.launch)]
+    unknown = [name for name in perturb.launch if name not in known]
+    if unknown:
+        raise InputError(f"ensemble: the launch ({type(case.launch).__name__}) has no field {unknown[0]!r}; "
+                         f"its fields are: {', '.join(known)}")
+
+
+def member_case(case: Case, perturb: Perturbation, seed: int, member: int) -> Case:
+    """Member ``member`` of the ensemble of ``case`` with seed ``seed`` (module docstring)."""
+    _check(case, perturb)
+    rng = np.random.default_rng([int(seed), int(member)])
+    drawn = {name: _draw(perturb.launch[name], rng) for name in sorted(perturb.launch)}
+    if drawn:
+        case = case.replace(launch=dataclasses.replace(case.launch, **drawn))
+    mesh = case.mesh
+    displacement = rng.normal(0.0, 1.0, size=mesh.position.shape) * perturb.position
+    movable = np.isin(mesh.hold_group, (HOLD_FREE, HOLD_STOWED))
+    displacement[~movable] = 0.0
+    attributes = {**mesh.attributes, "ensemble_seed": int(seed), "ensemble_member": int(member),
+                  "ensemble_position_sd_m": float(perturb.position),
+                  **{f"ensemble_launch_{name}": value for name, value in drawn.items()}}
+    mesh = dataclasses.replace(mesh, position=mesh.position + displacement, attributes=attributes)
+    return Case(mesh=mesh, scene=case.scene, material=case.material, triggers=case.triggers, solver=case.solver,
+                output=case.output)
+
+
+@dataclass(frozen=True)
+class _Members:
+    """The sweep's base: member (and solver setting) -> Case; shipped once to every worker."""
+
+    case: Case
+    perturb: Perturbation
+    seed: int
+    solvers: dict | None = None
+
+    def __call__(self, member, solver=None):
+        case = self.case
+        if solver is not None:
+            case = case.replace(solver=self.solvers[solver])
+        return member_case(case, self.perturb, self.seed, member)
+
+
+def statistics(members: xr.Dataset, quantiles=DEFAULT_QUANTILES) -> xr.Dataset:
+    """Mean, standard deviation (ddof = 1) and quantiles over ``member`` of
+    every numeric variable that has that dimension, as ``<name>_mean``,
+    ``<name>_std`` and ``<name>_quantile`` (dimension ``quantile``). Failed
+    members (NaN) are left out."""
+    out = {}
+    for name, value in members.data_vars.items():
+        if "member" not in value.dims or not np.issubdtype(value.dtype, np.floating) or name in _BOOKKEEPING:
+            continue
+        attrs = value.attrs
+        out[f"{name}_mean"] = value.mean("member", skipna=True).assign_attrs(
+            {**attrs, "long_name": f"mean over members of: {attrs.get('long_name', name)}"})
+        out[f"{name}_std"] = value.std("member", ddof=1, skipna=True).assign_attrs(
+            {**attrs, "long_name": f"standard deviation over members (ddof 1) of: {attrs.get('long_name', name)}"})
+        out[f"{name}_quantile"] = value.quantile(list(quantiles), dim="member", skipna=True).assign_attrs(
+            {**attrs, "long_name": f"quantiles over members of: {attrs.get('long_name', name)}"})
+    return xr.Dataset(out)
+
+
+def ensemble(case: Case, n: int, perturb: Perturbation | None = None, *, seed: int = 0,
+             folder: str | os.PathLike, solvers: dict[str, Solver] | None = None,
+             quantiles=DEFAULT_QUANTILES, scheduler=None, n_workers: int | None = None, indexes=None,
+             progress: bool = False) -> xr.Dataset:
+    """Run ``n`` perturbed members of ``case`` on Dask and return their indexes.
+
+    The result has every scalar index of ``ds.pynet.summary()`` over
+    ``member`` and every index over (``member``, ``time``), with
+    ``statistics`` of them (``<name>_mean``, ``_std``, ``_quantile``). With
+    ``solvers`` (name -> Solver) every member runs with each setting, along
+    a ``solver`` dimension: the input of :func:`error_against_spread`.
+    ``indexes``: a function Dataset -> Dataset to use instead of pynet's
+    indexes (e.g. for a case that is not a net). The members' files and
+    ``sweep.nc`` are in ``folder``; an interrupted ensemble continues.
+    """
+    from .sweep import sweep
+
+    if not (isinstance(n, (int, np.integer)) and n >= 2):
+        raise InputError(f"ensemble: n (members) must be an integer >= 2, got {n!r}")
+    perturb = Perturbation() if perturb is None else perturb
+    _check(case, perturb)
+    grid = {"member": list(range(int(n)))}
+    if solvers:
+        for name, solver in solvers.items():
+            if not isinstance(solver, Solver):
+                raise InputError(f"ensemble: solvers[{name!r}] must be a pynet.Solver, got {type(solver).__name__}")
+        grid["solver"] = list(solvers)
+    base = _Members(case, perturb, int(seed), dict(solvers) if solvers else None)
+    result = sweep(base, grid, folder=folder, scheduler=scheduler, n_workers=n_workers, time_series=True,
+                   indexes=indexes, progress=progress)
+    result.attrs.update(ensemble_members=int(n), ensemble_seed=int(seed),
+                        ensemble_position_sd_m=float(perturb.position),
+                        ensemble_launch_perturbed=", ".join(sorted(perturb.launch)) or "none")
+    return xr.merge([result, statistics(result, quantiles)], combine_attrs="override")
+
+
+def error_against_spread(result: xr.Dataset, reference: str | None = None, fraction: float = 0.1,
+                         floor: float = 0.01) -> xr.Dataset:
+    """Numerical error of each index next to its intrinsic spread, over time.
+
+    ``result``: an ensemble run with several ``solvers``. ``reference``: the
+    setting taken as exact (default: the one with most right-hand-side
+    evaluations). For each index X and setting s:
+
+    - ``<X>_error`` (solver, time): RMS over members of X_s - X_reference,
+      the same member (same perturbation) run with the two settings;
+    - ``<X>_spread`` (time): standard deviation of X_reference over members;
+    - ``<X>_ratio`` (solver): the largest over time of error / max(spread,
+      ``floor`` x the spread's largest value): where the spread is tiny
+      (before it grows, or where the members happen to agree) the error is
+      measured against ``floor`` of the spread's scale instead.
+
+    ``passes`` (solver): every ratio <= ``fraction``; ``cost``: the mean
+    right-hand-side evaluations; the attribute ``recommended`` names the
+    cheapest setting that passes (the reference if none does).
+    """
+    if "solver" not in result.dims:
+        raise InputError("error_against_spread: the ensemble needs a 'solver' dimension (ensemble(..., solvers=))")
+    cost = result.rhs_evaluations_total.mean("member")
+    reference = str(cost.idxmax().values) if reference is None else reference
+    if reference not in result.solver.values:
+        raise InputError(f"error_against_spread: reference {reference!r} is not a setting; "
+                         f"settings: {', '.join(map(str, result.solver.values))}")
+    if not 0 < fraction:
+        raise InputError(f"error_against_spread: fraction must be > 0, got {fraction!r}")
+    out = {"cost": cost.assign_attrs(units="1", long_name="mean right-hand-side evaluations per member")}
+    ratios = []
+    names = [n for n, v in result.data_vars.items() if v.dims == ("member", "solver", "time")]
+    for name in names:
+        value = result[name]
+        exact = value.sel(solver=reference)
+        error = np.sqrt(((value - exact) ** 2).mean("member"))
+        spread = exact.std("member", ddof=1)
+        # near a zero of the spread (early on, or where the members happen to agree) the
+        # yardstick is `floor` of the spread's largest value, not the vanishing spread itself
+        yardstick = np.maximum(spread, floor * spread.max("time"))
+        ratio = (error / yardstick).max("time")
+        units = value.attrs.get("units", "")
+        out[f"{name}_error"] = error.assign_attrs(units=units, long_name=f"RMS numerical error of {name}")
+        out[f"{name}_spread"] = spread.assign_attrs(units=units, long_name=f"intrinsic spread (sd) of {name}")
+        out[f"{name}_ratio"] = ratio.assign_attrs(units="1", long_name=f"largest error / spread of {name}")
+        ratios.append(ratio)
+    worst = xr.concat(ratios, dim="index").max("index")
+    out["worst_ratio"] = worst.assign_attrs(units="1", long_name="largest error / spread over the indexes")
+    passes = worst <= fraction
+    out["passes"] = passes.assign_attrs(long_name=f"every index's error stays below {fraction} x its spread")
+    passing = [s for s in result.solver.values if bool(passes.sel(solver=s))]
+    recommended = min(passing, key=lambda s: float(cost.sel(solver=s))) if passing else reference
+    return xr.Dataset(out, attrs={"reference": reference, "fraction": fraction, "floor": floor,
+                                  "recommended": str(recommended)})
