@@ -66,13 +66,13 @@ def cluster(workers):
     return local, Client(local)
 
 
-def timed_sweep(base, grid, client) -> float:
+def timed_sweep(base, grid, client, with_result=False):
     with tempfile.TemporaryDirectory(prefix="pynet-bench-sweep-") as folder:
         started = time.perf_counter()
         result = pynet.sweep(base, grid, folder=folder, scheduler=client)
         wall = time.perf_counter() - started
     assert (result.status == "completed").all(), result.error.values
-    return wall
+    return (wall, result) if with_result else wall
 
 
 def overhead(rows, count=16):
@@ -92,7 +92,7 @@ def overhead(rows, count=16):
                     ds.pynet.summary()
             direct = time.perf_counter() - started
         before_sweep = load()
-        swept = timed_sweep(base, grid, client)
+        swept, result = timed_sweep(base, grid, client, with_result=True)
     finally:
         client.close()
         local.close()
@@ -101,6 +101,14 @@ def overhead(rows, count=16):
                  "reference_s": direct, "value": per_task, "unit": "s/task", "load_1min": (before + before_sweep) / 2})
     print(f"{'per-task overhead':<22s} {count:>3d} runs: loop {direct:7.3f} s, sweep {swept:7.3f} s "
           f"-> {1e3 * per_task:6.1f} ms/task (run {1e3 * direct / count:5.1f} ms)   load {before:.2f}")
+    # the same within the sweep alone (immune to a change of load between the loop and the sweep):
+    # its wall time less the time its tasks spent building and running their cases
+    inside = float(result.wall_time_s.sum())
+    per_task = (swept - inside) / count
+    rows.append({"measure": "per-task overhead (in-sweep)", "workers": 1, "tasks": count, "wall_s": swept,
+                 "reference_s": inside, "value": per_task, "unit": "s/task", "load_1min": before_sweep})
+    print(f"{'  within the sweep':<22s} {count:>3d} runs: tasks' run time {inside:7.3f} s of {swept:7.3f} s "
+          f"-> {1e3 * per_task:6.1f} ms/task (indexes, scheduling, shipping)   load {before_sweep:.2f}")
 
 
 def startup(rows):
