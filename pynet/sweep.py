@@ -53,6 +53,8 @@ _CASE_GROUPS = {"launch": "launch", "scene": "scene", "material": "material", "t
                 "solver": "solver", "output": "output"}
 #: environment of the default LocalCluster's workers: one OpenMP thread per process worker
 WORKER_ENV = {"OMP_NUM_THREADS": "1"}
+#: thread-count variables of this process that a LocalCluster would change
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")
 
 
 # ------------------------------------------------------------------ parameters
@@ -278,9 +280,20 @@ def _client(scheduler, n_workers):
     n_workers = n_workers or os.cpu_count() or 1
     if not (isinstance(n_workers, (int, np.integer)) and n_workers >= 1):
         raise InputError(f"sweep: n_workers must be an integer >= 1, got {n_workers!r}")
-    with LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True, env=WORKER_ENV,
-                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
-        yield client
+    # dask's nanny sets OMP_NUM_THREADS and its kin to 1 in *this* process's
+    # environment to pass them to the workers, and leaves them there: every
+    # pynet-run started from this process afterwards would run on one thread
+    saved = {name: os.environ.get(name) for name in _THREAD_VARIABLES}
+    try:
+        with LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True, env=WORKER_ENV,
+                          dashboard_address=":0", silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+            yield client
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def _combinations(grid, changes):

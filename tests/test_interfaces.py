@@ -10,6 +10,7 @@ statistics; arrays from the extension are float64. (3) ``to_namelist`` ->
 """
 
 import re
+import os
 import subprocess
 import sys
 
@@ -23,14 +24,19 @@ import pynet
 EXE = pynet._core.executable()
 
 
-def run_executable(*args, cwd):
-    return subprocess.run([EXE, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=60)
+def run_executable(*args, cwd, env=None):
+    return subprocess.run([EXE, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=60, env=env)
 
 
-def run_module(*args, cwd):
+def run_module(*args, cwd, env=None):
     """``python3 -m pynet ...`` from a folder that holds no pynet sources."""
     return subprocess.run([sys.executable, "-m", "pynet", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=60)
+                          cwd=cwd, timeout=60, env=env)
+
+
+#: the children's thread count, set: this process's OMP_NUM_THREADS may have
+#: changed since it started (dask's nanny sets it to 1 for its workers)
+TWO_THREADS = {**os.environ, "OMP_NUM_THREADS": "2"}
 
 
 def two_step_case(**changes):
@@ -308,11 +314,11 @@ def test_executable_help(tmp_path):
 
 def test_executable_version(tmp_path):
     for flag in ("--version", "-V"):
-        result = run_executable(flag, cwd=tmp_path)
+        result = run_executable(flag, cwd=tmp_path, env=TWO_THREADS)
         assert result.returncode == 0, result.stderr
-        # the version and the core's OpenMP threads (OMP_NUM_THREADS, as in this process)
+        # the version and the core's OpenMP threads (OMP_NUM_THREADS)
         omp = pynet.threads()
-        assert result.stdout.strip() == (f"pynet-run {pynet.__version__} (OpenMP, {omp['threads']} threads, "
+        assert result.stdout.strip() == (f"pynet-run {pynet.__version__} (OpenMP, 2 threads, "
                                          f"bind {omp['proc_bind']})")
 
 
@@ -337,10 +343,10 @@ def test_executable_missing_namelist(tmp_path):
 
 
 def test_module_version(tmp_path):
-    result = run_module("--version", cwd=tmp_path)
+    result = run_module("--version", cwd=tmp_path, env=TWO_THREADS)
     assert result.returncode == 0, result.stderr
     omp = pynet.threads()
-    assert result.stdout.strip() == (f"pynet {pynet.__version__} (OpenMP, {omp['threads']} threads, "
+    assert result.stdout.strip() == (f"pynet {pynet.__version__} (OpenMP, 2 threads, "
                                      f"bind {omp['proc_bind']})")
 
 

@@ -1042,14 +1042,17 @@ def test_python_progress_bar_and_quiet(tmp_path, capsys):
 def test_executable_progress_lines_and_quiet(tmp_path):
     case = small_case()
     nml = case.write(tmp_path, "case")
+    # the thread count set for the child: this process's OMP_NUM_THREADS may
+    # have been changed since it started (dask's nanny sets it to 1 for workers)
+    env = {**os.environ, "OMP_NUM_THREADS": "2"}
     result = subprocess.run([EXE, "-o", "loud.nc", str(nml)], cwd=tmp_path, capture_output=True, text=True,
-                            timeout=60)
+                            timeout=60, env=env)
     assert result.returncode == 0, result.stderr
     assert result.stderr == ""
     lines = result.stdout.splitlines()
-    omp = pynet.threads()  # the executable inherits this process's OMP_* variables
+    omp = pynet.threads()
     assert lines[0] == (f"pynet-run: {nml} -> loud.nc (9 nodes, 12 elements, 11 records, "
-                        f"OpenMP, {omp['threads']} threads, bind {omp['proc_bind']})")
+                        f"OpenMP, 2 threads, bind {omp['proc_bind']})")
     progress = [RECORD_LINE.match(line) for line in lines[1:-2]]
     assert all(progress), lines
     # one line per record after record 0 (the header follows record 0)

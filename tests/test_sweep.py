@@ -134,8 +134,11 @@ def test_a_changed_base_case_is_not_reused(cluster, tmp_path):
         launch=pynet.two_step(10.0, 15.0, 20.0, 0.5, bullet_mass=1.0)))["max_projected_area"]
 
 
-def test_default_local_cluster_uses_one_thread_process_workers(tmp_path):
+def test_default_local_cluster_uses_one_thread_process_workers(tmp_path, monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
     result = pynet.sweep(worker_case, {"angle": [20.0, 25.0, 30.0, 35.0]}, folder=tmp_path, n_workers=2)
+    # the workers' setting does not leak into the caller's environment
+    assert os.environ["OMP_NUM_THREADS"] == "2"
     assert (result.status == "completed").all()
     pids = set()
     for name in result.file.values:
