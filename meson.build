@@ -38,6 +38,7 @@ core_sources = files(
   'fortran/core/pynet_ode.f90',
   'fortran/core/pynet_integrator.f90',
   'fortran/core/pynet_dopri5.f90',
+  'fortran/core/pynet_dop853.f90',
   'fortran/core/pynet_verlet.f90',
   'fortran/core/pynet_mesh.f90',
   'fortran/core/pynet_scene.f90',

@@ -25,6 +25,8 @@ STANDARD_GRAVITY = 9.80665
 EARTH_MU = 3.986004418e14
 #: most triggers a namelist holds (fortran/io/pynet_case.f90)
 MAX_TRIGGERS = 16
+#: the integrators of &solver method (fortran/core/pynet_integrator.f90, method_names)
+METHODS = ("dopri5", "dop853", "verlet")
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,11 @@ class Solver:
     max_steps: int = 10_000_000
     #: absolute tolerance of the energy quadratures [J]; 0 = rtol x initial kinetic + elastic energy (>= 1 J)
     energy_atol: float = 0.0
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            names = ", ".join(repr(name) for name in METHODS[:-1]) + f" or {METHODS[-1]!r}"
+            raise InputError(f"solver: method must be {names}, got {self.method!r}")
 
 
 @dataclass(frozen=True)

@@ -220,8 +220,14 @@ PARAMETER_REFUSALS = {
     "safety one": (dict(solver=pynet.Solver(safety=1.0)), ("safety", "(0, 1)")),
     "safety above one": (dict(solver=pynet.Solver(safety=1.5)), ("safety", "(0, 1)")),
     "negative safety": (dict(solver=pynet.Solver(safety=-0.5)), ("safety", "(0, 1)")),
-    "unknown method": (dict(solver=pynet.Solver(method="rk4")), ("method", "'dopri5'", "'rk4'")),
 }
+
+
+def test_unknown_method_python():
+    """Python refuses an unknown integrator when the Solver is made, naming every allowed one."""
+    with pytest.raises(pynet.InputError) as info:
+        pynet.Solver(method="rk4")
+    assert_names(info.value, "method", "'rk4'", *(repr(name) for name in pynet.case.METHODS))
 
 
 @pytest.mark.parametrize("name", PARAMETER_REFUSALS)
@@ -402,13 +408,14 @@ FAULTS = {
                               _edit_namelist("max_steps = 10000000", "max_steps = 'many'")),
     "unknown scene kind": (pynet.InputError, ("kind", "'vacuum', 'ground' or 'orbit'", "'moon'"),
                            _edit_namelist("kind = 'vacuum'", "kind = 'moon'")),
-    "unknown method": (pynet.InputError, ("method", "'dopri5'", "'rk4'"),
+    "unknown method": (pynet.InputError, ("method", "'rk4'", *(repr(name) for name in pynet.case.METHODS)),
                        _edit_namelist("method = 'dopri5'", "method = 'rk4'")),
 }
 
 #: namelist faults that Case.from_namelist (the Python reader) must refuse too
 NAMELIST_FAULTS = [name for name in FAULTS if name.startswith("unknown key")] + [
-    "unknown group", "group given twice", "string for a real", "string for an integer", "unknown scene kind"]
+    "unknown group", "group given twice", "string for a real", "string for an integer", "unknown scene kind",
+    "unknown method"]
 
 
 @pytest.fixture(scope="module")

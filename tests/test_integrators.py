@@ -3,12 +3,14 @@
 The problem: a point mass hanging from a fixed node on one undamped Kevlar
 element in uniform gravity, no air. It stays taut, so it is the linear
 oscillator x'' = -(k/M)(x - x_eq) exactly (k = EA/l0, M the node's lumped
-mass): the x' = -x test of every method, with a known solution.
+mass): the x' = -x test of every method, with a known solution. Events: a
+cap in free flight in vacuum fires the two-step trigger at L_s/v1 exactly.
 """
 
 from __future__ import annotations
 
 import math
+import subprocess
 
 import numpy as np
 import pytest
@@ -61,7 +63,15 @@ def test_verlet_picks_its_step_from_the_stability_bound():
     assert error < 2 * AMPLITUDE  # bounded: the phase error grows, the amplitude does not
 
 
-@pytest.mark.parametrize("method, order, steps", [("verlet", 2, (400, 800, 1600))])
+def fixed_step(h):
+    """Solver knobs for steps of exactly h: tolerances so loose that nothing is rejected."""
+    return dict(h_init=h, h_max=h, rtol=0.5, atol=1.0, energy_atol=1e6)
+
+
+@pytest.mark.parametrize("method, order, steps", [("verlet", 2, (400, 800, 1600)),
+                                                  # 8-16 steps over 1.25 periods: at 32 the error
+                                                  # (4e-16 m) is already the rounding of a 1 m position
+                                                  ("dop853", 8, (8, 11, 16))])
 def test_order_of_convergence(method, order, steps):
     # (Dormand-Prince's order 5 and its dense output's order 4 are measured in
     # tests/test_physics.py on the same oscillator.)
@@ -75,12 +85,90 @@ def test_order_of_convergence(method, order, steps):
     errors = []
     for n in steps:
         h = t_end / n
-        ds, error, _ = run(method, t_end=t_end, interval=t_end, h_init=h, h_max=h, rtol=0.5, atol=1.0,
-                           energy_atol=1e6)
+        ds, error, _ = run(method, t_end=t_end, interval=t_end, **fixed_step(h))
         assert int(ds.attrs["steps_rejected"]) == 0 and int(ds.attrs["steps_accepted"]) == n
         errors.append(error)
-    slopes = -np.diff(np.log(errors)) / np.log(2.0)
+    slopes = -np.diff(np.log(errors)) / np.diff(np.log(steps))
     assert np.all(np.abs(slopes - order) < 0.3), (errors, slopes)
+
+
+def test_dop853_costs_twelve_evaluations_per_step_and_three_for_dense_output():
+    """FSAL: 12 evaluations per accepted step plus the first f; the order-7
+    extension costs 3 more, only on a step whose interior is asked for."""
+    _, omega, _ = oscillator()
+    h = 0.5 / omega
+    ds, _, _ = run("dop853", t_end=10 * h, interval=10 * h, **fixed_step(h))
+    assert int(ds.attrs["rhs_evaluations"]) == 1 + 12 * 10
+    ds, _, _ = run("dop853", t_end=10 * h, interval=5 * h, **fixed_step(h))  # records at step ends
+    assert int(ds.attrs["rhs_evaluations"]) == 1 + 12 * 10
+    ds, _, _ = run("dop853", t_end=10 * h, interval=2.5 * h, **fixed_step(h))  # 2 records inside steps
+    assert int(ds.attrs["rhs_evaluations"]) == 1 + 12 * 10 + 3 * 2
+
+
+def test_dop853_dense_output_is_of_order_seven():
+    """One step of size h from the exact initial state, a record at h/2: the
+    interpolant's error there is its local error, O(h^8) for the order-7
+    extension (the step's end has the method's local error, O(h^9) or better)."""
+    mesh, omega, equilibrium = oscillator()
+    errors = []
+    products = (1.6, 1.1, 0.8)  # omega h
+    for wh in products:
+        h = wh / omega
+        ds, _, _ = run("dop853", t_end=h, interval=h / 2, **fixed_step(h))
+        assert int(ds.attrs["steps_accepted"]) == 1
+        exact = -(equilibrium + AMPLITUDE * math.cos(omega * h / 2))
+        errors.append(abs(float(ds.position.values[1, 1, 2]) - exact))
+    slopes = np.diff(np.log(errors)) / np.diff(np.log(products))
+    assert np.all(np.abs(slopes - 8) < 0.4), (errors, slopes)
+
+
+def lone_cap_case(method, **solver):
+    """A cap alone at the centre, four bullets tied to it by slack 100 m tethers,
+    in vacuum: the cap flies at v1, so the trigger fires at L_s/v1 exactly."""
+    v1, ignition = 10.0, 3.0
+    angle = 2 * math.pi * np.arange(4) / 4
+    position = np.vstack([[0.0, 0.0, 0.0], np.stack([2 * np.cos(angle), 2 * np.sin(angle), 0 * angle], axis=1)])
+    mesh = pynet.Mesh(position=position, element_nodes=[[0, k + 1] for k in range(4)], rest_length=100.0,
+                      diameter=1e-4, attributes={"corner_nodes": [1, 2, 3, 4], "centre_node": 0})
+    canister = pynet.Canister(radius=0.15, depth=0.3, axis=(1.0, 2.0, -2.0))
+    launch = pynet.two_step(v1, 15.0, 25.0, ignition, bullet_mass=1.5, cap_mass=1.0, canister=canister)
+    return pynet.Case(mesh, launch, scene="vacuum", solver=pynet.Solver(method=method, **solver),
+                      output=pynet.Output(t_end=0.35, interval=0.007)), ignition / v1
+
+
+@pytest.mark.parametrize("method", ["dop853"])
+def test_two_step_trigger_fires_at_ignition_length_over_cap_speed(method):
+    """The event is located on the method's dense output inside a long step
+    over free flight; every record (also those inside that step) is on the
+    cap's straight line."""
+    case, fired = lone_cap_case(method, rtol=1e-10, atol=1e-10)
+    ds = case.run()
+    assert ds.attrs["status"] == "completed" and ds.attrs["integrator"] == method
+    assert abs(float(ds.trigger_time.values[0]) - fired) < 1e-9
+    axis = np.array([1.0, 2.0, -2.0]) / 3.0
+    error = np.linalg.norm(ds.position.values[:, 0] - np.outer(ds.time.values * 10.0, axis), axis=1)
+    assert error.max() < 1e-11, error.max()
+
+
+@pytest.mark.parametrize("method", ["dop853"])
+def test_executable_and_python_agree(tmp_path, method):
+    """The same launch of a 4 m hexagonal net through both doors: the same numbers."""
+    net = pynet.rhombic_net(corners=6, diameter=4.0, grid=0.5, mass=0.02)
+    launch = pynet.two_step(10.0, 15.0, 25.0, 1.0, bullet_mass=1.0, cap_mass=1.0)
+    case = pynet.Case(net, launch, scene="ground", solver=pynet.Solver(method=method, rtol=1e-6, atol=1e-6),
+                      output=pynet.Output(t_end=0.3, interval=0.02))
+    case.write(tmp_path, "case")
+    result = subprocess.run([pynet._core.executable(), "case.nml", "-o", "a.nc"], capture_output=True, text=True,
+                            cwd=tmp_path, timeout=120)
+    assert result.returncode == 0, result.stderr
+    python = case.run(path=tmp_path / "b.nc")
+    with pynet.open_dataset(tmp_path / "a.nc") as exe:
+        assert exe.attrs["integrator"] == python.attrs["integrator"] == method
+        assert float(exe.trigger_time[0]) > 0 and float(exe.tension.max()) > 0  # the case exercises both
+        for key in ("steps_accepted", "steps_rejected", "rhs_evaluations"):
+            assert exe.attrs[key] == python.attrs[key], key
+        for name in ("position", "velocity", "tension", "energy_damping", "energy_air", "trigger_time"):
+            np.testing.assert_allclose(python[name].values, exe[name].values, rtol=1e-12, atol=0, err_msg=name)
 
 
 def test_verlet_and_dopri5_agree_on_a_launch():

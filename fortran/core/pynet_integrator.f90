@@ -7,7 +7,11 @@ module pynet_integrator
    use pynet_ode, only : ode_system
    implicit none
    private
-   public :: controller_type, integrator_stats, validate_controller, integrator_type
+   public :: controller_type, integrator_stats, validate_controller, integrator_type, starting_step
+   public :: method_names, is_method
+
+   !> every value the &solver key `method` accepts, for validation messages
+   character(len=*), parameter :: method_names = "'dopri5', 'dop853' or 'verlet'"
 
    !> knobs of the error-per-step controller (Hairer, Norsett & Wanner, II.4)
    !>
@@ -84,6 +88,10 @@ module pynet_integrator
       procedure(restart_interface), deferred :: restart
       !> the method's name
       procedure(name_interface), deferred :: name
+      !> make `dense` valid on the last step; a no-op for methods whose
+      !> interpolant needs no extra evaluations. Call it after `step` and
+      !> before the model is changed (a stowed node's release).
+      procedure :: prepare_dense
    end type integrator_type
 
    abstract interface
@@ -124,6 +132,71 @@ module pynet_integrator
    end interface
 
 contains
+
+   !> whether `method` names an integrator
+   pure logical function is_method(method)
+      character(len=*), intent(in) :: method
+
+      is_method = method == "dopri5" .or. method == "dop853" .or. method == "verlet"
+   end function is_method
+
+   !> nothing to do: the interpolant is complete when the step is
+   subroutine prepare_dense(self, system)
+      class(integrator_type), intent(inout) :: self
+      class(ode_system), intent(inout) :: system
+   end subroutine prepare_dense
+
+   !> first step from the derivative and its change (Hairer, Norsett & Wanner
+   !> I, II.4, "starting step size"): h0 = 0.01 |y|/|f|, one explicit Euler
+   !> step to estimate |f'|, then h1 = (0.01/max(|f|, |f'|))**(1/(q+1))
+   function starting_step(self, system, f0, order, y_work, f_work) result(h)
+      class(integrator_type), intent(inout) :: self
+      class(ode_system), intent(inout) :: system
+      !> f(t, y)
+      real(dp), intent(in) :: f0(:)
+      !> order q of the error estimate
+      real(dp), intent(in) :: order
+      !> workspace of the state's length
+      real(dp), intent(inout) :: y_work(:), f_work(:)
+      real(dp) :: h
+      real(dp) :: norm_y, norm_f, norm_df, h0, h1, span, scale
+      integer :: i, n
+
+      n = self%n_error
+      norm_y = 0.0_dp
+      norm_f = 0.0_dp
+      do i = 1, n
+         scale = self%controller%atol + self%controller%rtol*abs(self%y(i))
+         norm_y = norm_y + (self%y(i)/scale)**2
+         norm_f = norm_f + (f0(i)/scale)**2
+      end do
+      norm_y = sqrt(norm_y/max(n, 1))
+      norm_f = sqrt(norm_f/max(n, 1))
+      span = self%t_stop - self%t
+      if (norm_y <= 1.0e-5_dp .or. norm_f <= 1.0e-5_dp) then
+         h0 = 1.0e-6_dp
+      else
+         h0 = 0.01_dp*norm_y/norm_f
+      end if
+      h0 = min(h0, span)
+      if (self%controller%h_max > 0.0_dp) h0 = min(h0, self%controller%h_max)
+      y_work = self%y + h0*f0
+      call system%rhs(self%t + h0, y_work, f_work)
+      self%stats%n_rhs = self%stats%n_rhs + 1
+      norm_df = 0.0_dp
+      do i = 1, n
+         scale = self%controller%atol + self%controller%rtol*abs(self%y(i))
+         norm_df = norm_df + ((f_work(i) - f0(i))/scale)**2
+      end do
+      norm_df = sqrt(norm_df/max(n, 1))/h0
+      if (max(norm_f, norm_df) <= 1.0e-15_dp) then
+         h1 = max(1.0e-6_dp, h0*1.0e-3_dp)
+      else
+         h1 = (0.01_dp/max(norm_f, norm_df))**(1.0_dp/(order + 1.0_dp))
+      end if
+      h = min(100.0_dp*h0, h1, span)
+      if (.not. (h > 0.0_dp .and. h < huge(1.0_dp))) h = h0
+   end function starting_step
 
    !> check every knob against its allowed range
    subroutine validate_controller(controller, error)

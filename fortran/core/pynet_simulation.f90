@@ -6,8 +6,9 @@
 module pynet_simulation
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_max_steps, code_nonfinite
-   use pynet_integrator, only : controller_type, validate_controller, integrator_type
+   use pynet_integrator, only : controller_type, validate_controller, integrator_type, method_names
    use pynet_dopri5, only : dopri5_type
+   use pynet_dop853, only : dop853_type
    use pynet_verlet, only : verlet_type
    use pynet_net_model, only : net_model, energy_type
    use pynet_text, only : real_text, int_text
@@ -49,7 +50,7 @@ contains
       type(net_model), intent(inout) :: model
       !> step-size controller knobs
       type(controller_type), intent(in) :: controller
-      !> 'dopri5' (adaptive) or 'verlet' (fixed step from the stability bound)
+      !> 'dopri5', 'dop853' (adaptive, explicit) or 'verlet' (fixed step from the stability bound)
       character(len=*), intent(in) :: method
       !> initial state, from model%initial_state
       real(dp), intent(in) :: y0(:)
@@ -69,12 +70,15 @@ contains
       case ("dopri5")
          allocate(dopri5_type :: self%integrator)
          call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
+      case ("dop853")
+         allocate(dop853_type :: self%integrator)
+         call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
       case ("verlet")
          allocate(verlet_type :: self%integrator)
          call self%integrator%init(verlet_controller(model, controller, t_end), 0.0_dp, y0, 6*model%n_node, &
             & energy_tolerance(model, controller, y0))
       case default
-         call fatal_error(error, "solver: method must be 'dopri5' or 'verlet', got '"//method//"'"); return
+         call fatal_error(error, "solver: method must be "//method_names//", got '"//method//"'"); return
       end select
       self%integrator%t_stop = t_end
       if (allocated(self%fired)) deallocate(self%fired, self%fired_time)
@@ -142,6 +146,8 @@ contains
             end if
             call ode%step(self%model, error)
             if (allocated(error)) return
+            ! the interpolant is complete before the model changes (a release below)
+            if (ode%t > t_target) call ode%prepare_dense(self%model)
             call locate_triggers(self)
             ! stowed nodes leave the canister when pulled: the right-hand side changes
             if (self%pending == 0) then
@@ -198,6 +204,7 @@ contains
       do k = 1, size(self%fired)
          if (self%fired(k)) cycle
          if (self%model%trigger_value(k, self%integrator%y) < 0.0_dp) cycle
+         call self%integrator%prepare_dense(self%model)
          t_event = crossing_time(self, k)
          if (t_event < t_first) then
             first = k

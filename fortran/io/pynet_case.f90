@@ -7,7 +7,7 @@ module pynet_case
    use pynet_text, only : real_text, int_text
    use pynet_scene, only : scene_type, trigger_type, scene_kind_id, standard_gravity, earth_mu, &
       & default_orbit_radius
-   use pynet_integrator, only : controller_type
+   use pynet_integrator, only : controller_type, is_method, method_names
    use pynet_mesh, only : mesh_type
    use pynet_mesh_file, only : read_mesh_file, material_type
    use pynet_namelist_text, only : group_start, group_end, key_real, key_reals, key_int, key_ints, &
@@ -183,8 +183,8 @@ contains
 
       ! solver
       case%method = trim(method)
-      if (case%method /= "dopri5" .and. case%method /= "verlet") then
-         call fatal_error(error, "solver: method must be 'dopri5' or 'verlet', got '"//case%method//"'"); return
+      if (.not. is_method(case%method)) then
+         call fatal_error(error, "solver: method must be "//method_names//", got '"//case%method//"'"); return
       end if
       case%controller%rtol = rtol
       case%controller%atol = atol
