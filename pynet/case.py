@@ -26,7 +26,7 @@ EARTH_MU = 3.986004418e14
 #: most triggers a namelist holds (fortran/io/pynet_case.f90)
 MAX_TRIGGERS = 16
 #: the integrators of &solver method (fortran/core/pynet_integrator.f90, method_names)
-METHODS = ("dopri5", "dop853", "verlet")
+METHODS = ("dopri5", "dop853", "rosenbrock", "verlet")
 
 
 @dataclass(frozen=True)

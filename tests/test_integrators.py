@@ -3,8 +3,10 @@
 The problem: a point mass hanging from a fixed node on one undamped Kevlar
 element in uniform gravity, no air. It stays taut, so it is the linear
 oscillator x'' = -(k/M)(x - x_eq) exactly (k = EA/l0, M the node's lumped
-mass): the x' = -x test of every method, with a known solution. Events: a
-cap in free flight in vacuum fires the two-step trigger at L_s/v1 exactly.
+mass): the x' = -x test of every method, with a known solution. On it the
+linearly implicit ROS2 ('rosenbrock') has a second exact answer at any step:
+its stability function R(i omega h) per step. Events: a cap in free flight
+in vacuum fires the two-step trigger at L_s/v1 exactly.
 """
 
 from __future__ import annotations
@@ -71,7 +73,8 @@ def fixed_step(h):
 @pytest.mark.parametrize("method, order, steps", [("verlet", 2, (400, 800, 1600)),
                                                   # 8-16 steps over 1.25 periods: at 32 the error
                                                   # (4e-16 m) is already the rounding of a 1 m position
-                                                  ("dop853", 8, (8, 11, 16))])
+                                                  ("dop853", 8, (8, 11, 16)),
+                                                  ("rosenbrock", 2, (100, 200, 400))])
 def test_order_of_convergence(method, order, steps):
     # (Dormand-Prince's order 5 and its dense output's order 4 are measured in
     # tests/test_physics.py on the same oscillator.)
@@ -122,6 +125,62 @@ def test_dop853_dense_output_is_of_order_seven():
     assert np.all(np.abs(slopes - 8) < 0.4), (errors, slopes)
 
 
+GAMMA = 1 + 1 / math.sqrt(2)
+
+
+def ros2_stability(z):
+    """R(z) of ROS2 (Verwer et al. 1999): (1 + (1 - 2g) z + (g^2 - 2g + 1/2) z^2) / (1 - g z)^2."""
+    return (1 + (1 - 2 * GAMMA) * z + (GAMMA**2 - 2 * GAMMA + 0.5) * z**2) / (1 - GAMMA * z) ** 2
+
+
+@pytest.mark.parametrize("omega_h", [0.5, 5.0, 50.0])
+def test_rosenbrock_on_a_stiff_tether_follows_its_stability_function(omega_h):
+    """Fixed steps up to omega h = 50, 35 times Verlet's stability limit
+    (sqrt 2, from the Gershgorin bound) and 15 times that of DOPRI5 (3.3 on
+    the imaginary axis): the method stays stable and its displacement from
+    the static equilibrium after N steps is A Re R(i omega h)^N exactly (the
+    problem is linear and its Jacobian is exact). R(i 50) = 0.017: the
+    unresolved axial oscillation is damped out in a few steps (L-stability);
+    at omega h = 0.5 it keeps 91 % per step."""
+    _, omega, equilibrium = oscillator()
+    h, n = omega_h / omega, 20
+    ds, _, _ = run("rosenbrock", t_end=n * h, interval=h, **fixed_step(h))
+    assert int(ds.attrs["steps_accepted"]) == n and int(ds.attrs["steps_rejected"]) == 0
+    displacement = -ds.position.values[:, 1, 2] - equilibrium
+    theory = AMPLITUDE * np.real(ros2_stability(1j * omega_h) ** np.arange(n + 1))
+    np.testing.assert_allclose(displacement, theory, rtol=0, atol=1e-11 * AMPLITUDE + 1e-15)
+    assert abs(ros2_stability(1j * omega_h)) < 1
+
+
+def test_rosenbrock_keeps_order_two_with_air_outside_its_jacobian():
+    """IMEX: the Jacobian holds only the tether's stiffness and damping;
+    gravity and a strong bluff drag in a side wind (2 N against 20 N of
+    weight) are explicit. A W-method keeps its order with any Jacobian: the
+    error of a damped pendulum against DOP853 at rtol 1e-13 (which DOPRI5 at
+    1e-12 confirms to 4e-14 m) falls as h^2."""
+    angle = math.radians(30.0)
+    k = pynet.KEVLAR_49.modulus * math.pi * D**2 / 4 / L0
+    length = L0 + POINT_MASS * G * math.cos(angle) / k  # near the static stretch: no axial ringing
+
+    def case(method, **solver):
+        mesh = pynet.Mesh(position=[[0, 0, 0], [length * math.sin(angle), 0, -length * math.cos(angle)]],
+                          element_nodes=[[0, 1]], rest_length=[L0], diameter=[D], point_mass=[0.0, POINT_MASS],
+                          hold_group=[-1, 0], drag_area=[0.0, 0.05])
+        return pynet.Case(mesh, scene=pynet.Scene("ground", wind=(0.0, 8.0, 0.0)),
+                          solver=pynet.Solver(method=method, **solver), output=pynet.Output(t_end=0.1, interval=0.1))
+
+    reference = case("dop853", rtol=1e-13, atol=1e-13).run()
+    assert float(reference.energy_air[-1]) > 5e-3 and float(reference.energy_damping[-1]) > 0
+    end = reference.position.values[-1, 1]
+    check = case("dopri5", rtol=1e-12, atol=1e-12).run().position.values[-1, 1]
+    assert np.abs(check - end).max() < 1e-12
+    steps = (200, 400, 800)
+    errors = [np.abs(case("rosenbrock", **fixed_step(0.1 / n)).run().position.values[-1, 1] - end).max()
+              for n in steps]
+    slopes = -np.diff(np.log(errors)) / np.diff(np.log(steps))
+    assert np.all(np.abs(slopes - 2) < 0.15), (errors, slopes)
+
+
 def lone_cap_case(method, **solver):
     """A cap alone at the centre, four bullets tied to it by slack 100 m tethers,
     in vacuum: the cap flies at v1, so the trigger fires at L_s/v1 exactly."""
@@ -136,7 +195,7 @@ def lone_cap_case(method, **solver):
                       output=pynet.Output(t_end=0.35, interval=0.007)), ignition / v1
 
 
-@pytest.mark.parametrize("method", ["dop853"])
+@pytest.mark.parametrize("method", ["dop853", "rosenbrock"])
 def test_two_step_trigger_fires_at_ignition_length_over_cap_speed(method):
     """The event is located on the method's dense output inside a long step
     over free flight; every record (also those inside that step) is on the
@@ -150,12 +209,13 @@ def test_two_step_trigger_fires_at_ignition_length_over_cap_speed(method):
     assert error.max() < 1e-11, error.max()
 
 
-@pytest.mark.parametrize("method", ["dop853"])
-def test_executable_and_python_agree(tmp_path, method):
-    """The same launch of a 4 m hexagonal net through both doors: the same numbers."""
+@pytest.mark.parametrize("method, tolerance", [("dop853", 1e-6), ("rosenbrock", 1e-4)])
+def test_executable_and_python_agree(tmp_path, method, tolerance):
+    """The same launch of a 4 m hexagonal net through both doors: the same
+    numbers. (ROS2 is of order 2: at rtol 1e-6 it would take 160k steps here.)"""
     net = pynet.rhombic_net(corners=6, diameter=4.0, grid=0.5, mass=0.02)
     launch = pynet.two_step(10.0, 15.0, 25.0, 1.0, bullet_mass=1.0, cap_mass=1.0)
-    case = pynet.Case(net, launch, scene="ground", solver=pynet.Solver(method=method, rtol=1e-6, atol=1e-6),
+    case = pynet.Case(net, launch, scene="ground", solver=pynet.Solver(method=method, rtol=tolerance, atol=tolerance),
                       output=pynet.Output(t_end=0.3, interval=0.02))
     case.write(tmp_path, "case")
     result = subprocess.run([pynet._core.executable(), "case.nml", "-o", "a.nc"], capture_output=True, text=True,
@@ -165,7 +225,7 @@ def test_executable_and_python_agree(tmp_path, method):
     with pynet.open_dataset(tmp_path / "a.nc") as exe:
         assert exe.attrs["integrator"] == python.attrs["integrator"] == method
         assert float(exe.trigger_time[0]) > 0 and float(exe.tension.max()) > 0  # the case exercises both
-        for key in ("steps_accepted", "steps_rejected", "rhs_evaluations"):
+        for key in ("steps_accepted", "steps_rejected", "rhs_evaluations", "linear_iterations"):
             assert exe.attrs[key] == python.attrs[key], key
         for name in ("position", "velocity", "tension", "energy_damping", "energy_air", "trigger_time"):
             np.testing.assert_allclose(python[name].values, exe[name].values, rtol=1e-12, atol=0, err_msg=name)

@@ -11,7 +11,7 @@ module pynet_integrator
    public :: method_names, is_method
 
    !> every value the &solver key `method` accepts, for validation messages
-   character(len=*), parameter :: method_names = "'dopri5', 'dop853' or 'verlet'"
+   character(len=*), parameter :: method_names = "'dopri5', 'dop853', 'rosenbrock' or 'verlet'"
 
    !> knobs of the error-per-step controller (Hairer, Norsett & Wanner, II.4)
    !>
@@ -52,6 +52,8 @@ module pynet_integrator
       integer :: n_rhs = 0
       !> last accepted step size [s]
       real(dp) :: h_last = 0.0_dp
+      !> iterations of the linear solver (products with its operator); implicit methods only
+      integer :: n_linear = 0
    end type integrator_stats
 
    !> what the run driver needs of any integrator: one accepted step at a time,
@@ -137,7 +139,8 @@ contains
    pure logical function is_method(method)
       character(len=*), intent(in) :: method
 
-      is_method = method == "dopri5" .or. method == "dop853" .or. method == "verlet"
+      is_method = method == "dopri5" .or. method == "dop853" .or. method == "rosenbrock" &
+         & .or. method == "verlet"
    end function is_method
 
    !> nothing to do: the interpolant is complete when the step is

@@ -15,6 +15,7 @@ module pynet_net_model
    use pynet_scene, only : scene_type, trigger_type, validate_scene, validate_triggers, &
       & scene_vacuum, scene_ground, scene_orbit, unit_vector
    use pynet_text, only : int_text
+   use pynet_tether_jacobian, only : tether_jacobian
    implicit none
    private
    public :: net_model, build_net_model, energy_type
@@ -108,8 +109,12 @@ module pynet_net_model
       real(dp), allocatable :: tether_force(:, :), air_force(:, :)
       real(dp), allocatable :: block_damping_power(:), block_air_power(:), block_frame_power(:)
       real(dp), allocatable :: drag_power(:)
+      !> the tethers' Jacobian at the last linearisation (linearly implicit methods)
+      type(tether_jacobian) :: jacobian
    contains
       procedure :: rhs => net_rhs
+      procedure :: linearise => net_linearise
+      procedure :: solve_linearised => net_solve_linearised
       procedure :: n_state
       procedure :: initial_state
       procedure :: tensions
@@ -807,4 +812,38 @@ contains
       h = 0.0_dp
       if (omega + gamma > 0.0_dp) h = safety*2.0_dp/(sqrt(omega**2 + gamma**2) + gamma)
    end function stable_step
+
+   !> the stiff part J of df/dy for linearly implicit methods: the tethers'
+   !> tangent stiffness and damping at (t, y) (pynet_tether_jacobian), for
+   !> the shift g = gamma h. Gravity, air and the frame's field are left to
+   !> the explicit part; the quadratures' rows of J are zero.
+   subroutine net_linearise(self, t, y, shift)
+      class(net_model), intent(inout) :: self
+      real(dp), intent(in) :: t
+      real(dp), contiguous, intent(in) :: y(:)
+      real(dp), intent(in) :: shift
+      integer :: n
+
+      n = self%n_node
+      call self%jacobian%linearise(self%element_node, self%rest_length, self%area, self%damping_coefficient, &
+         & self%stress_coefficients, self%node_mass, self%inverse_mass_free, n, y(1:3*n), y(3*n + 1:6*n), shift)
+   end subroutine net_linearise
+
+   !> k = (I - g J)^-1 r for J = [[0, I], [-M^-1 K, -M^-1 C]] on (x, v) and 0 on
+   !> the quadratures: with k = (kx, kv, kq) and r likewise,
+   !> (M + g C + g^2 K) kv = M rv - g K rx, then kx = rx + g kv, kq = rq
+   subroutine net_solve_linearised(self, r, k, tolerance, iterations, converged)
+      class(net_model), intent(inout) :: self
+      real(dp), contiguous, intent(in) :: r(:)
+      real(dp), contiguous, intent(out) :: k(:)
+      real(dp), intent(in) :: tolerance
+      integer, intent(out) :: iterations
+      logical, intent(out) :: converged
+      integer :: n
+
+      n = self%n_node
+      call self%jacobian%solve_velocity_form(self%element_node, n, r(1:3*n), r(3*n + 1:6*n), k(1:3*n), &
+         & k(3*n + 1:6*n), tolerance, max(100, min(3*n, 5000)), iterations, converged)
+      k(6*n + 1:) = r(6*n + 1:)
+   end subroutine net_solve_linearised
 end module pynet_net_model

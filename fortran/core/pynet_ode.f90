@@ -1,5 +1,8 @@
 !> The contract between a model and the integrators: a first-order system
-!> y' = f(t, y) whose right-hand side is a type-bound procedure.
+!> y' = f(t, y) whose right-hand side is a type-bound procedure, and, for
+!> linearly implicit methods, solutions of (I - g J) k = r with J an
+!> approximation of df/dy that the system chooses (its stiff part). A system
+!> that declares no stiff part has J = 0: k = r.
 module pynet_ode
    use pynet_kinds, only : dp
    implicit none
@@ -11,6 +14,10 @@ module pynet_ode
    contains
       !> evaluate the right-hand side
       procedure(rhs_interface), deferred :: rhs
+      !> take J at (t, y) for the shift g = gamma h
+      procedure :: linearise
+      !> k = (I - g J)^-1 r with the last linearisation
+      procedure :: solve_linearised
    end type ode_system
 
    abstract interface
@@ -27,4 +34,36 @@ module pynet_ode
          real(dp), contiguous, intent(out) :: dydt(:)
       end subroutine rhs_interface
    end interface
+
+contains
+
+   !> no stiff part: nothing to take
+   subroutine linearise(self, t, y, shift)
+      class(ode_system), intent(inout) :: self
+      !> time [s]
+      real(dp), intent(in) :: t
+      !> state
+      real(dp), contiguous, intent(in) :: y(:)
+      !> g = gamma h [s]
+      real(dp), intent(in) :: shift
+   end subroutine linearise
+
+   !> no stiff part: J = 0, k = r
+   subroutine solve_linearised(self, r, k, tolerance, iterations, converged)
+      class(ode_system), intent(inout) :: self
+      !> right-hand side, of the state's length
+      real(dp), contiguous, intent(in) :: r(:)
+      !> solution
+      real(dp), contiguous, intent(out) :: k(:)
+      !> relative tolerance of an iterative solver [-]
+      real(dp), intent(in) :: tolerance
+      !> its iterations (operator products)
+      integer, intent(out) :: iterations
+      !> the tolerance was met
+      logical, intent(out) :: converged
+
+      k = r
+      iterations = 0
+      converged = .true.
+   end subroutine solve_linearised
 end module pynet_ode

@@ -9,6 +9,7 @@ module pynet_simulation
    use pynet_integrator, only : controller_type, validate_controller, integrator_type, method_names
    use pynet_dopri5, only : dopri5_type
    use pynet_dop853, only : dop853_type
+   use pynet_rosenbrock, only : rosenbrock_type
    use pynet_verlet, only : verlet_type
    use pynet_net_model, only : net_model, energy_type
    use pynet_text, only : real_text, int_text
@@ -50,7 +51,8 @@ contains
       type(net_model), intent(inout) :: model
       !> step-size controller knobs
       type(controller_type), intent(in) :: controller
-      !> 'dopri5', 'dop853' (adaptive, explicit) or 'verlet' (fixed step from the stability bound)
+      !> 'dopri5', 'dop853' (adaptive, explicit), 'rosenbrock' (adaptive, linearly implicit on the
+      !> tethers) or 'verlet' (fixed step from the stability bound)
       character(len=*), intent(in) :: method
       !> initial state, from model%initial_state
       real(dp), intent(in) :: y0(:)
@@ -72,6 +74,9 @@ contains
          call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
       case ("dop853")
          allocate(dop853_type :: self%integrator)
+         call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
+      case ("rosenbrock")
+         allocate(rosenbrock_type :: self%integrator)
          call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
       case ("verlet")
          allocate(verlet_type :: self%integrator)

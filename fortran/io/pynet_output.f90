@@ -367,6 +367,7 @@ contains
       stat = nf90_put_att(self%ncid, nf90_global, "steps_accepted", stats%n_accepted)
       stat = nf90_put_att(self%ncid, nf90_global, "steps_rejected", stats%n_rejected)
       stat = nf90_put_att(self%ncid, nf90_global, "rhs_evaluations", stats%n_rhs)
+      stat = nf90_put_att(self%ncid, nf90_global, "linear_iterations", stats%n_linear)
       stat = nf90_put_att(self%ncid, nf90_global, "last_step_s", stats%h_last)
       stat = nf90_put_att(self%ncid, nf90_global, "wall_time_s", wall_time)
       stat = nf90_put_att(self%ncid, nf90_global, "t_reached_s", t_reached)

@@ -1,0 +1,258 @@
+!> ROS2: the two-stage linearly implicit (Rosenbrock-W) method of Verwer,
+!> Spee, Blom and Hundsdorfer (SIAM J. Sci. Comput. 20, 1999), adaptive:
+!>     (I - g J) k1 = f(t, y),
+!>     (I - g J) k2 = f(t + h, y + h k1) - 2 k1,       g = gamma h,
+!>     y_new = y + 3/2 h k1 + 1/2 h k2,                 gamma = 1 + 1/sqrt(2).
+!> Second order for any matrix J (a W-method): J is the system's stiff part
+!> only (for the net: the taut tethers' stiffness and damping; gravity, air
+!> and the frame's field stay explicit, an IMEX split), and non-autonomous
+!> terms need no time derivative. Its stability function
+!>     R(z) = (1 + (1 - 2 gamma) z + (gamma^2 - 2 gamma + 1/2) z^2) / (1 - gamma z)^2
+!> is L-stable: |R| < 1 on the whole left half-plane and the imaginary axis
+!> (z /= 0), R(z) -> 0 as |z| -> infinity. So axial modes with h omega >> 1
+!> are damped out within a few steps (they are not resolved, and their
+!> energy goes; the budget books it as numerical loss, not as damping),
+!> while resolved motion loses 1 - |R(i h omega)| = 4.2 (h omega)^4 per step
+!> (phase error 1.4 (h omega)^3). The step is set by accuracy, not by the
+!> axial frequencies.
+!>
+!> Error estimate: y_new minus the first-order y + h k1, i.e. h (k1 + k2)/2,
+!> with the shared PI controller (exponent 1/2 - 0.75 beta). The linear
+!> systems are solved by the system (`solve_linearised`; for the net,
+!> conjugate gradients) to 1e-3 rtol relative (in [1e-12, 1e-6]); a solve
+!> that does not converge rejects the step. Two RHS per accepted step (f at
+!> the new point is the next step's first); dense output: cubic Hermite.
+module pynet_rosenbrock
+   use pynet_kinds, only : dp
+   use pynet_error, only : error_type, fatal_error, code_step_underflow, code_nonfinite
+   use pynet_ode, only : ode_system
+   use pynet_integrator, only : controller_type, integrator_stats, integrator_type, starting_step
+   use pynet_text, only : real_text
+   use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
+   implicit none
+   private
+   public :: rosenbrock_type, ros2_gamma
+
+   !> the diagonal coefficient 1 + 1/sqrt(2)
+   real(dp), parameter :: ros2_gamma = 1.0_dp + 1.0_dp/sqrt(2.0_dp)
+   !> order of the error estimate, sets the controller exponent
+   real(dp), parameter :: estimate_order = 1.0_dp
+
+   !> the integrator's state between steps
+   type, extends(integrator_type) :: rosenbrock_type
+      !> f at (t, y) and at (t_old, y_old)
+      real(dp), allocatable :: f(:), f_old(:)
+      !> stage slopes, a right-hand side, the stage state
+      real(dp), allocatable :: k1(:), k2(:), r(:), y_stage(:)
+      !> previous scaled error, for PI control
+      real(dp), private :: err_old = 1.0e-4_dp
+      !> the last attempt was rejected
+      logical, private :: last_rejected = .false.
+      !> f(t, y) must be evaluated before the next step
+      logical, private :: need_f = .true.
+   contains
+      procedure :: init
+      procedure :: restart
+      procedure :: step
+      procedure :: dense
+      procedure :: name
+   end type rosenbrock_type
+
+contains
+
+   pure function name(self)
+      class(rosenbrock_type), intent(in) :: self
+      character(len=:), allocatable :: name
+
+      name = "rosenbrock"
+   end function name
+
+   !> allocate workspace and set the initial state
+   subroutine init(self, controller, t0, y0, n_error, atol_tail)
+      class(rosenbrock_type), intent(inout) :: self
+      type(controller_type), intent(in) :: controller
+      real(dp), intent(in) :: t0
+      real(dp), intent(in) :: y0(:)
+      !> leading components of y that enter the RMS error norm (the rest are quadratures)
+      integer, intent(in) :: n_error
+      !> absolute tolerance of the trailing components
+      real(dp), intent(in) :: atol_tail
+      integer :: n
+
+      n = size(y0)
+      self%controller = controller
+      self%stats = integrator_stats()
+      self%n_error = n_error
+      self%atol_tail = atol_tail
+      if (allocated(self%f)) deallocate(self%f, self%f_old, self%k1, self%k2, self%r, self%y_stage)
+      allocate(self%f(n), self%f_old(n), self%k1(n), self%k2(n), self%r(n), self%y_stage(n))
+      self%f = 0.0_dp
+      self%f_old = 0.0_dp
+      self%y = y0
+      self%y_old = y0
+      self%t = t0
+      self%t_old = t0
+      self%h_done = 0.0_dp
+      self%h = controller%h_init
+      call self%restart()
+   end subroutine init
+
+   !> forget the derivative at the current point: call after changing y
+   subroutine restart(self)
+      class(rosenbrock_type), intent(inout) :: self
+
+      self%need_f = .true.
+      self%err_old = 1.0e-4_dp
+      self%last_rejected = .false.
+   end subroutine restart
+
+   !> relative tolerance of the linear solves [-]
+   pure real(dp) function solve_tolerance(self)
+      type(rosenbrock_type), intent(in) :: self
+
+      solve_tolerance = min(1.0e-6_dp, max(1.0e-12_dp, 1.0e-3_dp*self%controller%rtol))
+   end function solve_tolerance
+
+   !> attempt steps until one is accepted; on return [t_old, t] is the new step
+   subroutine step(self, system, error)
+      class(rosenbrock_type), intent(inout) :: self
+      class(ode_system), intent(inout) :: system
+      !> step-size underflow, a state that stays non-finite
+      type(error_type), allocatable, intent(out) :: error
+      real(dp) :: h, err, factor, alpha, h_max
+      logical :: finite, solved
+
+      if (self%need_f) then
+         call system%rhs(self%t, self%y, self%f)
+         self%stats%n_rhs = self%stats%n_rhs + 1
+         if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%f, estimate_order, self%y_stage, self%k1)
+         self%need_f = .false.
+      end if
+      h_max = self%controller%h_max
+      if (h_max <= 0.0_dp) h_max = huge(1.0_dp)
+      alpha = 1.0_dp/(estimate_order + 1.0_dp) - 0.75_dp*self%controller%beta
+
+      do
+         h = min(self%h, h_max)
+         if (self%t + 1.01_dp*h >= self%t_stop) h = self%t_stop - self%t
+         if (h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))) then
+            call fatal_error(error, "step size underflow at t = "//real_text(self%t)// &
+               & " s: h = "//real_text(h)//" s is below the resolution of t; the problem is too stiff "// &
+               & "or singular for this tolerance, or its linear systems do not converge", code_step_underflow)
+            return
+         end if
+         call attempt(self, system, h, err, finite, solved)
+         if (.not. (finite .and. solved)) then
+            ! a NaN or Inf, or a linear solve that did not converge: shrink hard
+            self%stats%n_rejected = self%stats%n_rejected + 1
+            self%h = h*self%controller%fac_min
+            self%last_rejected = .true.
+            if (self%h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))) then
+               call fatal_error(error, "non-finite state (NaN or Inf) or unsolvable linear system at t = "// &
+                  & real_text(self%t)//" s that no smaller step avoids: the model diverged", code_nonfinite)
+               return
+            end if
+            cycle
+         end if
+         if (err <= 1.0_dp) then
+            factor = self%controller%safety*err**(-alpha)*self%err_old**self%controller%beta
+            factor = min(self%controller%fac_max, max(self%controller%fac_min, factor))
+            if (self%last_rejected) factor = min(factor, 1.0_dp)
+            self%err_old = max(err, 1.0e-4_dp)
+            self%stats%n_accepted = self%stats%n_accepted + 1
+            self%stats%h_last = h
+            self%t_old = self%t
+            self%y_old = self%y
+            self%f_old = self%f
+            self%t = self%t + h
+            if (self%t_stop - self%t <= 4.0_dp*epsilon(1.0_dp)*abs(self%t_stop)) self%t = self%t_stop
+            self%h_done = self%t - self%t_old
+            self%y = self%y_stage
+            ! f at the new point: the dense output's right end and the next step's k1 source
+            call system%rhs(self%t, self%y, self%f)
+            self%stats%n_rhs = self%stats%n_rhs + 1
+            self%h = h*factor
+            self%last_rejected = .false.
+            return
+         end if
+         factor = max(self%controller%fac_min, self%controller%safety*err**(-alpha))
+         self%h = h*factor
+         self%stats%n_rejected = self%stats%n_rejected + 1
+         self%last_rejected = .true.
+      end do
+   end subroutine step
+
+   !> one trial step of size h; leaves y_new in y_stage
+   subroutine attempt(self, system, h, err, finite, solved)
+      type(rosenbrock_type), intent(inout) :: self
+      class(ode_system), intent(inout) :: system
+      real(dp), intent(in) :: h
+      !> scaled error estimate [-]; <= 1 accepts
+      real(dp), intent(out) :: err
+      !> the trial state is finite; both linear solves converged
+      logical, intent(out) :: finite, solved
+      integer :: iterations
+      logical :: converged
+
+      call system%linearise(self%t, self%y, ros2_gamma*h)
+      call system%solve_linearised(self%f, self%k1, solve_tolerance(self), iterations, solved)
+      self%stats%n_linear = self%stats%n_linear + iterations
+      finite = .true.
+      err = huge(1.0_dp)
+      if (.not. solved) return
+      self%y_stage = self%y + h*self%k1
+      call system%rhs(self%t + h, self%y_stage, self%r)
+      self%stats%n_rhs = self%stats%n_rhs + 1
+      self%r = self%r - 2.0_dp*self%k1
+      call system%solve_linearised(self%r, self%k2, solve_tolerance(self), iterations, converged)
+      self%stats%n_linear = self%stats%n_linear + iterations
+      solved = converged
+      self%y_stage = self%y + (1.5_dp*h)*self%k1 + (0.5_dp*h)*self%k2
+      err = error_norm(self, h)
+      finite = ieee_is_finite(err) .and. all(ieee_is_finite(self%y_stage(self%n_error + 1:)))
+   end subroutine attempt
+
+   !> h (k1 + k2)/2 scaled by atol + rtol |y|: RMS over the state, or the
+   !> largest scaled error of a trailing quadrature if larger (as DOPRI5)
+   function error_norm(self, h) result(err)
+      type(rosenbrock_type), intent(in) :: self
+      real(dp), intent(in) :: h
+      real(dp) :: err
+      real(dp) :: local, scale
+      integer :: i
+
+      err = 0.0_dp
+      do i = 1, self%n_error
+         local = 0.5_dp*h*(self%k1(i) + self%k2(i))
+         scale = self%controller%atol + self%controller%rtol*max(abs(self%y(i)), abs(self%y_stage(i)))
+         err = err + (local/scale)**2
+      end do
+      err = sqrt(err/max(self%n_error, 1))
+      do i = self%n_error + 1, size(self%y)
+         local = 0.5_dp*h*(self%k1(i) + self%k2(i))
+         scale = self%atol_tail + self%controller%rtol*max(abs(self%y(i)), abs(self%y_stage(i)))
+         if (.not. ieee_is_finite(local)) err = local
+         err = max(err, abs(local)/scale)
+      end do
+   end function error_norm
+
+   !> cubic Hermite interpolation on [t_old, t] (order 3, above the method's 2)
+   subroutine dense(self, t_out, y_out)
+      class(rosenbrock_type), intent(in) :: self
+      real(dp), intent(in) :: t_out
+      real(dp), intent(out) :: y_out(:)
+      real(dp) :: h, s, h00, h10, h01, h11
+
+      h = self%h_done
+      if (h <= 0.0_dp) then
+         y_out = self%y
+         return
+      end if
+      s = (t_out - self%t_old)/h
+      h00 = (1.0_dp + 2.0_dp*s)*(1.0_dp - s)**2
+      h10 = s*(1.0_dp - s)**2
+      h01 = s*s*(3.0_dp - 2.0_dp*s)
+      h11 = s*s*(s - 1.0_dp)
+      y_out = h00*self%y_old + (h10*h)*self%f_old + h01*self%y + (h11*h)*self%f
+   end subroutine dense
+end module pynet_rosenbrock
