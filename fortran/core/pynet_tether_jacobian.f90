@@ -10,11 +10,14 @@
 !> that a linearly implicit step on x' = v, M v' = F(x, v) needs is symmetric
 !> positive definite: it is solved by conjugate gradients, preconditioned by
 !> the inverse of its 3 x 3 diagonal blocks. Slack elements and held nodes
-!> contribute nothing (a held node's row and column are M only). Left out of
-!> the Jacobian, so treated explicitly by the integrator: gravity, air, the
+!> contribute nothing (a held node's row and column are M only), except a
+!> slack element that at its current rate would be taut within g: it enters
+!> with its stiffness at strain 0 (k_a = A sigma'(0)/l0, T = 0) and its
+!> damping, so that a snap inside a step is not explicit. Left out of the
+!> Jacobian, so treated explicitly by the integrator: gravity, air, the
 !> orbit frame's field, the change of the axis with velocity in the damping
-!> term, and elements that go taut inside a step (an integrator of W-type
-!> keeps its order with any approximate Jacobian).
+!> term (an integrator of W-type keeps its order with any approximate
+!> Jacobian).
 module pynet_tether_jacobian
    use pynet_kinds, only : dp
    implicit none
@@ -28,6 +31,8 @@ module pynet_tether_jacobian
       !> axial stiffness beyond the lateral one, k_a - T/l [N/m], lateral
       !> stiffness T/l [N/m] and damping coefficient c [N s/m] of each element; 0 if slack
       real(dp), allocatable :: axial(:), lateral(:), damping(:)
+      !> the element is in the Jacobian: taut, or slack but taut within g at its rate
+      logical, allocatable :: active(:)
       !> lumped masses [kg] and 1 for a free node, 0 for a held one
       real(dp), allocatable :: mass(:), free(:)
       !> inverse of the 3 x 3 diagonal blocks of S, (6, n_node): xx, yy, zz, xy, xz, yz
@@ -63,13 +68,13 @@ contains
       real(dp), intent(in) :: position(3, nn), velocity(3, nn)
       !> g = gamma h [s], > 0
       real(dp), intent(in) :: shift
-      real(dp) :: d(3), n(3), length, strain, elastic, tension, slope, c(4), e_axial, e_lateral, det
+      real(dp) :: d(3), n(3), length, strain, elastic, tension, slope, c(4), e_axial, e_lateral, det, rate
       real(dp) :: b(6)
       integer :: e, i, j, k, m
 
       m = size(element_node, 2)
       if (.not. allocated(self%axis)) then
-         allocate(self%axis(3, m), self%axial(m), self%lateral(m), self%damping(m), self%block(6, nn), &
+         allocate(self%axis(3, m), self%active(m), self%axial(m), self%lateral(m), self%damping(m), self%block(6, nn), &
             & self%r(3, nn), self%z(3, nn), self%p(3, nn), self%q(3, nn), self%rhs(3, nn))
       end if
       self%mass = node_mass
@@ -86,14 +91,25 @@ contains
          self%lateral(e) = 0.0_dp
          self%damping(e) = 0.0_dp
          self%axis(:, e) = 0.0_dp
-         if (length <= rest_length(e)) cycle
+         self%active(e) = .false.
+         if (.not. length > 0.0_dp) cycle
          n = d/length
          c = stress_coefficients(:, e)
          strain = (length - rest_length(e))/rest_length(e)
-         elastic = area(e)*strain*(c(1) + strain*(c(2) + strain*(c(3) + strain*c(4))))
-         tension = elastic + damping_coefficient(e)*dot_product(n, velocity(:, j) - velocity(:, i))
-         if (.not. tension > 0.0_dp) cycle
+         rate = dot_product(n, velocity(:, j) - velocity(:, i))
+         if (strain > 0.0_dp) then
+            elastic = area(e)*strain*(c(1) + strain*(c(2) + strain*(c(3) + strain*c(4))))
+            tension = elastic + damping_coefficient(e)*rate
+            if (.not. tension > 0.0_dp) cycle
+         else
+            ! slack, but taut within g at its current rate: its stiffness at
+            ! strain 0 goes in too, else the snap would be explicit
+            if (.not. length + shift*rate > rest_length(e)) cycle
+            strain = 0.0_dp
+            tension = 0.0_dp
+         end if
          slope = area(e)*(c(1) + strain*(2*c(2) + strain*(3*c(3) + strain*4*c(4))))/rest_length(e)
+         self%active(e) = .true.
          self%axis(:, e) = n
          self%lateral(e) = tension/length
          self%axial(e) = max(slope, 0.0_dp) - self%lateral(e)
@@ -132,8 +148,7 @@ contains
          out(:, k) = (mass_weight*self%mass(k))*u(:, k)
       end do
       do e = 1, size(element_node, 2)
-         ! slack: no stiffness, no damping
-         if (.not. self%lateral(e) > 0.0_dp) cycle
+         if (.not. self%active(e)) cycle
          i = element_node(1, e)
          j = element_node(2, e)
          w = self%free(j)*u(:, j) - self%free(i)*u(:, i)
