@@ -1,31 +1,40 @@
 #!/usr/bin/env python3
 """Work against precision: every integrator's cost against the error it buys.
 
-    python3 -P bench/work_precision.py            # cases a and b (10^3 nodes), a few minutes
-    python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes
+    python3 -P bench/work_precision.py            # cases a and b (10^3 nodes), ~10 minutes
+    python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes and c, ~1 hour
     python3 -P bench/work_precision.py --quick    # smaller ladders, for a smoke test
+    python3 -P bench/work_precision.py --full --cases c   # only case c (also: a, b)
 
 Cases (SPEC §7: node-by-node error means something only in the first few
 tenths of a second of a deployment, so the deployment windows are short):
   a  a 2 kg point mass swinging on a 1 m Kevlar tether (ground scene, no
-     air), 2 s: smooth, stiff (axial period 0.4 ms against a 2 s swing);
+     air), 2 s: smooth, stiff (axial period 22 ms against a 2 s swing);
   b  a one-step launch of a square net from its stowed fold (4 x 1.5 kg
-     bullets at 15 m/s, 25 deg off the axis) in vacuum, error measured on
-     every node at 0.05 s (before the fold's chaos: on an 8 m net, runs at
-     rtol 1e-7/1e-9/1e-11 agree to 6e-6 m at 0.05 s but only to 0.06-0.1 m
-     from 0.125 s on) and, over 0.2 s, on the bullets only (whose tracks
-     converge much longer: 1e-9 m at 0.1 s, 5e-5 m at 0.2 s).
-Methods: pynet DOPRI5 over a tolerance ladder, pynet Verlet over a ladder of
-safety factors (fixed steps), and as peers scipy's solve_ivp RK45 and DOP853
-on the same equations with the numpy right-hand side (pynet.reference), one
-BLAS thread. Error: the final node positions against a reference (pynet
-DOPRI5 at rtol 1e-11, checked against Verlet at the finest step: the two
-must agree far below the errors measured), as max |dr| / the net's span.
-Cost: wall time, right-hand-side evaluations, steps.
+     bullets at 15 m/s, 25 deg off the axis) in vacuum, 18 m (1,089 nodes)
+     and, with --full, 56 m (9,801 nodes); error measured on every node at
+     0.05 s (before the fold's chaos: on an 8 m net, runs at rtol
+     1e-7/1e-9/1e-11 agree to 6e-6 m at 0.05 s but only to 0.06-0.1 m from
+     0.125 s on) and, over 0.2 s, on the bullets only (whose tracks converge
+     much longer: 1e-9 m at 0.1 s, 5e-5 m at 0.2 s);
+  c  (--full) the two-step launch of the 56 m hexagonal net in orbit
+     (cases/traction_6 settings, 14,911 nodes), all nodes at 0.35 s: the cap
+     has pulled the net out and the bullets have flown for 0.05 s.
+Methods: pynet DOPRI5, DOP853 and ROS2 ('rosenbrock') over tolerance
+ladders, pynet Verlet over a ladder of safety factors (fixed steps), and as
+peers (cases a, b) scipy's solve_ivp RK45 and DOP853 on the same equations
+with the numpy right-hand side (pynet.reference), one BLAS thread. Error: the
+final node positions against a reference converged by two different
+methods: pynet DOP853 at a tight tolerance, checked against pynet DOPRI5
+(the two must agree far below the errors measured; both printed), as
+max |dr| / the net's span. Cost: wall time, right-hand-side evaluations,
+steps, and for ROS2 its conjugate-gradient iterations (one product with the
+tethers' Jacobian each).
 
 Writes bench/results/work_precision_<mode>.csv and .json and a log-log plot
 work_precision_<mode>.png; prints the table. Timings on these noisy 2-core
-machines are single runs: compare rows of the same run, as ratios.
+machines are single runs: compare rows of the same run, as ratios; the load
+average is printed with each case.
 """
 
 from __future__ import annotations
@@ -72,13 +81,23 @@ def net_case(diameter, t_end):
                       output=pynet.Output(t_end=t_end, interval=t_end))
 
 
+def hexagon_case(t_end):
+    """(c) cases/traction_6: the 56 m hexagonal net, two-step, in orbit."""
+    spec = importlib.util.spec_from_file_location("make_cases", HERE.parent / "cases" / "make_cases.py")
+    make_cases = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_cases)
+    case = make_cases.traction(6)
+    return case.replace(output=pynet.Output(t_end=t_end, interval=t_end))
+
+
 def run_pynet(case, method, **solver):
     case = case.replace(solver=pynet.Solver(method=method, **solver))
     start = time.perf_counter()
     ds = case.run()
     wall = time.perf_counter() - start
     return ds.position.values[-1], dict(wall=wall, rhs=int(ds.attrs["rhs_evaluations"]),
-                                        steps=int(ds.attrs["steps_accepted"]) + int(ds.attrs["steps_rejected"]))
+                                        steps=int(ds.attrs["steps_accepted"]) + int(ds.attrs["steps_rejected"]),
+                                        cg=int(ds.attrs["linear_iterations"]))
 
 
 def run_scipy(case, method, rtol, atol, budget):
@@ -100,36 +119,38 @@ def run_scipy(case, method, rtol, atol, budget):
     try:
         result = solve_ivp(rhs, (0.0, case.output.t_end), y0, method=method, rtol=rtol, atol=atol)
     except TimeoutError:
-        return None, dict(wall=float("nan"), rhs=calls[0], steps=0)
+        return None, dict(wall=float("nan"), rhs=calls[0], steps=0, cg=0)
     wall = time.perf_counter() - start
-    return result.y[:3 * n, -1].reshape(n, 3), dict(wall=wall, rhs=calls[0], steps=int(result.t.size - 1))
+    return result.y[:3 * n, -1].reshape(n, 3), dict(wall=wall, rhs=calls[0], steps=int(result.t.size - 1), cg=0)
 
 
-def ladder(name, case, mode, nodes=None):
+def ladder(name, case, mode, nodes=None, peers=True):
     """Every method on one case; error over ``nodes`` (default all)."""
     rows = []
     pick = slice(None) if nodes is None else list(nodes)
-    reference_final, _ = run_pynet(case, "dopri5", rtol=1e-11, atol=1e-11)
+    print(f"[{name}] load average {os.getloadavg()[0]:.2f} (2 cores)")
+    reference_final, reference_cost = run_pynet(case, "dop853", rtol=mode["reference"], atol=mode["reference"])
     reference_final = reference_final[pick]
     span = float(np.ptp(reference_final, axis=0).max()) or 1.0
-    fine, fine_cost = run_pynet(case, "verlet", safety=mode["verlet_fine"])
-    agreement = float(np.abs(fine[pick] - reference_final).max()) / span
-    print(f"[{name}] reference: DOPRI5 rtol 1e-11; Verlet at safety {mode['verlet_fine']} agrees to "
-          f"{agreement:.1e} of the span ({fine_cost['steps']} steps)")
+    check, check_cost = run_pynet(case, "dopri5", rtol=mode["check"], atol=mode["check"])
+    agreement = float(np.abs(check[pick] - reference_final).max()) / span
+    print(f"[{name}] reference: DOP853 rtol {mode['reference']:g} ({reference_cost['wall']:.1f} s); DOPRI5 at rtol "
+          f"{mode['check']:g} agrees to {agreement:.1e} of the span ({check_cost['wall']:.1f} s)")
 
     def record(method, setting, final, cost):
         error = float("nan") if final is None else float(np.abs(final[pick] - reference_final).max()) / span
         rows.append(dict(case=name, method=method, setting=setting, error=error, **cost))
-        print(f"[{name}] {method:>12s} {setting:>12s}  error {error:9.2e}  wall {cost['wall']:8.3f} s  "
-              f"rhs {cost['rhs']:9d}  steps {cost['steps']:8d}")
+        print(f"[{name}] {method:>16s} {setting:>12s}  error {error:9.2e}  wall {cost['wall']:8.3f} s  "
+              f"rhs {cost['rhs']:9d}  steps {cost['steps']:8d}  cg {cost['cg']:9d}", flush=True)
 
-    for tolerance in mode["tolerances"]:
-        final, cost = run_pynet(case, "dopri5", rtol=tolerance, atol=tolerance)
-        record("pynet-dopri5", f"rtol {tolerance:g}", final, cost)
+    for method in ("dopri5", "dop853", "rosenbrock"):
+        for tolerance in mode[method]:
+            final, cost = run_pynet(case, method, rtol=tolerance, atol=tolerance)
+            record(f"pynet-{method}", f"rtol {tolerance:g}", final, cost)
     for safety in mode["safeties"]:
         final, cost = run_pynet(case, "verlet", safety=safety)
         record("pynet-verlet", f"safety {safety:g}", final, cost)
-    for method in ("RK45", "DOP853"):
+    for method in ("RK45", "DOP853") if peers else ():
         for tolerance in mode["scipy_tolerances"]:
             final, cost = run_scipy(case, method, tolerance, tolerance, mode["scipy_budget"])
             record(f"scipy-{method}", f"rtol {tolerance:g}", final, cost)
@@ -137,13 +158,27 @@ def ladder(name, case, mode, nodes=None):
 
 
 MODES = {
-    "quick": dict(tolerances=(1e-4, 1e-6), safeties=(0.9, 0.45), scipy_tolerances=(1e-4,), scipy_budget=60.0,
-                  verlet_fine=0.05, nets=(8.0,)),
-    "default": dict(tolerances=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), safeties=(0.9, 0.45, 0.225, 0.1125),
-                    scipy_tolerances=(1e-4, 1e-6), scipy_budget=120.0, verlet_fine=0.05, nets=(18.0,)),
-    "full": dict(tolerances=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), safeties=(0.9, 0.45, 0.225, 0.1125),
-                 scipy_tolerances=(1e-4, 1e-6), scipy_budget=600.0, verlet_fine=0.02, nets=(18.0, 56.0)),
+    "quick": dict(dopri5=(1e-4, 1e-6), dop853=(1e-4, 1e-7), rosenbrock=(1e-3, 1e-4), safeties=(0.9, 0.45),
+                  scipy_tolerances=(1e-4,), scipy_budget=60.0, reference=1e-11, check=1e-10, nets=(8.0,),
+                  hexagon=False),
+    "default": dict(dopri5=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), dop853=(1e-4, 1e-6, 1e-8, 1e-10),
+                    rosenbrock=(1e-2, 1e-3, 1e-4, 1e-5), safeties=(0.9, 0.45, 0.225, 0.1125),
+                    scipy_tolerances=(1e-4, 1e-6), scipy_budget=120.0, reference=1e-12, check=1e-11,
+                    nets=(18.0,), hexagon=False),
+    "full": dict(dopri5=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), dop853=(1e-4, 1e-6, 1e-8, 1e-10),
+                 rosenbrock=(1e-2, 1e-3, 1e-4, 1e-5), safeties=(0.9, 0.45, 0.225, 0.1125),
+                 scipy_tolerances=(1e-4, 1e-6), scipy_budget=600.0, reference=1e-12, check=1e-11,
+                 nets=(18.0, 56.0), hexagon=True),
 }
+#: the bullets at 0.2 s: the net's chaos sets a floor near 1e-5 of the span that
+#: no tolerance goes below (two references at 1e-10 and 1e-11 differ by 8e-6 on
+#: the 8 m net), so a cheaper reference and shorter explicit ladders suffice
+LATE = dict(dopri5=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7), dop853=(1e-4, 1e-6), rosenbrock=(1e-2, 1e-3, 1e-4),
+            reference=1e-10, check=1e-9)
+#: case c is 15k nodes over 0.35 s: short ladders and a reference at 1e-9 (checked at 1e-8);
+#: a reference at 1e-10 did not finish within 17 minutes on the loaded machine
+HEXAGON = dict(dopri5=(1e-4, 1e-5, 1e-6), dop853=(1e-6,), rosenbrock=(1e-3,), safeties=(0.9,),
+               scipy_tolerances=(), scipy_budget=0.0, reference=1e-9, check=1e-8)
 
 
 def plot(rows, path):
@@ -175,20 +210,31 @@ def main():
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--full", action="store_true")
     parser.add_argument("--out", default=str(HERE / "results"))
+    parser.add_argument("--cases", default="a,b,c", help="comma-separated subset of a, b, c (c only with --full)")
     args = parser.parse_args()
     name = "quick" if args.quick else "full" if args.full else "default"
     mode = MODES[name]
+    wanted = set(args.cases.split(","))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows, agreements = [], {}
-    cases = [("a: pendulum on a stiff tether, 2 s", pendulum_case(), None)]
-    for d in mode["nets"]:
+    cases = []
+    if "a" in wanted:
+        cases.append(("a: pendulum on a stiff tether, 2 s", pendulum_case(), None, mode))
+    for d in mode["nets"] if "b" in wanted else ():
         early, late = net_case(d, 0.05), net_case(d, 0.2)
-        cases.append((f"b: square net {d:g} m ({early.mesh.n_node} nodes), all nodes at 0.05 s", early, None))
-        cases.append((f"b: square net {d:g} m, bullets at 0.2 s", late, late.mesh.attributes["corner_nodes"]))
-    for label, case, nodes in cases:
-        case_rows, agreements[label] = ladder(label, case, mode, nodes)
+        cases.append((f"b: square net {d:g} m ({early.mesh.n_node} nodes), all nodes at 0.05 s", early, None, mode))
+        cases.append((f"b: square net {d:g} m, bullets at 0.2 s", late, late.mesh.attributes["corner_nodes"],
+                      dict(mode, **LATE)))
+    if mode["hexagon"] and "c" in wanted:
+        hexagon = hexagon_case(0.35)
+        cases.append((f"c: 56 m hexagon, two-step, orbit ({hexagon.mesh.n_node} nodes), all nodes at 0.35 s",
+                      hexagon, None, dict(mode, **HEXAGON)))
+    for label, case, nodes, settings in cases:
+        case_rows, agreements[label] = ladder(label, case, settings, nodes, peers=bool(settings["scipy_tolerances"]))
         rows += case_rows
+    if args.cases != "a,b,c":
+        name += "_" + args.cases.replace(",", "")
     with open(out / f"work_precision_{name}.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
