@@ -7,9 +7,10 @@ modulus E (x1, x10, x100) for each integrator.
 Case: a two-step launch of a 4 m hexagonal net (61 nodes, 1 kg bullets, cap
 1 kg) in the ground scene, 0.4 s. The axial frequencies grow as sqrt(E):
 Dormand-Prince 5(4) has a short stability interval on the imaginary axis
-(about 3.3 / h omega), so on a lightly damped net its step follows stability,
-not accuracy, and its cost grows like sqrt(E) at any tolerance; DOP853's
-interval is longer (about 6 / h omega) but it pays 12 evaluations a step;
+(|R(i h omega)| <= 1 up to h omega = 1.0; beyond, 1.03 at 2 and 1.75 at 3.3),
+so on a lightly damped net its step follows stability, not accuracy, and its
+cost grows like sqrt(E) at any tolerance; DOP853's interval is longer
+(h omega up to 5.96) but it pays 12 evaluations a step;
 Verlet's fixed step follows its bound 2 / omega the same way, at one
 evaluation per step. ROS2 ('rosenbrock') treats the taut tethers implicitly:
 its step is not bounded by omega, and its cost is counted as RHS evaluations

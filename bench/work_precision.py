@@ -182,27 +182,31 @@ HEXAGON = dict(dopri5=(1e-4, 1e-5, 1e-6), dop853=(1e-6,), rosenbrock=(1e-3,), sa
 
 
 def plot(rows, path):
+    """Error against wall time (top) and against RHS evaluations (bottom: the
+    small cases' wall times are the file I/O floor of ~0.1 s)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     cases = sorted({row["case"] for row in rows})
-    fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.2), squeeze=False)
-    for ax, name in zip(axes[0], cases):
-        for method in sorted({row["method"] for row in rows}):
-            points = [(row["wall"], row["error"]) for row in rows
-                      if row["case"] == name and row["method"] == method and np.isfinite(row["error"])]
-            if points:
-                wall, error = zip(*sorted(points))
-                ax.loglog(wall, error, "o-", label=method)
-        ax.set_xlabel("wall time [s]")
-        ax.set_ylabel("position error / span")
-        ax.set_title(name, fontsize=9)
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
+    fig, axes = plt.subplots(2, len(cases), figsize=(5.5 * len(cases), 8.0), squeeze=False)
+    for column, name in enumerate(cases):
+        for ax, cost, label in ((axes[0, column], "wall", "wall time [s]"),
+                                (axes[1, column], "rhs", "RHS evaluations")):
+            for method in sorted({row["method"] for row in rows}):
+                points = [(row[cost], row["error"]) for row in rows
+                          if row["case"] == name and row["method"] == method and np.isfinite(row["error"])]
+                if points:
+                    work, error = zip(*sorted(points))
+                    ax.loglog(work, error, "o-", label=method)
+            ax.set_xlabel(label)
+            ax.set_ylabel("position error / span")
+            ax.set_title(name, fontsize=9)
+            ax.grid(alpha=0.3, which="both")
+            ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
 
 
 def main():
