@@ -780,7 +780,7 @@ file_name = st.text(FILE_CHARACTERS, min_size=1, max_size=30).filter(
 scenes = st.builds(pynet.Scene, kind=st.sampled_from(["vacuum", "ground", "orbit"]), gravity=vector,
                    air_density=st.floats(min_value=0.0, max_value=1e4, exclude_max=True), wind=vector,
                    mu=positive, orbit_radius=positive)
-solvers = st.builds(pynet.Solver, method=st.sampled_from(["dopri5", "verlet"]), rtol=open_unit, atol=positive,
+solvers = st.builds(pynet.Solver, method=st.sampled_from(pynet.case.METHODS), rtol=open_unit, atol=positive,
                     safety=open_unit, fac_min=open_unit,
                     fac_max=st.floats(min_value=1.0, max_value=HUGE, exclude_min=True),
                     beta=st.floats(min_value=0.0, max_value=0.2), h_init=non_negative, h_max=non_negative,
