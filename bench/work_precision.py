@@ -2,9 +2,9 @@
 """Work against precision: every integrator's cost against the error it buys.
 
     python3 -P bench/work_precision.py            # cases a and b (10^3 nodes), ~10 minutes
-    python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes and c, ~1 hour
+    python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes (hours: not run to the end yet) and c
     python3 -P bench/work_precision.py --quick    # smaller ladders, for a smoke test
-    python3 -P bench/work_precision.py --full --cases c   # only case c (also: a, b)
+    python3 -P bench/work_precision.py --full --cases c   # only case c, ~10 minutes (also: a, b)
 
 Cases (SPEC §7: node-by-node error means something only in the first few
 tenths of a second of a deployment, so the deployment windows are short):
@@ -18,8 +18,10 @@ tenths of a second of a deployment, so the deployment windows are short):
      0.125 s on) and, over 0.2 s, on the bullets only (whose tracks converge
      much longer: 1e-9 m at 0.1 s, 5e-5 m at 0.2 s);
   c  (--full) the two-step launch of the 56 m hexagonal net in orbit
-     (cases/traction_6 settings, 14,911 nodes), all nodes at 0.35 s: the cap
-     has pulled the net out and the bullets have flown for 0.05 s.
+     (cases/traction_6 settings, 14,911 nodes): all nodes at 0.05 s, and the
+     cap, which pulls the net out, at 0.2 s (the bullets fire at 0.3 s; at
+     0.2 s the nodes are past the fold's chaos: two references at rtol 1e-8
+     differ by 7 % of the span).
 Methods: pynet DOPRI5, DOP853 and ROS2 ('rosenbrock') over tolerance
 ladders, pynet Verlet over a ladder of safety factors (fixed steps), and as
 peers (cases a, b) scipy's solve_ivp RK45 and DOP853 on the same equations
@@ -175,10 +177,12 @@ MODES = {
 #: the 8 m net), so a cheaper reference and shorter explicit ladders suffice
 LATE = dict(dopri5=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7), dop853=(1e-4, 1e-6), rosenbrock=(1e-2, 1e-3, 1e-4),
             reference=1e-10, check=1e-9)
-#: case c is 15k nodes over 0.35 s: short ladders and a reference at 1e-9 (checked at 1e-8);
-#: a reference at 1e-10 did not finish within 17 minutes on the loaded machine
+#: case c is 15k nodes: short ladders. At 0.2 s (the cap pulling the net out; the bullets
+#: fire at 0.3 s) the node positions are past the fold's chaos: DOP853 and DOPRI5 at rtol
+#: 1e-8 differ by 6.9e-2 of the span there, and every method lands at 4e-2-1.5e-1. So, as
+#: in case b: all nodes at 0.05 s, and the cap (which pulls the net) at 0.2 s.
 HEXAGON = dict(dopri5=(1e-4, 1e-5, 1e-6), dop853=(1e-6,), rosenbrock=(1e-3,), safeties=(0.9,),
-               scipy_tolerances=(), scipy_budget=0.0, reference=1e-9, check=1e-8)
+               scipy_tolerances=(), scipy_budget=0.0, reference=1e-8, check=1e-8)
 
 
 def plot(rows, path):
@@ -231,9 +235,11 @@ def main():
         cases.append((f"b: square net {d:g} m, bullets at 0.2 s", late, late.mesh.attributes["corner_nodes"],
                       dict(mode, **LATE)))
     if mode["hexagon"] and "c" in wanted:
-        hexagon = hexagon_case(0.35)
-        cases.append((f"c: 56 m hexagon, two-step, orbit ({hexagon.mesh.n_node} nodes), all nodes at 0.35 s",
-                      hexagon, None, dict(mode, **HEXAGON)))
+        early, late = hexagon_case(0.05), hexagon_case(0.2)
+        label = f"c: 56 m hexagon, two-step, orbit ({early.mesh.n_node} nodes)"
+        cases.append((f"{label}, all nodes at 0.05 s", early, None, dict(mode, **HEXAGON)))
+        cases.append((f"{label}, the cap at 0.2 s", late, [late.mesh.attributes["centre_node"]],
+                      dict(mode, **HEXAGON)))
     for label, case, nodes, settings in cases:
         case_rows, agreements[label] = ladder(label, case, settings, nodes, peers=bool(settings["scipy_tolerances"]))
         rows += case_rows
