@@ -141,10 +141,12 @@ def test_rosenbrock_on_a_stiff_tether_follows_its_stability_function(omega_h):
     the static equilibrium after N steps is A Re R(i omega h)^N exactly (the
     problem is linear and its Jacobian is exact). R(i 50) = 0.017: the
     unresolved axial oscillation is damped out in a few steps (L-stability);
-    at omega h = 0.5 it keeps 91 % per step."""
+    at omega h = 0.5 it keeps 91 % per step. The energy of the damped
+    ringing leaves the budget as numerical loss, and the run says so."""
     _, omega, equilibrium = oscillator()
     h, n = omega_h / omega, 20
-    ds, _, _ = run("rosenbrock", t_end=n * h, interval=h, **fixed_step(h))
+    with pytest.warns(pynet.AccuracyWarning, match="energy budget is open"):
+        ds, _, _ = run("rosenbrock", t_end=n * h, interval=h, **fixed_step(h))
     assert int(ds.attrs["steps_accepted"]) == n and int(ds.attrs["steps_rejected"]) == 0
     displacement = -ds.position.values[:, 1, 2] - equilibrium
     theory = AMPLITUDE * np.real(ros2_stability(1j * omega_h) ** np.arange(n + 1))
