@@ -148,8 +148,10 @@ class Session:
 
     def close(self) -> None:
         if self.handle:
-            handle, self.handle = self.handle, 0  # forgotten first: closed once even if Ctrl-C lands here
-            stat, errmsg = _pynet.pynet_api.api_close(handle)
+            with _sigint_held() as held:  # a Ctrl-C here must neither skip the close nor repeat it
+                handle, self.handle = self.handle, 0
+                stat, errmsg = _pynet.pynet_api.api_close(handle)
+            held.deliver()
             _check(stat, errmsg)
 
     def __enter__(self):
@@ -194,7 +196,11 @@ def _sigint_held():
     if threading.current_thread() is not threading.main_thread():
         yield held
         return
-    held.previous = signal.signal(signal.SIGINT, held.hold)
+    held.previous = signal.getsignal(signal.SIGINT)
+    if held.previous is None:  # a handler installed outside Python: leave it alone
+        yield held
+        return
+    signal.signal(signal.SIGINT, held.hold)
     try:
         yield held
     finally:

@@ -62,8 +62,12 @@ class Perturbation:
     launch: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if not (math.isfinite(self.position) and self.position >= 0):
+        if not (isinstance(self.position, (int, float, np.integer, np.floating)) and not isinstance(self.position, bool)
+                and math.isfinite(self.position) and self.position >= 0):
             raise InputError(f"ensemble: perturbation position must be >= 0 and finite [m], got {self.position!r}")
+        if not isinstance(self.launch, dict):
+            raise InputError(f"ensemble: perturbation launch must be a dict name -> distribution, "
+                             f"got {type(self.launch).__name__}")
         for name, distribution in self.launch.items():
             if not (hasattr(distribution, "rvs") or callable(distribution)):
                 raise InputError(f"ensemble: the distribution of launch.{name} must be a scipy.stats frozen "
@@ -84,8 +88,21 @@ def _check(case: Case, perturb: Perturbation) -> None:
                          f"its fields are: {', '.join(known)}")
 
 
+def _check_seed(seed) -> None:
+    if isinstance(seed, bool) or not (isinstance(seed, (int, np.integer)) and seed >= 0):
+        raise InputError(f"ensemble: seed must be an integer >= 0, got {seed!r}")
+
+
+def _check_quantiles(quantiles) -> None:
+    values = np.atleast_1d(np.asarray(quantiles, dtype=object))
+    if values.size == 0 or not all(isinstance(q, (int, float, np.integer, np.floating)) and not isinstance(q, bool)
+                                   and 0.0 <= float(q) <= 1.0 for q in values):
+        raise InputError(f"ensemble: quantiles must be numbers in [0, 1], got {quantiles!r}")
+
+
 def member_case(case: Case, perturb: Perturbation, seed: int, member: int) -> Case:
     """Member ``member`` of the ensemble of ``case`` with seed ``seed`` (module docstring)."""
+    _check_seed(seed)
     _check(case, perturb)
     rng = np.random.default_rng([int(seed), int(member)])
     drawn = {name: _draw(perturb.launch[name], rng) for name in sorted(perturb.launch)}
@@ -155,8 +172,14 @@ def ensemble(case: Case, n: int, perturb: Perturbation | None = None, *, seed: i
     """
     from .sweep import sweep
 
-    if not (isinstance(n, (int, np.integer)) and n >= 2):
+    if not isinstance(case, Case) and callable(case):  # `pynet ensemble file.py:function`
+        case = case()
+    if not isinstance(case, Case):
+        raise InputError(f"ensemble: case must be a pynet.Case or a function () -> Case, got {type(case).__name__}")
+    if isinstance(n, bool) or not (isinstance(n, (int, np.integer)) and n >= 2):
         raise InputError(f"ensemble: n (members) must be an integer >= 2, got {n!r}")
+    _check_seed(seed)
+    _check_quantiles(quantiles)
     perturb = Perturbation() if perturb is None else perturb
     _check(case, perturb)
     grid = {"member": list(range(int(n)))}

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from . import _core
 from .case import Case
 from .exceptions import InputError
 
@@ -126,18 +127,25 @@ def _check_names(base, names) -> None:
         signature = inspect.signature(base)
     except (TypeError, ValueError):
         return
-    if any(p.kind is p.VAR_KEYWORD for p in signature.parameters.values()):
-        return
-    for name in names:
-        if name not in signature.parameters:
-            raise InputError(f"sweep: unknown parameter {name!r}: {getattr(base, '__name__', 'the base')}() "
-                             f"takes {', '.join(signature.parameters)}")
+    function = getattr(base, '__name__', 'the base')
+    if not any(p.kind is p.VAR_KEYWORD for p in signature.parameters.values()):
+        for name in names:
+            if name not in signature.parameters:
+                raise InputError(f"sweep: unknown parameter {name!r}: {function}() "
+                                 f"takes {', '.join(signature.parameters)}")
+    try:
+        signature.bind(**{name: None for name in names})
+    except TypeError as error:  # a required argument no swept parameter gives
+        raise InputError(f"sweep: {function}() cannot be called with the swept parameters "
+                         f"{', '.join(names) or '(none)'}: {error}") from None
 
 
 def case_fingerprint(case: Case) -> str:
-    """SHA-256 of everything a run reads: the effective namelist (output file
-    name aside) and every array and attribute of the mesh."""
+    """SHA-256 of everything a run reads: pynet's version, the effective
+    namelist (output file name aside) and every array and attribute of the mesh."""
     digest = hashlib.sha256()
+    # the code that ran it: a file written by another version is not this run
+    digest.update(f"pynet {_core.version()}".encode())
     namelist = case.to_namelist("mesh.nc")
     namelist["output"]["file"] = "run.nc"
     namelist["output"]["overwrite"] = False
@@ -233,10 +241,12 @@ def _payload(blob: bytes):
     import cloudpickle
 
     key = hashlib.sha256(blob).hexdigest()
-    if key not in _PAYLOADS:
+    payload = _PAYLOADS.get(key)  # one lookup: another thread may clear the cache meanwhile
+    if payload is None:
+        payload = cloudpickle.loads(blob)
         _PAYLOADS.clear()  # one sweep at a time per worker
-        _PAYLOADS[key] = cloudpickle.loads(blob)
-    return _PAYLOADS[key]
+        _PAYLOADS[key] = payload
+    return payload
 
 
 def _run_task(blob: bytes, changes: dict, path: str, fraction: float, time_series: bool) -> dict:
@@ -277,8 +287,9 @@ def _client(scheduler, n_workers):
         with Client(scheduler) as client:
             yield client
         return
-    n_workers = n_workers or os.cpu_count() or 1
-    if not (isinstance(n_workers, (int, np.integer)) and n_workers >= 1):
+    if n_workers is None:
+        n_workers = os.cpu_count() or 1
+    if isinstance(n_workers, bool) or not (isinstance(n_workers, (int, np.integer)) and n_workers >= 1):
         raise InputError(f"sweep: n_workers must be an integer >= 1, got {n_workers!r}")
     # dask's nanny sets OMP_NUM_THREADS and its kin to 1 in *this* process's
     # environment to pass them to the workers, and leaves them there: every
@@ -399,7 +410,11 @@ def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
                 bar.close()
             client.cancel(list(futures))
     result = _assemble(records, dims, coords, folder)
-    result.to_netcdf(folder / RESULT_FILE)
+    # written aside and renamed: an older sweep.nc may be open in a notebook
+    # (xarray keeps files open), and a Ctrl-C must not leave it truncated
+    partial = folder / (RESULT_FILE + ".partial")
+    result.to_netcdf(partial)
+    os.replace(partial, folder / RESULT_FILE)
     if trajectories:
         result = xr.merge([result, open_trajectories(result, folder)], combine_attrs="override")
     return result

@@ -164,3 +164,22 @@ def test_command_line_ensemble(cluster, tmp_path, capsys):
                      str(tmp_path / "f"), "-q"])
     assert code == 1
     assert "need a case with a launch" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("changes, fragment", [
+    (dict(seed=-1), "seed must be an integer >= 0"), (dict(seed=1.7), "seed must be an integer >= 0"),
+    (dict(quantiles=[0.5, 1.5]), r"quantiles must be numbers in \[0, 1\]"),
+    (dict(n=1), "n \\(members\\) must be an integer >= 2"), (dict(case=42), "case must be a pynet.Case"),
+])
+def test_bad_ensemble_arguments_are_refused_before_anything_runs(tmp_path, changes, fragment):
+    arguments = dict(case=small_net(), n=2, folder=tmp_path / "members")
+    arguments.update(changes)
+    with pytest.raises(pynet.InputError, match=fragment):
+        pynet.ensemble(arguments.pop("case"), arguments.pop("n"), **arguments)
+    assert not (tmp_path / "members").exists()
+
+
+@pytest.mark.parametrize("changes", [dict(position="1"), dict(position=None), dict(launch=[1])])
+def test_bad_perturbations_are_refused(changes):
+    with pytest.raises(pynet.InputError, match="perturbation"):
+        Perturbation(**changes)

@@ -171,6 +171,15 @@ def test_unknown_parameters_are_refused_before_anything_runs(tmp_path):
         pynet.sweep(worker_case, {"corner": [3]}, folder=tmp_path)
     with pytest.raises(pynet.InputError, match="repeats a value"):
         pynet.sweep(small_case(), {"launch.angle": [20.0, 20.0]}, folder=tmp_path)
+
+    def two_arguments(angle, ignition_length):
+        return small_case()
+
+    with pytest.raises(pynet.InputError, match=r"two_arguments\(\) cannot be called .*'ignition_length'"):
+        pynet.sweep(two_arguments, {"angle": [20.0]}, folder=tmp_path)
+    for workers in (0, -1, 1.5, True):
+        with pytest.raises(pynet.InputError, match="n_workers must be an integer >= 1"):
+            pynet.sweep(small_case(), {"launch.angle": [20.0]}, folder=tmp_path, n_workers=workers)
     assert not list(tmp_path.iterdir())
 
 
