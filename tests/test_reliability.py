@@ -322,11 +322,12 @@ def test_killed_while_the_output_file_is_created(tmp_path, moment):
     results = []
     for k in range(3):
         out = tmp_path / f"created_{k}.nc"
-        partial = out.with_name(out.name + ".partial")
         out.write_bytes(older)
-        watched = partial if moment == "partial" else out
         process = subprocess.Popen([EXE, "--overwrite", "-o", str(out), str(nml)], cwd=tmp_path,
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # the temporary name carries the writer's process id
+        partial = out.with_name(f"{out.name}.partial-{process.pid}")
+        watched = partial if moment == "partial" else out
         deadline = time.monotonic() + 20
         while process.poll() is None and time.monotonic() < deadline:
             if watched.exists() and (moment == "partial" or out.read_bytes()[:3] == b"CDF"):

@@ -78,7 +78,11 @@ program pynet_run
    call parse_arguments(namelist_path, output_path, quiet, overwrite)
    call catch_stop_signals()
    call open_session(session, namelist_path, output_path, overwrite, error)
-   if (allocated(error)) call fail(error%message)
+   if (allocated(error)) then
+      ! a file already created (record 0 failed) is closed as 'failed', as the API does
+      call close_session(session, error%message)
+      call fail(error%message)
+   end if
    if (.not. quiet) write(output_unit, '(a)') "pynet-run: "//namelist_path//" -> "//session%case%output%file// &
       & " ("//trim(itoa(session%simulation%model%n_node))//" nodes, "// &
       & trim(itoa(session%simulation%model%n_element))//" elements, "//trim(itoa(session%n_records))// &

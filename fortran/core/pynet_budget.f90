@@ -60,7 +60,11 @@ contains
          self%drift_max = drift
          self%time_of_max = t
       end if
-      self%energy_in_play = max(self%energy_in_play, energy%kinetic + energy%elastic)
+      if (energy%kinetic + energy%elastic /= energy%kinetic + energy%elastic) then
+         self%energy_in_play = energy%kinetic + energy%elastic  ! NaN: keep it, max() may drop it
+      else if (.not. self%energy_in_play /= self%energy_in_play) then
+         self%energy_in_play = max(self%energy_in_play, energy%kinetic + energy%elastic)
+      end if
    end subroutine observe
 
    !> worst drift / largest kinetic + elastic energy (0 while nothing moves)
@@ -69,6 +73,9 @@ contains
 
       relative_closure = 0.0_dp
       if (self%energy_in_play > 0.0_dp) relative_closure = self%drift_max/self%energy_in_play
+      ! a NaN anywhere is reported as NaN (and warned about), never as 0
+      if (self%drift_max /= self%drift_max .or. self%energy_in_play /= self%energy_in_play) &
+         & relative_closure = self%drift_max + self%energy_in_play
    end function relative_closure
 
    !> the warning to give, or "" if the budget closed well enough

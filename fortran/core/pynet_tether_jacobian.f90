@@ -186,7 +186,11 @@ contains
       rz = sum(self%r*self%z)
       target = tolerance**2*rz
       iterations = 0
-      converged = .not. rz > target
+      ! a NaN or infinite right-hand side is not solved: x = 0 must not pass as
+      ! converged (NaN fails every comparison; inf > inf is false too)
+      converged = .false.
+      if (.not. (abs(rz) <= huge(1.0_dp))) return
+      converged = rz <= target
       if (converged) return
       self%p = self%z
       do iterations = 1, max_iterations

@@ -33,6 +33,10 @@ module pynet_output
          import :: c_int, c_char
          character(kind=c_char), intent(in) :: old_path(*), new_path(*)
       end function c_rename
+      !> POSIX getpid(2)
+      integer(c_int) function c_getpid() bind(c, name="getpid")
+         import :: c_int
+      end function c_getpid
       !> C's remove(3)
       integer(c_int) function c_remove(file_path) bind(c, name="remove")
          import :: c_int, c_char
@@ -49,8 +53,11 @@ module pynet_output
    !> tear. Not larger: netCDF-C writes a whole page (two at most) per sync,
    !> and at 4 MiB each record's sync rewrote the first 8 MiB of the file.
    integer, parameter :: io_buffer_bytes = 262144
-   !> suffix of the file while it is being created
-   character(len=*), parameter :: partial_suffix = ".partial"
+   !> suffix of the file while it is being created, followed by the process id:
+   !> two processes writing the same output (a restarted sweep while a
+   !> cancelled task still runs) each write their own file, and the last
+   !> rename wins with a complete one
+   character(len=*), parameter :: partial_suffix = ".partial-"
 
    character(len=*), parameter :: paper_reference = "Study on launch scheme of space-net capturing "// &
       & "system, PLOS ONE 12(8): e0183770 (2017), doi:10.1371/journal.pone.0183770"
@@ -95,6 +102,8 @@ contains
       integer :: stat, mode, time_dim, node_dim, element_dim, spatial_dim, end_dim, coefficient_dim
       integer :: trigger_dim, varid, static_id(15), old_fill, buffer_bytes
       logical :: exists
+      character(len=:), allocatable :: partial
+      character(len=16) :: pid_text
 
       inquire(file=path, exist=exists)
       if (exists .and. .not. overwrite) then
@@ -102,11 +111,13 @@ contains
             & "(or pass --overwrite / overwrite=True) to replace it", code_io)
          return
       end if
+      write(pid_text, '(i0)') c_getpid()
+      partial = path//partial_suffix//trim(pid_text)
       mode = ior(nf90_64bit_data, nf90_clobber)
       buffer_bytes = io_buffer_bytes
-      stat = nf90_create(path//partial_suffix, mode, self%ncid, chunksize=buffer_bytes)
+      stat = nf90_create(partial, mode, self%ncid, chunksize=buffer_bytes)
       if (stat /= nf90_noerr) then
-         call fatal_error(error, "output: cannot create '"//path//partial_suffix//"': "// &
+         call fatal_error(error, "output: cannot create '"//partial//"': "// &
             & trim(nf90_strerror(stat)), code_io)
          return
       end if
@@ -221,13 +232,13 @@ contains
          call check(nf90_sync(ncid))
       end associate
       if (.not. allocated(error)) then
-         if (c_rename(path//partial_suffix//c_null_char, path//c_null_char) /= 0) &
-            & call fatal_error(error, "output: cannot rename '"//path//partial_suffix//"' to '"//path//"'", code_io)
+         if (c_rename(partial//c_null_char, path//c_null_char) /= 0) &
+            & call fatal_error(error, "output: cannot rename '"//partial//"' to '"//path//"'", code_io)
       end if
       if (allocated(error)) then
          ! a file that never got its final name holds nothing of value
          stat = nf90_close(self%ncid)
-         stat = c_remove(path//partial_suffix//c_null_char)
+         stat = c_remove(partial//c_null_char)
          self%ncid = -1
       end if
 
