@@ -113,14 +113,18 @@ def xr_table(result, fill):
 
     rows = {}
     for corners in result.corners.values:
-        f = fill.sel(corners=corners)
-        best = f.where(f == f.max(), drop=True)
-        worst = f.where(f == f.min(), drop=True)
+        f = fill.sel(corners=corners).stack(setting=("angle", "ignition_length"))
         opening = result.opening_time.sel(corners=corners)
+        if not np.isfinite(f.values).any():  # every run of this N failed
+            rows[int(corners)] = {"best fill": np.nan, "worst fill": np.nan}
+            continue
+        # one (alpha, L_s) pair that holds the extreme (a tie picks the first)
+        best = f.isel(setting=int(np.nanargmax(f.values)))
+        worst = f.isel(setting=int(np.nanargmin(f.values)))
         rows[int(corners)] = {
-            "best fill": float(f.max()), "at alpha": float(best.angle[0]), "at L_s": float(best.ignition_length[0]),
-            "worst fill": float(f.min()), "at alpha ": float(worst.angle[0]),
-            "at L_s ": float(worst.ignition_length[0]),
+            "best fill": float(best), "at alpha": float(best.angle), "at L_s": float(best.ignition_length),
+            "worst fill": float(worst), "at alpha ": float(worst.angle),
+            "at L_s ": float(worst.ignition_length),
             "opening min [s]": float(opening.min()), "opening max [s]": float(opening.max()),
         }
     return pd.DataFrame(rows).T.rename_axis("N")
