@@ -55,10 +55,10 @@ def threads(count: int = 0) -> dict:
 
     ``threads`` is the count the core's next parallel region uses: the
     ``OMP_NUM_THREADS`` of the process when the extension was loaded (default:
-    one per core). ``count >= 1`` sets it first, as ``omp_set_num_threads``
-    does: for runs advanced from the calling Python thread only (OpenMP keeps
-    the setting per thread; runs advanced from other threads use
-    ``OMP_NUM_THREADS``); 0 only reports. ``proc_bind`` is the
+    one per core). ``count >= 1`` sets it first, for the rest of the process
+    and every thread (the core's parallel regions name the count: OpenMP's
+    own ``omp_set_num_threads`` holds only for the calling thread); 0 only
+    reports. ``proc_bind`` is the
     ``OMP_PROC_BIND`` policy in force ("false" when unset). Results are the
     same to the bit for any count (docs/reliability.md).
     """

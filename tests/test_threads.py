@@ -101,6 +101,24 @@ def test_thread_count_can_be_set_and_is_validated():
             pynet.threads(bad)
 
 
+def test_a_set_thread_count_holds_in_every_python_thread():
+    """OpenMP keeps omp_set_num_threads per calling thread; pynet.threads(n)
+    holds for runs advanced from any thread (the core's parallel regions
+    name the count, num_threads), and every thread reports it."""
+    code = textwrap.dedent("""
+        import json, threading, pynet
+        pynet.threads(1)
+        seen = []
+        worker = threading.Thread(target=lambda: seen.append(pynet.threads()["threads"]))
+        worker.start(); worker.join()
+        print(json.dumps([pynet.threads()["threads"], seen[0]]))
+    """)
+    done = subprocess.run([sys.executable, "-P", "-c", code], env=dict(os.environ, OMP_NUM_THREADS="2"),
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == [1, 1]
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("threads")

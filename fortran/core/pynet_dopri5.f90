@@ -7,6 +7,7 @@
 !> is valid on [t_old, t] until the next call to `step`.
 module pynet_dopri5
    use pynet_kinds, only : dp
+   use pynet_threads, only : max_threads
    use pynet_error, only : error_type, fatal_error, code_step_underflow, code_nonfinite
    use pynet_ode, only : ode_system
    use pynet_integrator, only : controller_type, integrator_stats, integrator_type
@@ -211,32 +212,32 @@ contains
          & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7)
          ! stage updates: one loop each, shared among OpenMP threads on large
          ! nets (each component on one thread: the same numbers for any count)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
          do i = 1, n
             ys(i) = y(i) + h*(a21*k1(i))
          end do
          call system%rhs(t + c2*h, ys, k2)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
          do i = 1, n
             ys(i) = y(i) + h*(a31*k1(i) + a32*k2(i))
          end do
          call system%rhs(t + c3*h, ys, k3)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
          do i = 1, n
             ys(i) = y(i) + h*(a41*k1(i) + a42*k2(i) + a43*k3(i))
          end do
          call system%rhs(t + c4*h, ys, k4)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
          do i = 1, n
             ys(i) = y(i) + h*(a51*k1(i) + a52*k2(i) + a53*k3(i) + a54*k4(i))
          end do
          call system%rhs(t + c5*h, ys, k5)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
          do i = 1, n
             ys(i) = y(i) + h*(a61*k1(i) + a62*k2(i) + a63*k3(i) + a64*k4(i) + a65*k5(i))
          end do
          call system%rhs(t + h, ys, k6)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components)
+         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
          do i = 1, n
             ys(i) = y(i) + h*(a71*k1(i) + a73*k3(i) + a74*k4(i) + a75*k5(i) + a76*k6(i))
          end do
@@ -267,7 +268,7 @@ contains
       err = 0.0_dp
       associate (y => self%y, ys => self%y_stage, k1 => self%k1, k3 => self%k3, &
          & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7, sums => self%block_sums)
-         !$omp parallel do schedule(static) private(partial, local, scale, i) &
+         !$omp parallel do schedule(static) private(partial, local, scale, i) num_threads(max_threads()) &
          !$omp & if (self%n_error >= parallel_min_components)
          do b = 1, size(sums)
             partial = 0.0_dp

@@ -9,6 +9,7 @@
 !> loops carry no branch on the scene.
 module pynet_net_model
    use pynet_kinds, only : dp
+   use pynet_threads, only : max_threads
    use pynet_error, only : error_type, fatal_error
    use pynet_ode, only : ode_system
    use pynet_mesh, only : mesh_type, validate_mesh, hold_free, hold_stowed
@@ -323,7 +324,7 @@ contains
       reference = 0.0_dp
       velocity_ref = 0.0_dp
       if (self%scene == scene_orbit) call self%reference_orbit(t, reference, velocity_ref)
-      !$omp parallel default(shared) if (self%n_element >= parallel_min_elements)
+      !$omp parallel default(shared) if (self%n_element >= parallel_min_elements) num_threads(max_threads())
       call tether_forces(self, n, position, velocity)
       if (self%has_air) call element_air_forces(self, n, position, velocity)
       ! every element force is stored before any node gathers it

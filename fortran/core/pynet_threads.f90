@@ -13,6 +13,11 @@ module pynet_threads
    private
    public :: openmp_enabled, max_threads, set_threads, proc_bind_name
 
+   !> the count set through set_threads, 0 while none: OpenMP keeps
+   !> omp_set_num_threads per calling thread, so the core's parallel regions
+   !> name this count themselves (num_threads) for runs advanced from any thread
+   integer, save :: requested_threads = 0
+
 contains
 
    !> the core was compiled with OpenMP
@@ -27,14 +32,17 @@ contains
 
       max_threads = 1
       !$ max_threads = omp_get_max_threads()
+      !$ if (requested_threads > 0) max_threads = requested_threads
    end function max_threads
 
    !> use `threads` (>= 1) threads in the core's parallel regions from now on
    subroutine set_threads(threads)
       integer, intent(in) :: threads
 
-      !$ if (threads >= 1) call omp_set_num_threads(threads)
       if (threads < 1) return
+      !$omp atomic write
+      requested_threads = threads
+      !$ call omp_set_num_threads(threads)
    end subroutine set_threads
 
    !> the thread-binding policy in force (OMP_PROC_BIND): false, true, master,

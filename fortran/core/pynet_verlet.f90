@@ -12,6 +12,7 @@
 !> Dense output: cubic Hermite from the states and derivatives at both ends.
 module pynet_verlet
    use pynet_kinds, only : dp
+   use pynet_threads, only : max_threads
    use pynet_error, only : error_type, fatal_error, code_nonfinite
    use pynet_ode, only : ode_system
    use pynet_integrator, only : controller_type, integrator_stats, integrator_type
@@ -108,7 +109,7 @@ contains
       associate (y => self%y, yo => self%y_old, ys => self%y_stage, f => self%f, fo => self%f_old)
          ! kick + drift: new positions from the half-step velocity; and the
          ! predicted velocity v + h a at which the forces are evaluated
-         !$omp parallel do simd schedule(static) if (n3 >= parallel_min_components)
+         !$omp parallel do simd schedule(static) if (n3 >= parallel_min_components) num_threads(max_threads())
          do k = 1, n3
             ys(k) = yo(k) + h*(yo(n3 + k) + 0.5_dp*h*fo(n3 + k))
             ys(n3 + k) = yo(n3 + k) + h*fo(n3 + k)
@@ -119,7 +120,8 @@ contains
          ! kick: v(t + h) = v + h (a_old + a_new)/2; the position derivative at
          ! the new point is the new velocity; quadratures by the trapezoidal rule
          finite = .true.
-         !$omp parallel do simd schedule(static) reduction(.and.: finite) if (n3 >= parallel_min_components)
+         !$omp parallel do simd schedule(static) reduction(.and.: finite) if (n3 >= parallel_min_components) &
+         !$omp& num_threads(max_threads())
          do k = 1, n3
             y(k) = ys(k)
             y(n3 + k) = yo(n3 + k) + 0.5_dp*h*(fo(n3 + k) + f(n3 + k))
