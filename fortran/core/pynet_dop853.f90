@@ -10,10 +10,10 @@
 !> call to `step`, once `prepare_dense` was called on that step.
 module pynet_dop853
    use pynet_kinds, only : dp
-   use pynet_error, only : error_type, fatal_error, code_step_underflow, code_nonfinite
+   use pynet_error, only : error_type
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_stats, integrator_type, starting_step
-   use pynet_text, only : real_text
+   use pynet_integrator, only : controller_type, integrator_type, starting_step, &
+      & start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite, ieee_value, ieee_quiet_nan
    implicit none
    private
@@ -181,10 +181,6 @@ module pynet_dop853
       real(dp), allocatable :: dense_coefficient(:, :)
       !> stage state
       real(dp), allocatable :: y_stage(:)
-      !> previous scaled error, for PI control
-      real(dp), private :: err_old = 1.0e-4_dp
-      !> the last attempt was rejected
-      logical, private :: last_rejected = .false.
       !> f(t, y) must be evaluated before the next step (start, or y changed)
       logical, private :: need_k1 = .true.
       !> dense_coefficient holds the last step's extension
@@ -223,19 +219,10 @@ contains
       integer :: n
 
       n = size(y0)
-      self%controller = controller
-      self%stats = integrator_stats()
-      self%n_error = n_error
-      self%atol_tail = atol_tail
+      call start_state(self, controller, t0, y0, n_error, atol_tail)
       if (allocated(self%k)) deallocate(self%k, self%dense_coefficient, self%y_stage)
       allocate(self%k(n, n_stage_dense), self%dense_coefficient(n, 7), self%y_stage(n))
       self%k = 0.0_dp
-      self%y = y0
-      self%y_old = y0
-      self%t = t0
-      self%t_old = t0
-      self%h_done = 0.0_dp
-      self%h = controller%h_init
       call self%restart()
    end subroutine init
 
@@ -244,8 +231,7 @@ contains
       class(dop853_type), intent(inout) :: self
 
       self%need_k1 = .true.
-      self%err_old = 1.0e-4_dp
-      self%last_rejected = .false.
+      call forget_step_history(self)
    end subroutine restart
 
    !> attempt steps until one is accepted; on return [t_old, t] is the new step
@@ -255,7 +241,7 @@ contains
       class(ode_system), intent(inout) :: system
       !> step-size underflow or a state that stays non-finite
       type(error_type), allocatable, intent(out) :: error
-      real(dp) :: h, err, factor, alpha, h_max
+      real(dp) :: h, err
       logical :: finite
 
       if (self%need_k1) then
@@ -269,54 +255,22 @@ contains
          self%k(:, 1) = self%k(:, n_stage + 1)
       end if
       self%dense_ready = .false.
-      h_max = self%controller%h_max
-      if (h_max <= 0.0_dp) h_max = huge(1.0_dp)
-      alpha = 1.0_dp/(estimate_order + 1.0_dp) - 0.75_dp*self%controller%beta
-
       do
-         h = min(self%h, h_max)
-         ! stretch a step that would leave a sliver before t_stop (Hairer: 1 %)
-         if (self%t + 1.01_dp*h >= self%t_stop) h = self%t_stop - self%t
-         if (h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))) then
-            call fatal_error(error, "step size underflow at t = "//real_text(self%t)// &
-               & " s: h = "//real_text(h)//" s is below the resolution of t; the problem is too stiff "// &
-               & "or singular for this tolerance", code_step_underflow)
-            return
-         end if
+         call trial_step(self, h, error)
+         if (allocated(error)) return
          call attempt(self, system, h, err, finite)
          if (.not. finite) then
-            ! a NaN or Inf in a trial step: shrink hard and retry
-            self%stats%n_rejected = self%stats%n_rejected + 1
-            self%h = h*self%controller%fac_min
-            self%last_rejected = .true.
-            if (self%h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))) then
-               call fatal_error(error, "non-finite state (NaN or Inf) at t = "//real_text(self%t)// &
-                  & " s that no smaller step avoids: the model diverged", code_nonfinite)
-               return
-            end if
+            call reject_unusable(self, h, "non-finite state (NaN or Inf)", error)
+            if (allocated(error)) return
             cycle
          end if
          if (err <= 1.0_dp) then
-            factor = self%controller%safety*err**(-alpha)*self%err_old**self%controller%beta
-            factor = min(self%controller%fac_max, max(self%controller%fac_min, factor))
-            if (self%last_rejected) factor = min(factor, 1.0_dp)
-            self%err_old = max(err, 1.0e-4_dp)
-            self%stats%n_accepted = self%stats%n_accepted + 1
-            self%stats%h_last = h
-            self%t_old = self%t
+            call accept_step(self, h, err, estimate_order)
             self%y_old = self%y
-            self%t = self%t + h
-            if (self%t_stop - self%t <= 4.0_dp*epsilon(1.0_dp)*abs(self%t_stop)) self%t = self%t_stop
-            self%h_done = self%t - self%t_old
             self%y = self%y_stage
-            self%h = h*factor
-            self%last_rejected = .false.
             return
          end if
-         factor = max(self%controller%fac_min, self%controller%safety*err**(-alpha))
-         self%h = h*factor
-         self%stats%n_rejected = self%stats%n_rejected + 1
-         self%last_rejected = .true.
+         call reject_step(self, h, err, estimate_order)
       end do
    end subroutine step
 

@@ -8,10 +8,10 @@
 module pynet_dopri5
    use pynet_kinds, only : dp
    use pynet_threads, only : max_threads
-   use pynet_error, only : error_type, fatal_error, code_step_underflow, code_nonfinite
+   use pynet_error, only : error_type
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_stats, integrator_type
-   use pynet_text, only : real_text
+   use pynet_integrator, only : controller_type, integrator_type, starting_step, &
+      & start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
    private
@@ -52,10 +52,6 @@ module pynet_dopri5
       real(dp), allocatable :: y_stage(:)
       !> partial sums of the error norm, one per block of norm_block components
       real(dp), allocatable, private :: block_sums(:)
-      !> previous scaled error, for PI control
-      real(dp), private :: err_old = 1.0e-4_dp
-      !> the last attempt was rejected
-      logical, private :: last_rejected = .false.
       !> k1 must be recomputed before the next step (start, or the state was changed)
       logical, private :: need_k1 = .true.
    contains
@@ -92,24 +88,14 @@ contains
       integer :: n
 
       n = size(y0)
-      self%controller = controller
-      self%stats = integrator_stats()
-      self%n_error = n_error
-      self%atol_tail = atol_tail
-      if (allocated(self%y)) deallocate(self%y, self%y_old, self%k1, self%k2, self%k3, &
-         & self%k4, self%k5, self%k6, self%k7, self%y_stage)
+      call start_state(self, controller, t0, y0, n_error, atol_tail)
+      if (allocated(self%k1)) deallocate(self%k1, self%k2, self%k3, self%k4, self%k5, self%k6, self%k7, &
+         & self%y_stage)
       if (allocated(self%block_sums)) deallocate(self%block_sums)
-      allocate(self%y(n), self%y_old(n), self%k1(n), self%k2(n), self%k3(n), self%k4(n), &
-         & self%k5(n), self%k6(n), self%k7(n), self%y_stage(n), &
-         & self%block_sums(max(1, (n_error + norm_block - 1)/norm_block)))
+      allocate(self%k1(n), self%k2(n), self%k3(n), self%k4(n), self%k5(n), self%k6(n), self%k7(n), &
+         & self%y_stage(n), self%block_sums(max(1, (n_error + norm_block - 1)/norm_block)))
       self%block_sums = 0.0_dp
-      self%y = y0
-      self%y_old = y0
       self%k7 = 0.0_dp
-      self%t = t0
-      self%t_old = t0
-      self%h_done = 0.0_dp
-      self%h = controller%h_init
       call self%restart()
    end subroutine init
 
@@ -119,8 +105,7 @@ contains
       class(dopri5_type), intent(inout) :: self
 
       self%need_k1 = .true.
-      self%err_old = 1.0e-4_dp
-      self%last_rejected = .false.
+      call forget_step_history(self)
    end subroutine restart
 
    !> attempt steps until one is accepted; on return [t_old, t] is the new step
@@ -130,66 +115,34 @@ contains
       class(ode_system), intent(inout) :: system
       !> step-size underflow or a state that stays non-finite
       type(error_type), allocatable, intent(out) :: error
-      real(dp) :: h, err, factor, alpha, h_max
+      real(dp) :: h, err
       logical :: finite
 
       if (self%need_k1) then
          call system%rhs(self%t, self%y, self%k1)
          self%stats%n_rhs = self%stats%n_rhs + 1
-         if (self%h <= 0.0_dp) self%h = initial_step(self, system)
+         if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%k1, estimate_order, self%y_stage, self%k2)
          self%need_k1 = .false.
       end if
-      h_max = self%controller%h_max
-      if (h_max <= 0.0_dp) h_max = huge(1.0_dp)
-      alpha = 1.0_dp/(estimate_order + 1.0_dp) - 0.75_dp*self%controller%beta
-
       do
-         h = min(self%h, h_max)
-         ! stretch a step that would leave a sliver before t_stop (Hairer: 1 %)
-         if (self%t + 1.01_dp*h >= self%t_stop) h = self%t_stop - self%t
-         if (h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))) then
-            call fatal_error(error, "step size underflow at t = "//real_text(self%t)// &
-               & " s: h = "//real_text(h)//" s is below the resolution of t; the problem is too stiff "// &
-               & "or singular for this tolerance", code_step_underflow)
-            return
-         end if
+         call trial_step(self, h, error)
+         if (allocated(error)) return
          call attempt(self, system, h, err, finite)
          if (.not. finite) then
-            ! a NaN or Inf in a trial step: shrink hard and retry
-            self%stats%n_rejected = self%stats%n_rejected + 1
-            self%h = h*self%controller%fac_min
-            self%last_rejected = .true.
-            if (self%h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))) then
-               call fatal_error(error, "non-finite state (NaN or Inf) at t = "//real_text(self%t)// &
-                  & " s that no smaller step avoids: the model diverged", code_nonfinite)
-               return
-            end if
+            call reject_unusable(self, h, "non-finite state (NaN or Inf)", error)
+            if (allocated(error)) return
             cycle
          end if
          if (err <= 1.0_dp) then
-            factor = self%controller%safety*err**(-alpha)*self%err_old**self%controller%beta
-            factor = min(self%controller%fac_max, max(self%controller%fac_min, factor))
-            if (self%last_rejected) factor = min(factor, 1.0_dp)
-            self%err_old = max(err, 1.0e-4_dp)
-            self%stats%n_accepted = self%stats%n_accepted + 1
-            self%stats%h_last = h
-            self%t_old = self%t
+            call accept_step(self, h, err, estimate_order)
             ! y -> y_old and y_stage -> y by exchange (no copy); y_stage is scratch
             call swap(self%y_old, self%y)
             call swap(self%y, self%y_stage)
-            self%t = self%t + h
-            if (self%t_stop - self%t <= 4.0_dp*epsilon(1.0_dp)*abs(self%t_stop)) self%t = self%t_stop
-            self%h_done = self%t - self%t_old
-            self%h = h*factor
-            self%last_rejected = .false.
             ! FSAL: k1 of the next step is k7 of this one; swap by copy-free exchange
             call swap(self%k1, self%k7)
             return
          end if
-         factor = max(self%controller%fac_min, self%controller%safety*err**(-alpha))
-         self%h = h*factor
-         self%stats%n_rejected = self%stats%n_rejected + 1
-         self%last_rejected = .true.
+         call reject_step(self, h, err, estimate_order)
       end do
    end subroutine step
 
@@ -290,50 +243,6 @@ contains
          end do
       end associate
    end function error_norm
-
-   !> first step from the derivative and its change (Hairer's HINIT)
-   function initial_step(self, system) result(h)
-      type(dopri5_type), intent(inout) :: self
-      class(ode_system), intent(inout) :: system
-      real(dp) :: h
-      real(dp) :: norm_y, norm_f, norm_df, h0, h1, span, scale
-      integer :: i, n
-
-      n = self%n_error
-      norm_y = 0.0_dp
-      norm_f = 0.0_dp
-      do i = 1, n
-         scale = self%controller%atol + self%controller%rtol*abs(self%y(i))
-         norm_y = norm_y + (self%y(i)/scale)**2
-         norm_f = norm_f + (self%k1(i)/scale)**2
-      end do
-      norm_y = sqrt(norm_y/max(n, 1))
-      norm_f = sqrt(norm_f/max(n, 1))
-      span = self%t_stop - self%t
-      if (norm_y <= 1.0e-5_dp .or. norm_f <= 1.0e-5_dp) then
-         h0 = 1.0e-6_dp
-      else
-         h0 = 0.01_dp*norm_y/norm_f
-      end if
-      h0 = min(h0, span)
-      if (self%controller%h_max > 0.0_dp) h0 = min(h0, self%controller%h_max)
-      self%y_stage = self%y + h0*self%k1
-      call system%rhs(self%t + h0, self%y_stage, self%k2)
-      self%stats%n_rhs = self%stats%n_rhs + 1
-      norm_df = 0.0_dp
-      do i = 1, n
-         scale = self%controller%atol + self%controller%rtol*abs(self%y(i))
-         norm_df = norm_df + ((self%k2(i) - self%k1(i))/scale)**2
-      end do
-      norm_df = sqrt(norm_df/max(n, 1))/h0
-      if (max(norm_f, norm_df) <= 1.0e-15_dp) then
-         h1 = max(1.0e-6_dp, h0*1.0e-3_dp)
-      else
-         h1 = (0.01_dp/max(norm_f, norm_df))**(1.0_dp/(estimate_order + 1.0_dp))
-      end if
-      h = min(100.0_dp*h0, h1, span)
-      if (.not. ieee_is_finite(h) .or. h <= 0.0_dp) h = h0
-   end function initial_step
 
    !> state at time t_out in [t_old, t] from the continuous extension (order 4)
    subroutine dense(self, t_out, y_out)

@@ -15,7 +15,7 @@ module pynet_verlet
    use pynet_threads, only : max_threads
    use pynet_error, only : error_type, fatal_error, code_nonfinite
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_stats, integrator_type
+   use pynet_integrator, only : controller_type, integrator_type, start_state
    use pynet_text, only : real_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
@@ -60,20 +60,12 @@ contains
       integer, intent(in) :: n_error
       real(dp), intent(in) :: atol_tail
 
-      self%controller = controller
-      self%stats = integrator_stats()
-      self%n_error = n_error
-      self%atol_tail = atol_tail
-      self%y = y0
-      self%y_old = y0
+      call start_state(self, controller, t0, y0, n_error, atol_tail)
       self%y_stage = y0
+      if (allocated(self%f)) deallocate(self%f, self%f_old)
       allocate(self%f(size(y0)), self%f_old(size(y0)))
       self%f = 0.0_dp
       self%f_old = 0.0_dp
-      self%t = t0
-      self%t_old = t0
-      self%h_done = 0.0_dp
-      self%h = controller%h_init
       self%need_f = .true.
    end subroutine init
 
