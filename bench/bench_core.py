@@ -487,11 +487,12 @@ def bench_deployment_window(pynet, mode: dict) -> dict:
             "target": {"relative_error": 1e-3, "wall_3s_s": 5.0}}
 
 
-def run_scipy(pynet, case, method: str, rtol: float, budget_s: float) -> dict:
-    """solve_ivp on the numpy model (pynet.reference) of the case; None final past the budget."""
+def run_scipy(pynet, case, method: str, rtol: float, budget_s: float, atol: float | None = None) -> dict:
+    """solve_ivp on the numpy model (pynet.reference) of the case (atol = rtol
+    unless given); None final past the budget."""
     from scipy.integrate import solve_ivp
+    import pynet.reference as ref
 
-    ref = pynet.reference
     model = reference_model(pynet, case.mesh, case.scene, case.material)
     n = case.mesh.n_node
     y0 = np.concatenate([case.mesh.position.ravel(), case.mesh.velocity.ravel()])
@@ -505,7 +506,8 @@ def run_scipy(pynet, case, method: str, rtol: float, budget_s: float) -> dict:
         return ref.rhs(model, t, y)
 
     try:
-        result = solve_ivp(rhs, (0.0, case.output.t_end), y0, method=method, rtol=rtol, atol=rtol)
+        result = solve_ivp(rhs, (0.0, case.output.t_end), y0, method=method, rtol=rtol,
+                           atol=rtol if atol is None else atol)
     except TimeoutError:
         return {"final": None, "wall_s": float("nan"), "rhs_evaluations": calls[0], "completed": False}
     return {"final": result.y[:3 * n, -1].reshape(n, 3), "wall_s": time.perf_counter() - start,

@@ -57,7 +57,6 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import pynet  # noqa: E402
-from pynet import reference  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("bench_core", HERE / "bench_core.py")
@@ -103,27 +102,11 @@ def run_pynet(case, method, **solver):
 
 
 def run_scipy(case, method, rtol, atol, budget):
-    """solve_ivp on the numpy model; None when it would exceed the time budget."""
-    from scipy.integrate import solve_ivp
-
-    model = bench_core.reference_model(pynet, case.mesh, case.scene, case.material)
-    n = case.mesh.n_node
-    y0 = np.concatenate([case.mesh.position.ravel(), case.mesh.velocity.ravel()])
-    calls = [0]
-    start = time.perf_counter()
-
-    def rhs(t, y):
-        calls[0] += 1
-        if time.perf_counter() - start > budget:
-            raise TimeoutError
-        return reference.rhs(model, t, y)
-
-    try:
-        result = solve_ivp(rhs, (0.0, case.output.t_end), y0, method=method, rtol=rtol, atol=atol)
-    except TimeoutError:
-        return None, dict(wall=float("nan"), rhs=calls[0], steps=0, cg=0)
-    wall = time.perf_counter() - start
-    return result.y[:3 * n, -1].reshape(n, 3), dict(wall=wall, rhs=calls[0], steps=int(result.t.size - 1), cg=0)
+    """solve_ivp on the numpy model (bench_core's runner); None when it would exceed the time budget."""
+    run = bench_core.run_scipy(pynet, case, method, rtol, budget, atol=atol)
+    if not run["completed"]:
+        return None, dict(wall=float("nan"), rhs=run["rhs_evaluations"], steps=0, cg=0)
+    return run["final"], dict(wall=run["wall_s"], rhs=run["rhs_evaluations"], steps=run["steps"], cg=0)
 
 
 def ladder(name, case, mode, nodes=None, peers=True):
