@@ -31,33 +31,26 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib.util
 import json
 import math
 import os
-import re
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq
 
 import pynet
 
 HERE = Path(__file__).resolve().parent
 
 
-def solver_methods() -> tuple[str, ...]:
-    """The method names the Fortran core accepts, read from its own error message
-    (so 'dop853' or an implicit method joins the table as soon as the solver has it)."""
-    mesh = pynet.Mesh(position=[[0, 0, 0]], element_nodes=np.zeros((0, 2), int), rest_length=[], diameter=[],
-                      point_mass=[1.0])
-    try:
-        pynet.Case(mesh, solver=pynet.Solver(method="no-such-method"), output=pynet.Output(t_end=1e-3)).run()
-    except pynet.InputError as error:
-        names = re.findall(r"'([a-z0-9_]+)'", str(error).split("got")[0])
-        if names:
-            return tuple(names)
-    return ("dopri5", "verlet")
+# the quick versions' helpers: the method list read from the core, and the
+# snap's closed-form restitution (the test module needs pytest, a test extra)
+_spec = importlib.util.spec_from_file_location("test_hard_cases", HERE.parent / "tests" / "test_hard_cases.py")
+hard_tests = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(hard_tests)
+solver_methods = hard_tests.solver_methods
 
 
 def solver(method, tolerance=1e-6):
@@ -95,28 +88,10 @@ def ratio_case(mode):
     return case, dict(closure=1e-2, agree=1e-3, nodes=case.mesh.attributes["corner_nodes"], vacuum=True)
 
 
-def snap_case(mode, speed=1000.0, zeta=1.0, mass=1.0, d=1e-3, l0=1.0, gap=0.1):
-    """A mass leaving an anchor at ``speed`` on a slack element; closed-form restitution (tests/test_hard_cases.py)."""
-    material = pynet.Material(damping_ratio=zeta)
-    area = math.pi * d * d / 4
-    m = mass + material.density * area * l0 / 2
-    k, c = material.modulus * area / l0, 2 * zeta * area * math.sqrt(material.density * material.modulus)
-    omega = math.sqrt(k / m)
-    z = c / (2 * m * omega)
-    wd = omega * math.sqrt(1 - z * z)
-
-    def x(t):
-        return speed / wd * math.exp(-z * omega * t) * math.sin(wd * t)
-
-    def xdot(t):
-        return speed * math.exp(-z * omega * t) * (math.cos(wd * t) - z * omega / wd * math.sin(wd * t))
-
-    t_release = brentq(lambda t: k * x(t) + c * xdot(t), 0.5 * math.pi / wd, math.pi / wd)
-    restitution = xdot(t_release) / speed
-    t_end = gap / speed + t_release + 0.5 * l0 / abs(restitution * speed)
-    mesh = pynet.Mesh(position=[[0, 0, 0], [l0 - gap, 0, 0]], element_nodes=[[0, 1]], rest_length=[l0],
-                      diameter=[d], point_mass=[0.0, mass], velocity=[[0, 0, 0], [speed, 0, 0]], hold_group=[-1, 0])
-    case = pynet.Case(mesh, scene="vacuum", material=material, output=pynet.Output(t_end=t_end, interval=t_end / 20))
+def snap_case(mode, speed=1000.0):
+    """A mass leaving an anchor at ``speed`` on a slack element; its closed-form
+    restitution comes from tests/test_hard_cases.py's snap_case."""
+    case, restitution, _ = hard_tests.snap_case(speed)
     return case, dict(closure=1e-2, restitution=(restitution, speed, 5e-3), vacuum=False)  # anchored
 
 
