@@ -9,6 +9,7 @@ module pynet_integrator
    private
    public :: controller_type, integrator_stats, validate_controller, integrator_type, starting_step
    public :: start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step
+   public :: hermite_dense
    public :: method_names, is_method
 
    !> every value the &solver key `method` accepts, for validation messages
@@ -289,6 +290,32 @@ contains
       self%stats%n_rejected = self%stats%n_rejected + 1
       self%last_rejected = .true.
    end subroutine reject_step
+
+   !> the cubic Hermite interpolant of a step from its end values and
+   !> derivatives (order 3; what a method without its own continuous
+   !> extension offers); the end state while no step is taken yet
+   subroutine hermite_dense(self, f_old, f, t_out, y_out)
+      class(integrator_type), intent(in) :: self
+      !> derivatives at t_old and t
+      real(dp), intent(in) :: f_old(:), f(:)
+      !> time in [t_old, t] [s]
+      real(dp), intent(in) :: t_out
+      !> the state there
+      real(dp), intent(out) :: y_out(:)
+      real(dp) :: h, s, h00, h10, h01, h11
+
+      h = self%h_done
+      if (h <= 0.0_dp) then
+         y_out = self%y
+         return
+      end if
+      s = (t_out - self%t_old)/h
+      h00 = (1.0_dp + 2.0_dp*s)*(1.0_dp - s)**2
+      h10 = s*(1.0_dp - s)**2
+      h01 = s*s*(3.0_dp - 2.0_dp*s)
+      h11 = s*s*(s - 1.0_dp)
+      y_out = h00*self%y_old + (h10*h)*f_old + h01*self%y + (h11*h)*f
+   end subroutine hermite_dense
 
    !> first step from the derivative and its change (Hairer, Norsett & Wanner
    !> I, II.4, "starting step size"): h0 = 0.01 |y|/|f|, one explicit Euler

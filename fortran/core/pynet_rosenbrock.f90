@@ -27,7 +27,7 @@ module pynet_rosenbrock
    use pynet_error, only : error_type
    use pynet_ode, only : ode_system
    use pynet_integrator, only : controller_type, integrator_type, starting_step, &
-      & start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step
+      & start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step, hermite_dense
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
    private
@@ -196,18 +196,7 @@ contains
       class(rosenbrock_type), intent(in) :: self
       real(dp), intent(in) :: t_out
       real(dp), intent(out) :: y_out(:)
-      real(dp) :: h, s, h00, h10, h01, h11
 
-      h = self%h_done
-      if (h <= 0.0_dp) then
-         y_out = self%y
-         return
-      end if
-      s = (t_out - self%t_old)/h
-      h00 = (1.0_dp + 2.0_dp*s)*(1.0_dp - s)**2
-      h10 = s*(1.0_dp - s)**2
-      h01 = s*s*(3.0_dp - 2.0_dp*s)
-      h11 = s*s*(s - 1.0_dp)
-      y_out = h00*self%y_old + (h10*h)*self%f_old + h01*self%y + (h11*h)*self%f
+      call hermite_dense(self, self%f_old, self%f, t_out, y_out)
    end subroutine dense
 end module pynet_rosenbrock

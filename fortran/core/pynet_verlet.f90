@@ -15,7 +15,7 @@ module pynet_verlet
    use pynet_threads, only : max_threads
    use pynet_error, only : error_type, fatal_error, code_nonfinite
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_type, start_state
+   use pynet_integrator, only : controller_type, integrator_type, start_state, hermite_dense
    use pynet_text, only : real_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
@@ -156,18 +156,7 @@ contains
       class(verlet_type), intent(in) :: self
       real(dp), intent(in) :: t_out
       real(dp), intent(out) :: y_out(:)
-      real(dp) :: h, s, h00, h10, h01, h11
 
-      h = self%h_done
-      if (h <= 0.0_dp) then
-         y_out = self%y
-         return
-      end if
-      s = (t_out - self%t_old)/h
-      h00 = (1.0_dp + 2.0_dp*s)*(1.0_dp - s)**2
-      h10 = s*(1.0_dp - s)**2
-      h01 = s*s*(3.0_dp - 2.0_dp*s)
-      h11 = s*s*(s - 1.0_dp)
-      y_out = h00*self%y_old + (h10*h)*self%f_old + h01*self%y + (h11*h)*self%f
+      call hermite_dense(self, self%f_old, self%f, t_out, y_out)
    end subroutine dense
 end module pynet_verlet
