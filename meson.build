@@ -21,7 +21,9 @@ if netcdf_moddir != ''
   fortran_args += '-I' + netcdf_moddir
 endif
 if get_option('buildtype') == 'release'
-  fortran_args += fc.get_supported_arguments('-march=native', '-funroll-loops')
+  # 256-bit vectors even where -march=native prefers 128 (znver1 here):
+  # the kernel's element pass runs 6-7 % faster (docs/performance.md §1)
+  fortran_args += fc.get_supported_arguments('-march=native', '-funroll-loops', '-mprefer-vector-width=256')
 endif
 
 version_source = configure_file(

@@ -328,6 +328,48 @@ def test_a_stowed_node_waits_for_its_tether_to_go_taut_under_gravity():
                                rtol=0, atol=1e-11)
 
 
+def test_a_pulled_node_takes_its_share_of_the_air_force(tmp_path):
+    """The canister shields a stowed node from air until its tether pulls it
+    out; then it takes half of each of its elements' cross-flow force, like
+    any free node. Same hand-built net as above, air on: the RHS is evaluated
+    on one test state (tethers slack, everything at rest but m, which moves
+    at u normal to its tether) before the run and after m was pulled. Closed
+    form of m's acceleration from the air: 1/2 F/m_m with F = 1/2 rho d l0
+    (0.022 + 1.1) |u/2| u/2 against the motion (the element's mean velocity
+    is u/2, normal to it); before the pull, none (and no gravity)."""
+    radius, diameter, rest, rho = 2.0, 1e-3, 0.8, 1.225
+    base = lone_cap_mesh(4, radius=radius)
+    position = np.vstack([base.position, [[radius / 2, 0.0, 0.0], [0.0, 0.75 * radius, 0.0]]])
+    m_node, f_node = 5, 6
+    mesh = pynet.Mesh(position=position, element_nodes=np.vstack([base.element_nodes, [[0, m_node], [0, f_node]]]),
+                      rest_length=np.concatenate([base.rest_length, [rest, 50.0]]), diameter=diameter,
+                      attributes=base.attributes)
+    launch = pynet.two_step(10.0, 15.0, 25.0, 30.0, bullet_mass=1.5, cap_mass=1.0)
+    case = pynet.Case(mesh, launch, scene=pynet.Scene("ground", air_density=rho),
+                      output=pynet.Output(t_end=0.1, interval=0.01))
+    start = case.mesh.position
+    n = len(start)
+    axis = start[m_node] - start[0]
+    u = 5.0 * np.cross(axis, [0.0, 0.0, 1.0]) / np.linalg.norm(np.cross(axis, [0.0, 0.0, 1.0]))
+    assert np.linalg.norm(axis) < rest  # the test state's tether is slack: no tension
+    velocity = np.zeros_like(start)
+    velocity[m_node] = u
+    velocity[f_node] = u
+    with case.session(tmp_path) as session:
+        y = np.concatenate([start.ravel(), velocity.ravel(), np.zeros(session.state_size() - 6 * n)])
+        before = session.rhs(0.0, y)[3 * n:6 * n].reshape(n, 3)
+        while not session.advance(1):
+            pass
+        after = session.rhs(0.0, y)[3 * n:6 * n].reshape(n, 3)
+    node_mass = 0.5 * pynet.Material().density * math.pi / 4 * diameter**2 * rest  # half its one element
+    np.testing.assert_array_equal(before[[m_node, f_node]], 0.0)
+    np.testing.assert_array_equal(after[f_node], 0.0)  # never pulled: still shielded
+    half = -u / 2
+    force = 0.5 * rho * diameter * rest * (0.022 + 1.1) * np.linalg.norm(half) * half
+    expected = 0.5 * force / node_mass + np.array([0.0, 0.0, -G])
+    np.testing.assert_allclose(after[m_node], expected, rtol=1e-12)
+
+
 @pytest.mark.parametrize("corners", [3, 8])
 def test_held_and_stowed_nodes_feel_no_gravity_in_the_rhs(corners, tmp_path):
     net = small_net(corners)

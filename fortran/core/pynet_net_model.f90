@@ -93,21 +93,23 @@ module pynet_net_model
       logical :: has_air = .false.
       real(dp) :: gravity(3) = 0.0_dp, wind(3) = 0.0_dp
       real(dp) :: mu = 0.0_dp, orbit_radius = 1.0_dp, mean_motion = 0.0_dp
-      !> node -> incident elements, built once (CSR, ascending element order):
-      !> node i's elements are node_element(node_element_start(i):node_element_start(i + 1) - 1),
-      !> with node_element_sign +1 where i is the element's first end, -1 its second.
-      !> Each node sums its own elements' forces (a gather): no two threads write
+      !> node -> incident element ends, built once (CSR, ascending element order):
+      !> node i's ends are node_end(node_end_start(i):node_end_start(i + 1) - 1),
+      !> each the column 2 (e - 1) + k of end_force for end k of element e.
+      !> Each node sums its own ends' forces (a gather): no two threads write
       !> the same node, and the order of the sum is fixed (no atomics, deterministic).
-      integer, allocatable :: node_element_start(:), node_element(:)
-      real(dp), allocatable :: node_element_sign(:)
+      integer, allocatable :: node_end_start(:), node_end(:)
+      !> share of an element's air force that each end receives, (2, n_element):
+      !> 1/2, or 0 at a stowed end, which the canister shields [-]
+      real(dp), allocatable :: air_share(:, :)
       !> index of each node in drag_node, 0 for a node without bluff drag
       integer, allocatable :: drag_slot(:)
       !> compute the energy quadratures' powers (off only to measure their cost)
       logical :: quadratures = .true.
       !> right-hand-side workspace, allocated at build (a step allocates nothing):
-      !> tension force on each element's first end and the air force of each
-      !> element [N], (3, n_element); power partial sums per block [W]
-      real(dp), allocatable :: tether_force(:, :), air_force(:, :)
+      !> the tension and air force on each end of each element [N], (3, 2 n_element)
+      !> (columns 2 e - 1 and 2 e); power partial sums per block [W]
+      real(dp), allocatable :: end_force(:, :)
       real(dp), allocatable :: block_damping_power(:), block_air_power(:), block_frame_power(:)
       real(dp), allocatable :: drag_power(:)
       !> the tethers' Jacobian at the last linearisation (linearly implicit methods)
@@ -214,13 +216,13 @@ contains
       do k = 1, size(model%drag_node)
          model%drag_slot(model%drag_node(k)) = k
       end do
-      allocate(model%tether_force(3, m), model%air_force(3, m), &
+      call share_air(model)
+      allocate(model%end_force(3, 2*m), &
          & model%block_damping_power((m + block_size - 1)/block_size), &
          & model%block_air_power((m + block_size - 1)/block_size), &
          & model%block_frame_power((n + block_size - 1)/block_size), &
          & model%drag_power(size(model%drag_node)))
-      model%tether_force = 0.0_dp
-      model%air_force = 0.0_dp
+      model%end_force = 0.0_dp
       model%block_damping_power = 0.0_dp
       model%block_air_power = 0.0_dp
       model%block_frame_power = 0.0_dp
@@ -234,15 +236,15 @@ contains
       end do
    end subroutine build_net_model
 
-   !> the node -> element adjacency (CSR), each node's elements in ascending
-   !> order: the gather then adds a node's forces in the order the former
-   !> serial scatter did, so the results are the same to the bit
+   !> the node -> element-end adjacency (CSR), each node's ends in ascending
+   !> element order: a node adds its forces in the order the former serial
+   !> scatter did, so the sum does not depend on the thread count
    pure subroutine build_adjacency(model)
       type(net_model), intent(inout) :: model
       integer, allocatable :: fill(:)
       integer :: e, k, i
 
-      allocate(model%node_element_start(model%n_node + 1), fill(model%n_node))
+      allocate(model%node_end_start(model%n_node + 1), fill(model%n_node))
       fill = 0
       do e = 1, model%n_element
          do k = 1, 2
@@ -250,21 +252,35 @@ contains
             fill(i) = fill(i) + 1
          end do
       end do
-      model%node_element_start(1) = 1
+      model%node_end_start(1) = 1
       do i = 1, model%n_node
-         model%node_element_start(i + 1) = model%node_element_start(i) + fill(i)
+         model%node_end_start(i + 1) = model%node_end_start(i) + fill(i)
       end do
-      allocate(model%node_element(2*model%n_element), model%node_element_sign(2*model%n_element))
-      fill = model%node_element_start(1:model%n_node)
+      allocate(model%node_end(2*model%n_element))
+      fill = model%node_end_start(1:model%n_node)
       do e = 1, model%n_element
          do k = 1, 2
             i = model%element_node(k, e)
-            model%node_element(fill(i)) = e
-            model%node_element_sign(fill(i)) = merge(1.0_dp, -1.0_dp, k == 1)
+            model%node_end(fill(i)) = 2*(e - 1) + k
             fill(i) = fill(i) + 1
          end do
       end do
    end subroutine build_adjacency
+
+   !> each element end's share of the element's air force: half, none at a
+   !> stowed end (the canister shields it); kept per element so that the
+   !> element pass needs no load through the node index for it
+   pure subroutine share_air(model)
+      type(net_model), intent(inout) :: model
+      integer :: e, k
+
+      if (.not. allocated(model%air_share)) allocate(model%air_share(2, model%n_element))
+      do e = 1, model%n_element
+         do k = 1, 2
+            model%air_share(k, e) = 0.5_dp*model%support(model%element_node(k, e))
+         end do
+      end do
+   end subroutine share_air
 
    !> length of the state vector
    pure integer function n_state(self)
@@ -303,12 +319,12 @@ contains
 
    !> forces on every node, then accelerations; held nodes get zero.
    !>
-   !> Two passes in one OpenMP team, each conflict-free: the element passes
-   !> (tension, air) write one force per element, then the node pass gathers
-   !> each node's body force, its elements' forces (in the CSR's fixed order)
-   !> and its bluff drag. Powers are summed per block of 64 inside the passes
-   !> and the block sums in order after them, so the result is the same to the
-   !> bit for every thread count.
+   !> Two passes in one OpenMP team, each conflict-free: the element pass
+   !> (tension and air together) writes the force on each end of each element,
+   !> then the node pass gathers each node's body force, its element ends'
+   !> forces (in the CSR's fixed order) and its bluff drag. Powers are summed
+   !> per block of 64 inside the passes and the block sums in order after
+   !> them, so the result is the same to the bit for every thread count.
    subroutine net_derivative(self, t, n, position, velocity, dposition, acceleration, &
          & damping_power, air_power, frame_power)
       type(net_model), intent(inout) :: self
@@ -325,8 +341,7 @@ contains
       velocity_ref = 0.0_dp
       if (self%scene == scene_orbit) call self%reference_orbit(t, reference, velocity_ref)
       !$omp parallel default(shared) if (self%n_element >= parallel_min_elements) num_threads(max_threads())
-      call tether_forces(self, n, position, velocity)
-      if (self%has_air) call element_air_forces(self, n, position, velocity)
+      call element_forces(self, n, position, velocity)
       ! every element force is stored before any node gathers it
       !$omp barrier
       call gather_forces(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
@@ -356,7 +371,7 @@ contains
 
    !> the node pass: per block of nodes, the body forces (gravity on every
    !> node's whole mass, the sum of half element weights, eq. 1); then each
-   !> node adds its elements' tension and air forces and its bluff drag, and
+   !> node adds its element ends' tension and air forces and its bluff drag, and
    !> divides by its mass. In orbit also the power of the tidal field's time
    !> dependence: at fixed rho, dU/dt = m (-(g(r) - g(R)).V - mu (V.rho)/R^3)
    !> (first orders cancel). Called inside a parallel region (orphaned loop).
@@ -367,8 +382,8 @@ contains
       !> the orbit's reference point and its velocity [m, m/s]
       real(dp), intent(in) :: reference(3), velocity_ref(3)
       real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
-      real(dp) :: body(3, block_size), tidal(3, block_size), f(3), relative(3), r3, s, half
-      integer :: b, first, last, count, i, k, p, e, slot
+      real(dp) :: body(3, block_size), tidal(3, block_size), f(3), relative(3), r3, s
+      integer :: b, first, last, count, i, k, p, slot
 
       r3 = self%orbit_radius**3
       !$omp do schedule(static)
@@ -404,16 +419,10 @@ contains
             i = first + k - 1
             dposition(:, i) = velocity(:, i)
             f = body(:, k)
-            do p = self%node_element_start(i), self%node_element_start(i + 1) - 1
-               e = self%node_element(p)
-               f = f + self%node_element_sign(p)*self%tether_force(:, e)
+            do p = self%node_end_start(i), self%node_end_start(i + 1) - 1
+               f = f + self%end_force(:, self%node_end(p))
             end do
             if (self%has_air) then
-               ! a stowed node is shielded by the canister (support 0)
-               half = 0.5_dp*self%support(i)
-               do p = self%node_element_start(i), self%node_element_start(i + 1) - 1
-                  f = f + half*self%air_force(:, self%node_element(p))
-               end do
                slot = self%drag_slot(i)
                if (slot > 0) then
                   ! bluff-body drag 1/2 rho Cd A |w - v| (w - v) on a point mass that has one
@@ -495,20 +504,20 @@ contains
       tension = merge(max(0.0_dp, elastic_tension + damping_coefficient*length_rate), 0.0_dp, taut)
    end subroutine element_tension
 
-   !> the tension pass: the tension force on each element's first end (the
-   !> second gets its opposite), and per block the power dissipated by damping.
-   !>
-   !> Elements go in blocks: gather the relative positions and velocities into
-   !> short structure-of-arrays buffers, evaluate the tension law on the whole
-   !> block (a loop the compiler vectorises: sqrt and division are the cost),
-   !> then store the forces. Called inside a parallel region (orphaned loop).
-   subroutine tether_forces(self, n, position, velocity)
+   !> the element pass: per block of elements, gather the ends' relative
+   !> positions and velocities into short structure-of-arrays buffers, evaluate
+   !> the tension law (and, with air, the cross-flow force) on the whole block
+   !> in loops the compiler vectorises, then store the force on each end.
+   !> One gather serves both laws: the air force needs the same axis and the
+   !> mean velocity, and its power needs the end velocities, which the
+   !> buffers give back as mean -/+ half the difference (no second load).
+   !> Called inside a parallel region (orphaned loop).
+   subroutine element_forces(self, n, position, velocity)
       type(net_model), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
-      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, scale, tension, elastic, rate
-      real(dp) :: length, inverse_length, strain
-      integer :: b, first, last, e, k, i, j, count
+      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz
+      integer :: b, first, last, count, k, e, i, j, c1, c2
 
       !$omp do schedule(static)
       do b = 1, (self%n_element + block_size - 1)/block_size
@@ -526,110 +535,142 @@ contains
             dv(k) = velocity(2, j) - velocity(2, i)
             dw(k) = velocity(3, j) - velocity(3, i)
          end do
-         do k = 1, count
-            e = first + k - 1
-            length = sqrt(dx(k)**2 + dy(k)**2 + dz(k)**2)
-            inverse_length = 1.0_dp/merge(length, tiny(1.0_dp), length > tiny(1.0_dp))
-            rate(k) = (du(k)*dx(k) + dv(k)*dy(k) + dw(k)*dz(k))*inverse_length
-            strain = (length - self%rest_length(e))*self%inverse_rest_length(e)
-            elastic(k) = self%area(e)*strain*(self%stress_coefficients(1, e) + strain &
-               & *(self%stress_coefficients(2, e) + strain*(self%stress_coefficients(3, e) &
-               & + strain*self%stress_coefficients(4, e))))
-            ! a tether never pushes: clamp also when damping would make T negative
-            tension(k) = elastic(k) + self%damping_coefficient(e)*rate(k)
-            tension(k) = merge(tension(k), 0.0_dp, tension(k) > 0.0_dp .and. strain > 0.0_dp)
-            elastic(k) = merge(elastic(k), 0.0_dp, strain > 0.0_dp)
-            scale(k) = tension(k)*inverse_length
-         end do
-         do k = 1, count
-            e = first + k - 1
-            self%tether_force(1, e) = scale(k)*dx(k)
-            self%tether_force(2, e) = scale(k)*dy(k)
-            self%tether_force(3, e) = scale(k)*dz(k)
-         end do
-         if (self%quadratures) then
-            ! power of the force actually applied minus its elastic part (SPEC §2)
-            do k = 1, count
-               scale(k) = (tension(k) - elastic(k))*rate(k)
-            end do
-            self%block_damping_power(b) = sum(scale(1:count))
-         end if
-      end do
-      !$omp end do nowait
-   end subroutine tether_forces
-
-   !> the air pass: cross-flow drag and lift (eqs. 4-5) of each element, half
-   !> to each end node (none to a stowed end, which the canister shields; the
-   !> node pass applies the halves), in the form
-   !> F = 1/2 rho d l0 (0.022 |v_r| v_r + 1.1 |v_n| v_n), v_n the part of v_r normal
-   !> to the element; it equals CD along v_r plus CL across it with a in [0, 90 deg].
-   !> A zero-length element has no axis: it is taken as fully cross-flow (a = 90 deg).
-   !> Called inside a parallel region (orphaned loop).
-   subroutine element_air_forces(self, n, position, velocity)
-      type(net_model), intent(inout) :: self
-      integer, intent(in) :: n
-      real(dp), intent(in) :: position(3, n), velocity(3, n)
-      real(dp), dimension(block_size) :: ax, ay, az, mx, my, mz, fx, fy, fz, power
-      real(dp) :: rx, ry, rz, nx, ny, nz, length2, along, speed, normal_speed, q, si, sj
-      integer :: b, first, last, count, k, e, i, j
-
-      !$omp do schedule(static)
-      do b = 1, (self%n_element + block_size - 1)/block_size
-         first = (b - 1)*block_size + 1
-         last = min(first + block_size - 1, self%n_element)
-         count = last - first + 1
-         do k = 1, count
-            e = first + k - 1
-            i = self%element_node(1, e)
-            j = self%element_node(2, e)
-            ax(k) = position(1, j) - position(1, i)
-            ay(k) = position(2, j) - position(2, i)
-            az(k) = position(3, j) - position(3, i)
-            mx(k) = 0.5_dp*(velocity(1, i) + velocity(1, j))
-            my(k) = 0.5_dp*(velocity(2, i) + velocity(2, j))
-            mz(k) = 0.5_dp*(velocity(3, i) + velocity(3, j))
-         end do
-         do k = 1, count
-            e = first + k - 1
-            rx = self%wind(1) - mx(k)
-            ry = self%wind(2) - my(k)
-            rz = self%wind(3) - mz(k)
-            length2 = ax(k)**2 + ay(k)**2 + az(k)**2
-            ! zero length: no axis, so no axial part (fully cross-flow)
-            along = merge((rx*ax(k) + ry*ay(k) + rz*az(k))/merge(length2, 1.0_dp, length2 > 0.0_dp), &
-               & 0.0_dp, length2 > 0.0_dp)
-            nx = rx - along*ax(k)
-            ny = ry - along*ay(k)
-            nz = rz - along*az(k)
-            speed = sqrt(rx**2 + ry**2 + rz**2)
-            normal_speed = sqrt(nx**2 + ny**2 + nz**2)
-            q = self%air_factor(e)
-            fx(k) = q*(crossflow_skin_friction*speed*rx + crossflow_normal*normal_speed*nx)
-            fy(k) = q*(crossflow_skin_friction*speed*ry + crossflow_normal*normal_speed*ny)
-            fz(k) = q*(crossflow_skin_friction*speed*rz + crossflow_normal*normal_speed*nz)
-         end do
-         do k = 1, count
-            e = first + k - 1
-            self%air_force(1, e) = fx(k)
-            self%air_force(2, e) = fy(k)
-            self%air_force(3, e) = fz(k)
-         end do
-         if (self%quadratures) then
-            ! power of the forces applied: half at each (unshielded) end
+         if (self%has_air) then
             do k = 1, count
                e = first + k - 1
                i = self%element_node(1, e)
                j = self%element_node(2, e)
-               si = 0.5_dp*self%support(i)
-               sj = 0.5_dp*self%support(j)
-               power(k) = si*(fx(k)*velocity(1, i) + fy(k)*velocity(2, i) + fz(k)*velocity(3, i)) &
-                  & + sj*(fx(k)*velocity(1, j) + fy(k)*velocity(2, j) + fz(k)*velocity(3, j))
+               mx(k) = 0.5_dp*(velocity(1, i) + velocity(1, j))
+               my(k) = 0.5_dp*(velocity(2, i) + velocity(2, j))
+               mz(k) = 0.5_dp*(velocity(3, i) + velocity(3, j))
             end do
-            self%block_air_power(b) = sum(power(1:count))
+         end if
+         call tension_block(self, first, count, dx, dy, dz, du, dv, dw, tx, ty, tz, &
+            & self%block_damping_power(b))
+         if (self%has_air) then
+            call air_block(self, first, count, dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, &
+               & self%block_air_power(b))
+            do k = 1, count
+               e = first + k - 1
+               c1 = 2*e - 1
+               c2 = 2*e
+               self%end_force(1, c1) = tx(k) + self%air_share(1, e)*fx(k)
+               self%end_force(2, c1) = ty(k) + self%air_share(1, e)*fy(k)
+               self%end_force(3, c1) = tz(k) + self%air_share(1, e)*fz(k)
+               self%end_force(1, c2) = self%air_share(2, e)*fx(k) - tx(k)
+               self%end_force(2, c2) = self%air_share(2, e)*fy(k) - ty(k)
+               self%end_force(3, c2) = self%air_share(2, e)*fz(k) - tz(k)
+            end do
+         else
+            do k = 1, count
+               e = first + k - 1
+               c1 = 2*e - 1
+               c2 = 2*e
+               self%end_force(1, c1) = tx(k)
+               self%end_force(2, c1) = ty(k)
+               self%end_force(3, c1) = tz(k)
+               self%end_force(1, c2) = -tx(k)
+               self%end_force(2, c2) = -ty(k)
+               self%end_force(3, c2) = -tz(k)
+            end do
          end if
       end do
       !$omp end do nowait
-   end subroutine element_air_forces
+   end subroutine element_forces
+
+   !> the tension law (eq. 2) on one block: the tension force on each
+   !> element's first end (the second gets its opposite) [N] and the block's
+   !> power dissipated by damping [W]
+   subroutine tension_block(self, first, count, dx, dy, dz, du, dv, dw, tx, ty, tz, damping_power)
+      type(net_model), intent(in) :: self
+      !> first element of the block and the block's size
+      integer, intent(in) :: first, count
+      !> second end minus first: position [m] and velocity [m/s]
+      real(dp), intent(in) :: dx(count), dy(count), dz(count), du(count), dv(count), dw(count)
+      real(dp), intent(out) :: tx(count), ty(count), tz(count)
+      real(dp), intent(inout) :: damping_power
+      real(dp), dimension(block_size) :: tension, elastic, rate, power
+      real(dp) :: length, inverse_length, strain, scale
+      integer :: e, k
+
+      do k = 1, count
+         e = first + k - 1
+         length = sqrt(dx(k)**2 + dy(k)**2 + dz(k)**2)
+         inverse_length = 1.0_dp/merge(length, tiny(1.0_dp), length > tiny(1.0_dp))
+         rate(k) = (du(k)*dx(k) + dv(k)*dy(k) + dw(k)*dz(k))*inverse_length
+         strain = (length - self%rest_length(e))*self%inverse_rest_length(e)
+         elastic(k) = self%area(e)*strain*(self%stress_coefficients(1, e) + strain &
+            & *(self%stress_coefficients(2, e) + strain*(self%stress_coefficients(3, e) &
+            & + strain*self%stress_coefficients(4, e))))
+         ! a tether never pushes: clamp also when damping would make T negative
+         tension(k) = elastic(k) + self%damping_coefficient(e)*rate(k)
+         tension(k) = merge(tension(k), 0.0_dp, tension(k) > 0.0_dp .and. strain > 0.0_dp)
+         elastic(k) = merge(elastic(k), 0.0_dp, strain > 0.0_dp)
+         scale = tension(k)*inverse_length
+         tx(k) = scale*dx(k)
+         ty(k) = scale*dy(k)
+         tz(k) = scale*dz(k)
+      end do
+      if (self%quadratures) then
+         ! power of the force actually applied minus its elastic part (SPEC §2)
+         do k = 1, count
+            power(k) = (tension(k) - elastic(k))*rate(k)
+         end do
+         damping_power = sum(power(1:count))
+      end if
+   end subroutine tension_block
+
+   !> the cross-flow air force (eqs. 4-5) of each element of one block [N], in
+   !> the form F = 1/2 rho d l0 (0.022 |v_r| v_r + 1.1 |v_n| v_n), v_r = wind
+   !> minus the element's mean velocity and v_n its part normal to the element;
+   !> it equals CD along v_r plus CL across it with a in [0, 90 deg]. Each end
+   !> receives its air_share of it (the element pass applies the shares). A
+   !> zero-length element has no axis: it is taken as fully cross-flow
+   !> (a = 90 deg). Also the block's power of the applied shares [W].
+   subroutine air_block(self, first, count, dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, air_power)
+      type(net_model), intent(in) :: self
+      integer, intent(in) :: first, count
+      !> second end minus first: position [m] and velocity [m/s]
+      real(dp), intent(in) :: dx(count), dy(count), dz(count), du(count), dv(count), dw(count)
+      !> mean velocity of the two ends [m/s]
+      real(dp), intent(in) :: mx(count), my(count), mz(count)
+      real(dp), intent(out) :: fx(count), fy(count), fz(count)
+      real(dp), intent(inout) :: air_power
+      real(dp), dimension(block_size) :: power
+      real(dp) :: rx, ry, rz, nx, ny, nz, length2, along, speed, normal_speed, q
+      integer :: e, k
+
+      do k = 1, count
+         e = first + k - 1
+         rx = self%wind(1) - mx(k)
+         ry = self%wind(2) - my(k)
+         rz = self%wind(3) - mz(k)
+         length2 = dx(k)**2 + dy(k)**2 + dz(k)**2
+         ! zero length: no axis, so no axial part (fully cross-flow)
+         along = merge((rx*dx(k) + ry*dy(k) + rz*dz(k))/merge(length2, 1.0_dp, length2 > 0.0_dp), &
+            & 0.0_dp, length2 > 0.0_dp)
+         nx = rx - along*dx(k)
+         ny = ry - along*dy(k)
+         nz = rz - along*dz(k)
+         speed = sqrt(rx**2 + ry**2 + rz**2)
+         normal_speed = sqrt(nx**2 + ny**2 + nz**2)
+         q = self%air_factor(e)
+         fx(k) = q*(crossflow_skin_friction*speed*rx + crossflow_normal*normal_speed*nx)
+         fy(k) = q*(crossflow_skin_friction*speed*ry + crossflow_normal*normal_speed*ny)
+         fz(k) = q*(crossflow_skin_friction*speed*rz + crossflow_normal*normal_speed*nz)
+      end do
+      if (self%quadratures) then
+         ! power of the shares applied: end velocities v_i = m - dv/2, v_j = m + dv/2
+         do k = 1, count
+            e = first + k - 1
+            power(k) = self%air_share(1, e)*(fx(k)*(mx(k) - 0.5_dp*du(k)) + fy(k)*(my(k) - 0.5_dp*dv(k)) &
+               & + fz(k)*(mz(k) - 0.5_dp*dw(k))) &
+               & + self%air_share(2, e)*(fx(k)*(mx(k) + 0.5_dp*du(k)) + fy(k)*(my(k) + 0.5_dp*dv(k)) &
+               & + fz(k)*(mz(k) + 0.5_dp*dw(k)))
+         end do
+         air_power = sum(power(1:count))
+      end if
+   end subroutine air_block
 
    !> tension of every element at state y [N]
    pure subroutine tensions(self, y, tension)
@@ -768,6 +809,7 @@ contains
          end do
       end do
       self%n_stowed = self%n_stowed - released
+      if (released > 0) call share_air(self)
    end function release_pulled
    !> a step that keeps velocity Verlet (its damping evaluated at the predicted
    !> velocity v + h a, pynet_verlet) stable on the axial springs [s]:
