@@ -2,9 +2,10 @@
 """Work against precision: every integrator's cost against the error it buys.
 
     python3 -P bench/work_precision.py            # cases a and b (10^3 nodes), ~10 minutes
-    python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes (hours: not run to the end yet) and c
+    python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes and c (over an hour: 600 s scipy budgets at 18 m)
     python3 -P bench/work_precision.py --quick    # smaller ladders, for a smoke test
     python3 -P bench/work_precision.py --full --cases c   # only case c, ~10 minutes (also: a, b)
+    python3 -P bench/work_precision.py --full --cases b --nets 56   # only b at 10^4 nodes, ~30 minutes on one core
 
 Cases (SPEC §7: node-by-node error means something only in the first few
 tenths of a second of a deployment, so the deployment windows are short):
@@ -12,7 +13,8 @@ tenths of a second of a deployment, so the deployment windows are short):
      air), 2 s: smooth, stiff (axial period 22 ms against a 2 s swing);
   b  a one-step launch of a square net from its stowed fold (4 x 1.5 kg
      bullets at 15 m/s, 25 deg off the axis) in vacuum, 18 m (1,089 nodes)
-     and, with --full, 56 m (9,801 nodes); error measured on every node at
+     and, with --full, 56 m (9,801 nodes; shorter ladders over 0.2 s, see
+     NET_56), or the nets given by --nets; error measured on every node at
      0.05 s (before the fold's chaos: on an 8 m net, runs at rtol
      1e-7/1e-9/1e-11 agree to 6e-6 m at 0.05 s but only to 0.06-0.1 m from
      0.125 s on) and, over 0.2 s, on the bullets only (whose tracks converge
@@ -160,6 +162,18 @@ MODES = {
 #: the 8 m net), so a cheaper reference and shorter explicit ladders suffice
 LATE = dict(dopri5=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7), dop853=(1e-4, 1e-6), rosenbrock=(1e-2, 1e-3, 1e-4),
             reference=1e-10, check=1e-9)
+#: the 56 m square net (9,801 nodes), on one core: (early, late) settings over the mode's
+#: (and, late, LATE's). At 0.05 s every run is cheap (DOP853 at rtol 1e-12: 4,338 RHS,
+#: 3.2 s): the full ladders and references stay. Over 0.2 s the RHS cost 0.5-0.6 ms and
+#: the references are the expensive part (DOP853 at 1e-10: 788,851 RHS, 467 s; DOPRI5
+#: at 1e-9: 257,755 RHS, 126 s), kept for the same floor as at 18 m; the ladders stop
+#: where the chaos floor is reached at 18 m (DOP853 at 1e-4 already takes 37,444 RHS),
+#: ROS2 at the loose tolerances only, and each scipy peer (3.4 ms an RHS) gets 300 s.
+NET_56 = (dict(scipy_budget=300.0),
+          dict(dopri5=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7), dop853=(1e-4, 1e-5, 1e-6), rosenbrock=(1e-2, 1e-3),
+               safeties=(0.9, 0.45, 0.225), scipy_budget=300.0))
+#: settings per (mode, net diameter [m]) over the mode's
+PER_NET = {("full", 56.0): NET_56}
 #: case c is 15k nodes: short ladders. At 0.2 s (the cap pulling the net out; the bullets
 #: fire at 0.3 s) the node positions are past the fold's chaos: DOP853 and DOPRI5 at rtol
 #: 1e-8 differ by 6.9e-2 of the span there, and every method lands at 4e-2-1.5e-1. So, as
@@ -196,27 +210,45 @@ def plot(rows, path):
     fig.savefig(path, dpi=100)
 
 
+def parse_nets(parser, text):
+    """--nets: comma-separated diameters [m] of case b's square nets, each in [2, 100]."""
+    try:
+        nets = tuple(float(item) for item in text.split(","))
+    except ValueError:
+        parser.error(f"--nets must be comma-separated numbers (net diameters in m), got {text!r}")
+    bad = [d for d in nets if not 2.0 <= d <= 100.0]
+    if bad:
+        parser.error(f"--nets: each diameter must be in [2, 100] m, got {', '.join(f'{d:g}' for d in bad)}")
+    return nets
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--full", action="store_true")
     parser.add_argument("--out", default=str(HERE / "results"))
     parser.add_argument("--cases", default="a,b,c", help="comma-separated subset of a, b, c (c only with --full)")
+    parser.add_argument("--nets", default=None,
+                        help="case b's square nets, comma-separated diameters in m, each in [2, 100] "
+                             "(default: the mode's, 8 quick, 18 default, 18,56 full)")
     args = parser.parse_args()
     name = "quick" if args.quick else "full" if args.full else "default"
     mode = MODES[name]
     wanted = set(args.cases.split(","))
+    nets = mode["nets"] if args.nets is None else parse_nets(parser, args.nets)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows, agreements = [], {}
     cases = []
     if "a" in wanted:
         cases.append(("a: pendulum on a stiff tether, 2 s", pendulum_case(), None, mode))
-    for d in mode["nets"] if "b" in wanted else ():
+    for d in nets if "b" in wanted else ():
         early, late = net_case(d, 0.05), net_case(d, 0.2)
-        cases.append((f"b: square net {d:g} m ({early.mesh.n_node} nodes), all nodes at 0.05 s", early, None, mode))
+        early_settings, late_settings = PER_NET.get((name, d), ({}, {}))
+        cases.append((f"b: square net {d:g} m ({early.mesh.n_node} nodes), all nodes at 0.05 s", early, None,
+                      dict(mode, **early_settings)))
         cases.append((f"b: square net {d:g} m, bullets at 0.2 s", late, late.mesh.attributes["corner_nodes"],
-                      dict(mode, **LATE)))
+                      {**mode, **LATE, **late_settings}))
     if mode["hexagon"] and "c" in wanted:
         early, late = hexagon_case(0.05), hexagon_case(0.2)
         label = f"c: 56 m hexagon, two-step, orbit ({early.mesh.n_node} nodes)"
@@ -228,6 +260,8 @@ def main():
         rows += case_rows
     if args.cases != "a,b,c":
         name += "_" + args.cases.replace(",", "")
+    if args.nets is not None:
+        name += "_" + "_".join(f"{d:g}m" for d in nets)
     with open(out / f"work_precision_{name}.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
