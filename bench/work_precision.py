@@ -2,10 +2,10 @@
 """Work against precision: every integrator's cost against the error it buys.
 
     python3 -P bench/work_precision.py            # cases a and b (10^3 nodes), ~10 minutes
-    python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes and c (over an hour: 600 s scipy budgets at 18 m)
+    python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes and c, ~45 minutes (not run in one go)
     python3 -P bench/work_precision.py --quick    # smaller ladders, for a smoke test
     python3 -P bench/work_precision.py --full --cases c   # only case c, ~10 minutes (also: a, b)
-    python3 -P bench/work_precision.py --full --cases b --nets 56   # only b at 10^4 nodes, ~30 minutes on one core
+    python3 -P bench/work_precision.py --full --cases b --nets 56   # only b at 10^4 nodes, ~26 minutes on one core
 
 Cases (SPEC §7: node-by-node error means something only in the first few
 tenths of a second of a deployment, so the deployment windows are short):
