@@ -517,6 +517,7 @@ contains
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
       real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz
+      real(dp) :: damping_power, air_power
       integer :: b, first, last, count, k, e, i, j, c1, c2
 
       !$omp do schedule(static)
@@ -545,11 +546,12 @@ contains
                mz(k) = 0.5_dp*(velocity(3, i) + velocity(3, j))
             end do
          end if
-         call tension_block(self, first, count, dx, dy, dz, du, dv, dw, tx, ty, tz, &
-            & self%block_damping_power(b))
+         ! the block's powers go through locals: self is intent(in) in the block laws
+         call tension_block(self, first, count, dx, dy, dz, du, dv, dw, tx, ty, tz, damping_power)
+         self%block_damping_power(b) = damping_power
          if (self%has_air) then
-            call air_block(self, first, count, dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, &
-               & self%block_air_power(b))
+            call air_block(self, first, count, dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, air_power)
+            self%block_air_power(b) = air_power
             do k = 1, count
                e = first + k - 1
                c1 = 2*e - 1
@@ -588,7 +590,8 @@ contains
       !> second end minus first: position [m] and velocity [m/s]
       real(dp), intent(in) :: dx(count), dy(count), dz(count), du(count), dv(count), dw(count)
       real(dp), intent(out) :: tx(count), ty(count), tz(count)
-      real(dp), intent(inout) :: damping_power
+      !> 0 when the quadratures are off
+      real(dp), intent(out) :: damping_power
       real(dp), dimension(block_size) :: tension, elastic, rate, power
       real(dp) :: length, inverse_length, strain, scale
       integer :: e, k
@@ -617,6 +620,8 @@ contains
             power(k) = (tension(k) - elastic(k))*rate(k)
          end do
          damping_power = sum(power(1:count))
+      else
+         damping_power = 0.0_dp
       end if
    end subroutine tension_block
 
@@ -635,7 +640,8 @@ contains
       !> mean velocity of the two ends [m/s]
       real(dp), intent(in) :: mx(count), my(count), mz(count)
       real(dp), intent(out) :: fx(count), fy(count), fz(count)
-      real(dp), intent(inout) :: air_power
+      !> 0 when the quadratures are off
+      real(dp), intent(out) :: air_power
       real(dp), dimension(block_size) :: power
       real(dp) :: rx, ry, rz, nx, ny, nz, length2, along, speed, normal_speed, q
       integer :: e, k
@@ -669,6 +675,8 @@ contains
                & + fz(k)*(mz(k) + 0.5_dp*dw(k)))
          end do
          air_power = sum(power(1:count))
+      else
+         air_power = 0.0_dp
       end if
    end subroutine air_block
 
