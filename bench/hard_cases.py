@@ -53,10 +53,18 @@ _spec.loader.exec_module(hard_tests)
 solver_methods = hard_tests.solver_methods
 
 
+#: loosest tolerance at which a method is used day to day, where that is looser than a
+#: case's: ROS2 is second order, and at rtol 1e-6 it takes ~40x DOPRI5's steps
+#: (docs/performance.md §2-3: on the deploying nets it reaches the chaos floor at 1e-3)
+EVERYDAY_RTOL = {"rosenbrock": 1e-3}
+
+
 def solver(method, tolerance=1e-6):
-    """Each method at its everyday setting: adaptive ones at ``tolerance``, Verlet at its bound x 0.9."""
+    """Each method at its everyday setting: adaptive ones at ``tolerance`` (or their
+    EVERYDAY_RTOL where looser), Verlet at its bound x 0.9."""
     if method == "verlet":
         return pynet.Solver(method="verlet")
+    tolerance = max(tolerance, EVERYDAY_RTOL.get(method, tolerance))
     return pynet.Solver(method=method, rtol=tolerance, atol=tolerance)
 
 
