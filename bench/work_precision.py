@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
 """Work against precision: every integrator's cost against the error it buys.
 
-    python3 -P bench/work_precision.py            # cases a and b (10^3 nodes), ~10 minutes
+    python3 -P bench/work_precision.py            # cases a, b (10^3 nodes) and m, ~12 minutes
     python3 -P bench/work_precision.py --full     # adds b at 10^4 nodes and c, ~45 minutes (not run in one go)
     python3 -P bench/work_precision.py --quick    # smaller ladders, for a smoke test
-    python3 -P bench/work_precision.py --full --cases c   # only case c, ~10 minutes (also: a, b)
+    python3 -P bench/work_precision.py --full --cases c   # only case c, ~10 minutes (also: a, b, m)
     python3 -P bench/work_precision.py --full --cases b --nets 56   # only b at 10^4 nodes, ~26 minutes on one core
 
 Cases (SPEC §7: node-by-node error means something only in the first few
@@ -24,6 +24,13 @@ tenths of a second of a deployment, so the deployment windows are short):
      cap, which pulls the net out, at 0.2 s (the bullets fire at 0.3 s; at
      0.2 s the nodes are past the fold's chaos: two references at rtol 1e-8
      differ by 7 % of the span).
+  m  MoorDyn's tether (bench/moordyn_peer.py, which says more): a 10 m
+     Kevlar tether in 50 segments (20 with --quick), a 2 kg end mass
+     swinging from 30 deg, 1 s, damping ratio 0.1 and 0: pynet DOPRI5 and
+     Verlet against MoorDyn-C RK2 and RK4 on the same equations, error of
+     the end mass / the length against pynet DOPRI5 rtol 1e-11 (MoorDyn RK4
+     at its finest step must agree: printed as the reference agreement).
+     Needs the bench extra (pip install '.[bench]'); skipped without it.
 Methods: pynet DOPRI5, DOP853 and ROS2 ('rosenbrock') over tolerance
 ladders, pynet Verlet over a ladder of safety factors (fixed steps), and as
 peers (cases a, b) scipy's solve_ivp RK45 and DOP853 on the same equations
@@ -61,9 +68,16 @@ import numpy as np  # noqa: E402
 import pynet  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-_spec = importlib.util.spec_from_file_location("bench_core", HERE / "bench_core.py")
-bench_core = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench_core)
+
+
+def _bench_module(name):
+    spec = importlib.util.spec_from_file_location(name, HERE / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+bench_core = _bench_module("bench_core")
 
 
 def pendulum_case():
@@ -210,6 +224,32 @@ def plot(rows, path):
     fig.savefig(path, dpi=100)
 
 
+def moordyn_ladders(mode_name):
+    """(m) MoorDyn's tether, side by side (bench/moordyn_peer.py's case and runs,
+    damping ratio 0.1 and 0): rows in this script's form, and per ratio the
+    agreement of the two codes (MoorDyn RK4 at its finest step against the
+    pynet DOPRI5 rtol 1e-11 reference, relative to the length). Empty when the
+    moordyn package (the bench extra) is not installed."""
+    try:
+        import moordyn  # noqa: F401
+    except ImportError:
+        print("[m] skipped: the moordyn package is not installed (pip install '.[bench]')")
+        return [], {}
+    peer = _bench_module("moordyn_peer")
+    mode = peer.MODES["quick" if mode_name == "quick" else "default"]
+    rows, agreements = [], {}
+    for zeta in peer.DAMPING_RATIOS:
+        label = (f"m: MoorDyn's tether, {mode['segments']} segments, end mass swinging, "
+                 f"{mode['t_end']:g} s, zeta {zeta:g}")
+        print(f"[{label}] load average {os.getloadavg()[0]:.2f} (2 cores)")
+        peer_rows = peer.run_case(mode, zeta)
+        rows += [dict(case=label, method=row["code"], setting=row["setting"], error=row["error"], wall=row["wall"],
+                      rhs=row["rhs"], steps=row["steps"], cg=0) for row in peer_rows]
+        finest = [row for row in peer_rows if row["code"] == "moordyn-RK4"]
+        agreements[label] = min(row["error"] for row in finest) if finest else float("nan")
+    return rows, agreements
+
+
 def parse_nets(parser, text):
     """--nets: comma-separated diameters [m] of case b's square nets, each in [2, 100]."""
     try:
@@ -222,12 +262,17 @@ def parse_nets(parser, text):
     return nets
 
 
+#: a, b, c: pynet's methods and scipy's; m: MoorDyn's tether
+DEFAULT_CASES = "a,b,c,m"
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--full", action="store_true")
     parser.add_argument("--out", default=str(HERE / "results"))
-    parser.add_argument("--cases", default="a,b,c", help="comma-separated subset of a, b, c (c only with --full)")
+    parser.add_argument("--cases", default=DEFAULT_CASES,
+                        help="comma-separated subset of a, b, c, m (c only with --full; m needs moordyn)")
     parser.add_argument("--nets", default=None,
                         help="case b's square nets, comma-separated diameters in m, each in [2, 100] "
                              "(default: the mode's, 8 quick, 18 default, 18,56 full)")
@@ -258,7 +303,11 @@ def main():
     for label, case, nodes, settings in cases:
         case_rows, agreements[label] = ladder(label, case, settings, nodes, peers=bool(settings["scipy_tolerances"]))
         rows += case_rows
-    if args.cases != "a,b,c":
+    if "m" in wanted:
+        peer_rows, peer_agreements = moordyn_ladders(name)
+        rows += peer_rows
+        agreements.update(peer_agreements)
+    if args.cases != DEFAULT_CASES:
         name += "_" + args.cases.replace(",", "")
     if args.nets is not None:
         name += "_" + "_".join(f"{d:g}m" for d in nets)
