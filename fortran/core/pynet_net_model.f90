@@ -340,12 +340,16 @@ contains
       reference = 0.0_dp
       velocity_ref = 0.0_dp
       if (self%scene == scene_orbit) call self%reference_orbit(t, reference, velocity_ref)
-      !$omp parallel default(shared) if (self%n_element >= parallel_min_elements) num_threads(max_threads())
-      call element_forces(self, n, position, velocity)
-      ! every element force is stored before any node gathers it
-      !$omp barrier
-      call gather_forces(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
-      !$omp end parallel
+      ! a small net runs the passes without entering OpenMP at all: even an
+      ! inactive (if-false) region costs a team set-up and futex calls, which
+      ! on a 50-element tether was a fifth of the step
+      if (self%n_element >= parallel_min_elements) then
+         !$omp parallel default(shared) num_threads(max_threads())
+         call both_passes(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+         !$omp end parallel
+      else
+         call both_passes(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+      end if
 
       damping_power = 0.0_dp
       air_power = 0.0_dp
@@ -368,6 +372,20 @@ contains
          end do
       end if
    end subroutine net_derivative
+
+   !> the element pass, then the node pass; inside a parallel region or not
+   !> (orphaned worksharing: outside one, a single thread does all blocks)
+   subroutine both_passes(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+      type(net_model), intent(inout) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(3, n), velocity(3, n), reference(3), velocity_ref(3)
+      real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
+
+      call element_forces(self, n, position, velocity)
+      ! every element force is stored before any node gathers it
+      !$omp barrier
+      call gather_forces(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+   end subroutine both_passes
 
    !> the node pass: per block of nodes, the body forces (gravity on every
    !> node's whole mass, the sum of half element weights, eq. 1); then each
