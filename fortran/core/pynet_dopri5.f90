@@ -7,7 +7,6 @@
 !> is valid on [t_old, t] until the next call to `step`.
 module pynet_dopri5
    use pynet_kinds, only : dp
-   use pynet_threads, only : max_threads
    use pynet_error, only : error_type
    use pynet_ode, only : ode_system
    use pynet_integrator, only : controller_type, integrator_type, starting_step, &
@@ -38,10 +37,7 @@ module pynet_dopri5
       & d7 = 69997945.0_dp/29380423.0_dp
    !> order of the error estimate, sets the controller exponent
    real(dp), parameter :: estimate_order = 4.0_dp
-   !> smallest state whose stage updates and error norm run in an OpenMP team
-   integer, parameter :: parallel_min_components = 8192
-   !> components per partial sum of the error norm (fixed: results must not
-   !> depend on the thread count)
+   !> components per partial sum of the error norm
    integer, parameter :: norm_block = 1024
 
    !> the integrator's state between steps
@@ -163,34 +159,38 @@ contains
       n = size(self%y)
       associate (y => self%y, ys => self%y_stage, k1 => self%k1, k2 => self%k2, k3 => self%k3, &
          & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7)
-         ! stage updates: one loop each, shared among OpenMP threads on large
-         ! nets (each component on one thread: the same numbers for any count)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
+         ! stage updates: one vectorised loop each, on one thread. OpenMP
+         ! teams here bought nothing at 10^4 nodes (2,648 RHS at 2 threads:
+         ! 1.201-1.210 s with, 1.211-1.213 s without; 1 thread 1.95 s with,
+         ! 1.88-1.90 s without) and cost a third of the step on a 50-element
+         ! tether (team set-up, allocation and futex calls even when
+         ! inactive); the right-hand side is where threads pay
+         !$omp simd
          do i = 1, n
             ys(i) = y(i) + h*(a21*k1(i))
          end do
          call system%rhs(t + c2*h, ys, k2)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
+         !$omp simd
          do i = 1, n
             ys(i) = y(i) + h*(a31*k1(i) + a32*k2(i))
          end do
          call system%rhs(t + c3*h, ys, k3)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
+         !$omp simd
          do i = 1, n
             ys(i) = y(i) + h*(a41*k1(i) + a42*k2(i) + a43*k3(i))
          end do
          call system%rhs(t + c4*h, ys, k4)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
+         !$omp simd
          do i = 1, n
             ys(i) = y(i) + h*(a51*k1(i) + a52*k2(i) + a53*k3(i) + a54*k4(i))
          end do
          call system%rhs(t + c5*h, ys, k5)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
+         !$omp simd
          do i = 1, n
             ys(i) = y(i) + h*(a61*k1(i) + a62*k2(i) + a63*k3(i) + a64*k4(i) + a65*k5(i))
          end do
          call system%rhs(t + h, ys, k6)
-         !$omp parallel do simd schedule(static) if (n >= parallel_min_components) num_threads(max_threads())
+         !$omp simd
          do i = 1, n
             ys(i) = y(i) + h*(a71*k1(i) + a73*k3(i) + a74*k4(i) + a75*k5(i) + a76*k6(i))
          end do
@@ -207,8 +207,8 @@ contains
    !> if larger. The quadratures need their own check: where the state's error
    !> is tiny (a clamped element exerts no force) the dissipated power can still
    !> have a kink that a step must resolve. The sum of squares goes by blocks of
-   !> fixed size (threads share the blocks), then over the blocks in order: the
-   !> same number for any thread count.
+   !> fixed size, then over the blocks in order (a two-level sum: its rounding
+   !> grows like n / 1024 + 1024 terms, not n).
    function error_norm(self, h) result(err)
       type(dopri5_type), intent(inout) :: self
       real(dp), intent(in) :: h
@@ -221,8 +221,6 @@ contains
       err = 0.0_dp
       associate (y => self%y, ys => self%y_stage, k1 => self%k1, k3 => self%k3, &
          & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7, sums => self%block_sums)
-         !$omp parallel do schedule(static) private(partial, local, scale, i) num_threads(max_threads()) &
-         !$omp & if (self%n_error >= parallel_min_components)
          do b = 1, size(sums)
             partial = 0.0_dp
             do i = (b - 1)*norm_block + 1, min(b*norm_block, self%n_error)

@@ -82,8 +82,9 @@ contains
 
    !> one kick-drift-kick step of size h (shortened to land on t_stop).
    !> The state and derivative at t become the old ones by exchange, not copy;
-   !> the updates are fused loops over nodes, shared among OpenMP threads on
-   !> large nets (each component on one thread: the same numbers for any count).
+   !> the updates are fused loops over nodes; the kick is shared among OpenMP
+   !> threads on large nets (each component on one thread: the same numbers
+   !> for any count).
    !> The kick's pass also makes the next step's drift and predicted velocity
    !> (for the full step h): one pass over the state a step instead of two, which
    !> on a 10^4-node net is a tenth of the step (the loops are memory-bound);
@@ -93,7 +94,7 @@ contains
       class(ode_system), intent(inout) :: system
       type(error_type), allocatable, intent(out) :: error
       real(dp) :: h, h_next
-      integer :: n3, n6, k
+      integer :: n3, n6
       logical :: finite
 
       n3 = self%n_error/2
@@ -116,17 +117,17 @@ contains
          ! kick: v(t + h) = v + h (a_old + a_new)/2; the position derivative at
          ! the new point is the new velocity; quadratures by the trapezoidal rule.
          ! Then the next step's drift and predicted velocity, as in predict.
+         ! A small net stays out of OpenMP: even an inactive region sets up a
+         ! team (allocation, futex calls), a fifth of the step on a 50-element
+         ! tether; on 10^4 nodes the second thread speeds this pass up 1.4x.
          finite = .true.
-         !$omp parallel do simd schedule(static) reduction(.and.: finite) if (n3 >= parallel_min_components) &
-         !$omp& num_threads(max_threads())
-         do k = 1, n3
-            y(k) = ys(k)
-            y(n3 + k) = yo(n3 + k) + 0.5_dp*h*(fo(n3 + k) + f(n3 + k))
-            f(k) = y(n3 + k)
-            finite = finite .and. ieee_is_finite(y(k)) .and. ieee_is_finite(y(n3 + k))
-            ys(k) = y(k) + h_next*(y(n3 + k) + 0.5_dp*h_next*f(n3 + k))
-            ys(n3 + k) = y(n3 + k) + h_next*f(n3 + k)
-         end do
+         if (n3 >= parallel_min_components) then
+            !$omp parallel default(shared) num_threads(max_threads())
+            call kick(n3, h, h_next, y, yo, ys, f, fo, finite)
+            !$omp end parallel
+         else
+            call kick(n3, h, h_next, y, yo, ys, f, fo, finite)
+         end if
          y(n6 + 1:) = yo(n6 + 1:) + 0.5_dp*h*(fo(n6 + 1:) + f(n6 + 1:))
          finite = finite .and. all(ieee_is_finite(y(n6 + 1:)))
          ys(n6 + 1:) = y(n6 + 1:)
@@ -163,7 +164,7 @@ contains
       n3 = self%n_error/2
       n6 = self%n_error
       associate (y => self%y, ys => self%y_stage, f => self%f)
-         !$omp parallel do simd schedule(static) if (n3 >= parallel_min_components) num_threads(max_threads())
+         !$omp simd
          do k = 1, n3
             ys(k) = y(k) + h*(y(n3 + k) + 0.5_dp*h*f(n3 + k))
             ys(n3 + k) = y(n3 + k) + h*f(n3 + k)
@@ -171,6 +172,31 @@ contains
          ys(n6 + 1:) = y(n6 + 1:)
       end associate
    end subroutine predict
+
+   !> the kick v(t + h) = v + h (a_old + a_new)/2 over positions and velocities,
+   !> the new position derivative (the new velocity), and the next step's
+   !> drift and predicted velocity for a step of h_next (as in predict); an
+   !> orphaned loop: shared among an enclosing parallel region's threads
+   !> (each component on one thread: the same numbers for any count), on one
+   !> thread without one. finite turns false on a NaN or Inf.
+   subroutine kick(n3, h, h_next, y, yo, ys, f, fo, finite)
+      integer, intent(in) :: n3
+      real(dp), intent(in) :: h, h_next
+      real(dp), intent(inout) :: y(2*n3), ys(2*n3), f(2*n3)
+      real(dp), intent(in) :: yo(2*n3), fo(2*n3)
+      logical, intent(inout) :: finite
+      integer :: k
+
+      !$omp do simd schedule(static) reduction(.and.: finite)
+      do k = 1, n3
+         y(k) = ys(k)
+         y(n3 + k) = yo(n3 + k) + 0.5_dp*h*(fo(n3 + k) + f(n3 + k))
+         f(k) = y(n3 + k)
+         finite = finite .and. ieee_is_finite(y(k)) .and. ieee_is_finite(y(n3 + k))
+         ys(k) = y(k) + h_next*(y(n3 + k) + 0.5_dp*h_next*f(n3 + k))
+         ys(n3 + k) = y(n3 + k) + h_next*f(n3 + k)
+      end do
+   end subroutine kick
 
    subroutine swap(a, b)
       real(dp), allocatable, intent(inout) :: a(:), b(:)
