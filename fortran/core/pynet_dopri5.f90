@@ -10,7 +10,7 @@ module pynet_dopri5
    use pynet_error, only : error_type
    use pynet_ode, only : ode_system
    use pynet_integrator, only : controller_type, integrator_type, starting_step, &
-      & start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step
+      & start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step, swap
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
    private
@@ -281,14 +281,4 @@ contains
          & + d7*self%k1(i))
       value = self%y_old(i) + theta*(diff + theta1*(bspl + theta*(r4 + theta1*r5)))
    end function dense_component
-
-   !> exchange two allocatable arrays without copying
-   subroutine swap(a, b)
-      real(dp), allocatable, intent(inout) :: a(:), b(:)
-      real(dp), allocatable :: tmp(:)
-
-      call move_alloc(a, tmp)
-      call move_alloc(b, a)
-      call move_alloc(tmp, b)
-   end subroutine swap
 end module pynet_dopri5

@@ -9,7 +9,7 @@ module pynet_integrator
    private
    public :: controller_type, integrator_stats, validate_controller, integrator_type, starting_step
    public :: start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step
-   public :: hermite_dense
+   public :: hermite_dense, swap
    public :: method_names, is_method
 
    !> every value the &solver key `method` accepts, for validation messages
@@ -316,6 +316,16 @@ contains
       h11 = s*s*(s - 1.0_dp)
       y_out = h00*self%y_old + (h10*h)*f_old + h01*self%y + (h11*h)*f
    end subroutine hermite_dense
+
+   !> exchange two allocatable arrays without copying
+   subroutine swap(a, b)
+      real(dp), allocatable, intent(inout) :: a(:), b(:)
+      real(dp), allocatable :: tmp(:)
+
+      call move_alloc(a, tmp)
+      call move_alloc(b, a)
+      call move_alloc(tmp, b)
+   end subroutine swap
 
    !> first step from the derivative and its change (Hairer, Norsett & Wanner
    !> I, II.4, "starting step size"): h0 = 0.01 |y|/|f|, one explicit Euler

@@ -15,7 +15,7 @@ module pynet_verlet
    use pynet_threads, only : max_threads
    use pynet_error, only : error_type, fatal_error, code_nonfinite
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_type, start_state, hermite_dense
+   use pynet_integrator, only : controller_type, integrator_type, start_state, hermite_dense, swap
    use pynet_text, only : real_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
@@ -197,15 +197,6 @@ contains
          ys(n3 + k) = y(n3 + k) + h_next*f(n3 + k)
       end do
    end subroutine kick
-
-   subroutine swap(a, b)
-      real(dp), allocatable, intent(inout) :: a(:), b(:)
-      real(dp), allocatable :: tmp(:)
-
-      call move_alloc(a, tmp)
-      call move_alloc(b, a)
-      call move_alloc(tmp, b)
-   end subroutine swap
 
    !> cubic Hermite interpolation on [t_old, t]
    subroutine dense(self, t_out, y_out)
