@@ -108,5 +108,6 @@ py.install_sources(
   'pynet/cli.py',
   'pynet/sweep.py',
   'pynet/ensemble.py',
+  'pynet/animation.py',
   subdir : 'pynet',
 )

@@ -236,6 +236,41 @@ def _ensemble(args) -> int:
     return 0
 
 
+def _animate(args) -> int:
+    from .animation import animate
+
+    _headless()
+    path = animate(args.file, args.output, every=args.every, fps=args.fps, view=args.view,
+                   elevation=args.elevation, azimuth=args.azimuth, tension=args.tension,
+                   tension_max=args.tension_max, format=args.format, dpi=args.dpi, progress=not args.quiet)
+    print(f"wrote {path}")
+    return 0
+
+
+def _add_picture_commands(commands) -> None:
+    """``pynet animate`` (docs/output.md, "Animation")."""
+    from .animation import FORMATS, VIEWS
+
+    movie = commands.add_parser("animate", help="an animation of a run: MP4 (ffmpeg) or GIF")
+    movie.add_argument("file", help="trajectory file")
+    movie.add_argument("-o", "--output", help="animation file, .mp4 or .gif (default: the run's name, .mp4 "
+                                              "where an ffmpeg is found, else .gif)")
+    movie.add_argument("--format", choices=FORMATS, help="mp4 or gif (default: the output's suffix)")
+    movie.add_argument("--every", type=int, default=1, metavar="N", help="one frame every N records (default 1)")
+    movie.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    movie.add_argument("--view", choices=VIEWS, default="3d",
+                       help="3d (perspective), a projection on xy, xz or yz, or plan (along the canister "
+                            "axis) (default 3d)")
+    movie.add_argument("--elevation", type=float, default=25.0, help="3d view: elevation [deg] (default 25)")
+    movie.add_argument("--azimuth", type=float, default=-60.0, help="3d view: azimuth [deg] (default -60)")
+    movie.add_argument("--tension", action="store_true", help="colour the elements by tension, with a colour bar")
+    movie.add_argument("--tension-max", type=float, metavar="N",
+                       help="top of the tension colour scale [N] (default: the largest over the frames)")
+    movie.add_argument("--dpi", type=int, default=100, help="pixels per inch (default 100: 800 x 600 in 3d)")
+    movie.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    movie.set_defaults(func=_animate)
+
+
 def main(argv=None) -> int:
     from . import __version__, threads
     from .exceptions import PynetError
@@ -290,6 +325,7 @@ def main(argv=None) -> int:
     members.add_argument("--workers", type=int, help="process workers of the local cluster (default: one per core)")
     members.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     members.set_defaults(func=_ensemble)
+    _add_picture_commands(commands)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

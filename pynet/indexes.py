@@ -312,7 +312,8 @@ def time_series(ds: xr.Dataset) -> xr.Dataset:
 
 @xr.register_dataset_accessor("pynet")
 class PynetAccessor:
-    """``ds.pynet.<index>()``: the functions of pynet.indexes on this Dataset."""
+    """``ds.pynet.<index>()``: the functions of pynet.indexes on this Dataset;
+    ``ds.pynet.animate()`` writes an animation of it."""
 
     def __init__(self, dataset: xr.Dataset):
         self._ds = dataset
@@ -324,4 +325,10 @@ class PynetAccessor:
         raise AttributeError(f"ds.pynet has no index {name!r}; indexes: {', '.join(__all__)}")
 
     def __dir__(self):
-        return [name for name in __all__ if callable(globals()[name])]
+        return [name for name in __all__ if callable(globals()[name])] + ["animate"]
+
+    def animate(self, path=None, **options):
+        """Write an animation of this run; return its path (``pynet.animate``)."""
+        from .animation import animate
+
+        return animate(self._ds, path, **options)
