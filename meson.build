@@ -109,5 +109,6 @@ py.install_sources(
   'pynet/sweep.py',
   'pynet/ensemble.py',
   'pynet/animation.py',
+  'pynet/paraview.py',
   subdir : 'pynet',
 )

@@ -16,6 +16,7 @@ from .nets import rhombic_net, square_net
 from .sweep import sweep
 from .ensemble import Perturbation, ensemble, error_against_spread
 from .animation import animate
+from .paraview import export_paraview
 
 __version__ = _core_version()
 
@@ -24,7 +25,7 @@ __all__ = [
     "Mesh", "Material", "KEVLAR_49", "square_net", "rhombic_net", "read_mesh", "write_mesh",
     "Canister", "OneStep", "TwoStep", "one_step", "two_step", "stow", "equal_energy_bullet_mass",
     "open_dataset", "energy_budget", "momentum", "indexes", "sweep", "ensemble", "Perturbation",
-    "error_against_spread", "animate",
+    "error_against_spread", "animate", "export_paraview",
     "PynetError", "InputError", "OutputError", "SolverError", "AccuracyWarning",
     "__version__",
 ]

@@ -247,9 +247,18 @@ def _animate(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from .paraview import export_paraview
+
+    path = export_paraview(args.file, args.output, format=args.format, every=args.every, progress=not args.quiet)
+    print(f"wrote {path} (open it in ParaView)")
+    return 0
+
+
 def _add_picture_commands(commands) -> None:
-    """``pynet animate`` (docs/output.md, "Animation")."""
+    """``pynet animate`` and ``pynet export`` (docs/output.md, "Animation" and "ParaView")."""
     from .animation import FORMATS, VIEWS
+    from .paraview import FORMATS as EXPORT_FORMATS
 
     movie = commands.add_parser("animate", help="an animation of a run: MP4 (ffmpeg) or GIF")
     movie.add_argument("file", help="trajectory file")
@@ -269,6 +278,15 @@ def _add_picture_commands(commands) -> None:
     movie.add_argument("--dpi", type=int, default=100, help="pixels per inch (default 100: 800 x 600 in 3d)")
     movie.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     movie.set_defaults(func=_animate)
+    export = commands.add_parser("export", help="a run as a ParaView time series (VTU + PVD, or XDMF + HDF5)")
+    export.add_argument("file", help="trajectory file")
+    export.add_argument("--format", choices=tuple(EXPORT_FORMATS),
+                        help="vtu (OUT.pvd + OUT/*.vtu) or xdmf (OUT.xdmf + OUT.h5) (default: the output's "
+                             "suffix, else vtu)")
+    export.add_argument("-o", "--output", help="main file, .pvd or .xdmf (default: the run's name)")
+    export.add_argument("--every", type=int, default=1, metavar="N", help="every N-th record (default 1)")
+    export.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    export.set_defaults(func=_export)
 
 
 def main(argv=None) -> int:

@@ -313,7 +313,7 @@ def time_series(ds: xr.Dataset) -> xr.Dataset:
 @xr.register_dataset_accessor("pynet")
 class PynetAccessor:
     """``ds.pynet.<index>()``: the functions of pynet.indexes on this Dataset;
-    ``ds.pynet.animate()`` writes an animation of it."""
+    ``ds.pynet.animate()`` and ``ds.pynet.to_paraview()`` write its pictures."""
 
     def __init__(self, dataset: xr.Dataset):
         self._ds = dataset
@@ -325,10 +325,16 @@ class PynetAccessor:
         raise AttributeError(f"ds.pynet has no index {name!r}; indexes: {', '.join(__all__)}")
 
     def __dir__(self):
-        return [name for name in __all__ if callable(globals()[name])] + ["animate"]
+        return [name for name in __all__ if callable(globals()[name])] + ["animate", "to_paraview"]
 
     def animate(self, path=None, **options):
         """Write an animation of this run; return its path (``pynet.animate``)."""
         from .animation import animate
 
         return animate(self._ds, path, **options)
+
+    def to_paraview(self, path=None, **options):
+        """Write this run as a ParaView time series; return its path (``pynet.export_paraview``)."""
+        from .paraview import export_paraview
+
+        return export_paraview(self._ds, path, **options)
