@@ -207,7 +207,7 @@ class _Picture:
             # metres the same length along every axis; a thin axis keeps some depth
             span = high - low
             ax.set_box_aspect(np.maximum(span, 0.15 * span.max()))
-            ax.set_zlabel(labels[2])
+            ax.set_zlabel(labels[2], labelpad=10)
             for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # the default crowds a foreshortened axis
                 axis.set_major_locator(MaxNLocator(5))
         else:
@@ -230,7 +230,7 @@ class _Picture:
             self.segments.set_cmap(plt.get_cmap("viridis").with_extremes(bad="0.72"))
             self.segments.set_norm(colors.Normalize(0.0, tension_max or top or 1.0))
             extend = "max" if tension_max is not None and tension_max < top else "neither"
-            self.colorbar = fig.colorbar(self.segments, ax=ax, shrink=0.75, pad=0.1 if view == "3d" else 0.04,
+            self.colorbar = fig.colorbar(self.segments, ax=ax, shrink=0.75, pad=0.08 if view == "3d" else 0.04,
                                          extend=extend, label="tension [N] (grey: slack)")
         elif self.segments is not None:
             self.segments.set_color("tab:blue")
