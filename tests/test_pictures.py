@@ -77,7 +77,7 @@ def test_gif_has_one_frame_per_kept_record_and_the_net_moves(run, tmp_path):
 
 
 def test_mp4_decodes_to_one_frame_per_kept_record(run, tmp_path):
-    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")  # declared: a missing one fails the import check
+    import imageio_ffmpeg  # a declared dependency: its absence fails here, it does not skip
     path, _ = run
     out = pynet.animate(path, tmp_path / "net.mp4", every=2, fps=10, tension=True, progress=False)
     assert out.read_bytes()[4:8] == b"ftyp"  # an ISO media (MP4) file
