@@ -256,7 +256,7 @@ def _export(args) -> int:
 
 
 def _add_picture_commands(commands) -> None:
-    """``pynet animate`` and ``pynet export`` (docs/output.md, "Animation" and "ParaView")."""
+    """``pynet animate`` and ``pynet export`` (docs/pictures.md)."""
     from .animation import FORMATS, VIEWS
     from .paraview import FORMATS as EXPORT_FORMATS
 

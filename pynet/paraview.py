@@ -1,6 +1,6 @@
 """A run as a time series ParaView opens: the net as lines, one step per record.
 
-Two layouts (docs/output.md, "ParaView"):
+Two layouts (docs/pictures.md):
 
 - ``vtu``: ``OUT.pvd``, a VTK collection naming one ``.vtu`` file per record
   (written by meshio) in the folder ``OUT/``, each with its time;
