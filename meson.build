@@ -32,6 +32,7 @@ version_source = configure_file(
   configuration : {'VERSION' : meson.project_version()},
 )
 
+# the core: physics and integrators, no I/O, no NetCDF (fortran/core)
 core_sources = files(
   'fortran/core/pynet_kinds.f90',
   'fortran/core/pynet_threads.f90',
@@ -49,6 +50,9 @@ core_sources = files(
   'fortran/core/pynet_net_model.f90',
   'fortran/core/pynet_simulation.f90',
   'fortran/core/pynet_budget.f90',
+)
+# reading cases and writing trajectories with netcdf-fortran (fortran/io)
+io_sources = files(
   'fortran/io/pynet_mesh_file.f90',
   'fortran/io/pynet_namelist_text.f90',
   'fortran/io/pynet_case.f90',
@@ -56,13 +60,21 @@ core_sources = files(
   'fortran/io/pynet_session.f90',
 )
 
-pynet_lib = static_library('pynet',
+pynet_core_lib = static_library('pynet_core',
   core_sources, version_source,
   fortran_args : fortran_args,
-  dependencies : [netcdf_fortran, openmp],
+  dependencies : openmp,
   pic : true,
 )
-pynet_dep = declare_dependency(link_with : pynet_lib, dependencies : [netcdf_fortran, openmp])
+pynet_core_dep = declare_dependency(link_with : pynet_core_lib, dependencies : openmp)
+pynet_io_lib = static_library('pynet_io',
+  io_sources,
+  fortran_args : fortran_args,
+  dependencies : [pynet_core_dep, netcdf_fortran],
+  pic : true,
+)
+pynet_dep = declare_dependency(link_with : [pynet_io_lib, pynet_core_lib],
+  dependencies : [netcdf_fortran, openmp])
 
 executable('pynet-run', 'fortran/app/pynet_run.f90',
   fortran_args : fortran_args,
@@ -112,3 +124,14 @@ py.install_sources(
   'pynet/paraview.py',
   subdir : 'pynet',
 )
+
+# the core's unit tests (`meson test -C build`): integrators at their known
+# orders and stability functions, the tether law against its closed form
+# and its energy; they link the core alone, without NetCDF
+core_check = static_library('pynet_check', 'fortran/tests/pynet_check.f90',
+  dependencies : pynet_core_dep, fortran_args : fortran_args)
+foreach name : ['integrators', 'tether_law']
+  test(name, executable('test_' + name, 'fortran/tests/test_' + name + '.f90',
+    link_with : core_check, dependencies : pynet_core_dep, fortran_args : fortran_args,
+    install : false, build_by_default : false))
+endforeach
