@@ -129,7 +129,7 @@ py.install_sources(
 # orders and stability functions, the tether law against its closed form
 # and its energy; they link the core alone, without NetCDF
 core_check = static_library('pynet_check', 'fortran/tests/pynet_check.f90',
-  dependencies : pynet_core_dep, fortran_args : fortran_args)
+  dependencies : pynet_core_dep, fortran_args : fortran_args, build_by_default : false)
 foreach name : ['integrators', 'tether_law']
   test(name, executable('test_' + name, 'fortran/tests/test_' + name + '.f90',
     link_with : core_check, dependencies : pynet_core_dep, fortran_args : fortran_args,
