@@ -51,6 +51,7 @@ core_sources = files(
   'fortran/core/pynet_simulation.f90',
   'fortran/core/pynet_budget.f90',
   'fortran/core/pynet_segments.f90',
+  'fortran/core/pynet_contact_pairs.f90',
 )
 # reading cases and writing trajectories with netcdf-fortran (fortran/io)
 io_sources = files(
@@ -131,7 +132,7 @@ py.install_sources(
 # and its energy; they link the core alone, without NetCDF
 core_check = static_library('pynet_check', 'fortran/tests/pynet_check.f90',
   dependencies : pynet_core_dep, fortran_args : fortran_args, build_by_default : false)
-foreach name : ['integrators', 'tether_law', 'segments']
+foreach name : ['integrators', 'tether_law', 'segments', 'contact_pairs']
   test(name, executable('test_' + name, 'fortran/tests/test_' + name + '.f90',
     link_with : core_check, dependencies : pynet_core_dep, fortran_args : fortran_args,
     install : false, build_by_default : false))

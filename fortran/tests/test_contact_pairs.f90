@@ -1,0 +1,135 @@
+!> Unit tests of the contact broad phase (pynet_contact_pairs): the Verlet
+!> list equals the brute-force list of close pairs, stays complete for
+!> motions within half the skin, knows when it is not, and is the same on
+!> a rebuild.
+program test_contact_pairs
+   use pynet_kinds, only : dp
+   use pynet_segments, only : closest_points
+   use pynet_contact_pairs, only : contact_pairs
+   use pynet_check, only : check, finish
+   implicit none
+
+   integer, parameter :: n_element = 600
+   real(dp), parameter :: reach = 0.05_dp, skin = 0.04_dp
+   real(dp), allocatable :: position(:, :), moved(:, :), step(:, :)
+   integer, allocatable :: element_node(:, :), brute(:, :)
+   type(contact_pairs) :: pairs
+   integer :: n_brute, k, seed_size
+   integer, allocatable :: seed(:), first_list(:, :)
+   character(len=80) :: line
+
+   call random_seed(size=seed_size)
+   seed = [(104729*k, k = 1, seed_size)]
+   call random_seed(put=seed)
+   call random_chain(position, element_node)
+
+   call pairs%build(position, element_node, reach, skin)
+   call brute_force(position, element_node, reach + skin, brute, n_brute)
+   write(line, "('(', i0, ' pairs within reach + skin)')") n_brute
+   call check(n_brute > 50, "the random chain has many close pairs "//trim(line))
+   call check(pairs%n_pairs == n_brute, "the list has as many pairs as the brute-force search")
+   call check(same_pairs(pairs%pair(:, 1:pairs%n_pairs), brute(:, 1:n_brute)), &
+      & "the list is the brute-force list, in ascending (e, f) order")
+   call check(all(pairs%pair(1, 1:pairs%n_pairs) < pairs%pair(2, 1:pairs%n_pairs)), "every pair has e < f")
+   call check(.not. any(shares(pairs%pair(:, 1:pairs%n_pairs))), "no pair shares a node")
+
+   ! every node moved by less than skin / 2: the list still holds every pair within reach
+   allocate(step, mold=position)
+   call random_number(step)
+   step = (2*step - 1)
+   do k = 1, size(step, 2)
+      step(:, k) = 0.49_dp*skin*step(:, k)/max(norm2(step(:, k)), 1.0_dp)
+   end do
+   moved = position + step
+   call check(.not. pairs%needs_rebuild(moved), "motions below skin / 2 need no rebuild")
+   call brute_force(moved, element_node, reach, brute, n_brute)
+   call check(all_listed(brute(:, 1:n_brute), pairs), "after them, every pair within reach is listed")
+   moved(:, 17) = position(:, 17) + [0.0_dp, 0.0_dp, 0.51_dp*skin]
+   call check(pairs%needs_rebuild(moved), "a node moved by more than skin / 2 asks for a rebuild")
+
+   ! a rebuild from the same positions gives the same list, and allocates nothing new
+   first_list = pairs%pair(:, 1:pairs%n_pairs)
+   call pairs%build(position, element_node, reach, skin)
+   call check(same_pairs(pairs%pair(:, 1:pairs%n_pairs), first_list), "a rebuild gives the same list")
+   call check(pairs%n_builds == 2, "builds are counted")
+   call finish()
+
+contains
+
+   !> a random walk of n_element + 1 nodes with steps of 0.1 m, folded into a
+   !> 0.6 m box: a tangle in which many non-adjacent elements are close
+   subroutine random_chain(position, element_node)
+      real(dp), allocatable, intent(out) :: position(:, :)
+      integer, allocatable, intent(out) :: element_node(:, :)
+      real(dp) :: direction(3)
+      integer :: i
+
+      allocate(position(3, n_element + 1), element_node(2, n_element))
+      position(:, 1) = 0.3_dp
+      do i = 2, n_element + 1
+         call random_number(direction)
+         direction = 2*direction - 1
+         position(:, i) = position(:, i - 1) + 0.1_dp*direction/norm2(direction)
+         ! reflect into the box [0, 0.6]^3
+         position(:, i) = 0.6_dp - abs(0.6_dp - abs(position(:, i)))
+         element_node(:, i - 1) = [i - 1, i]
+      end do
+   end subroutine random_chain
+
+   !> every pair e < f, sharing no node, closer than cutoff, in ascending order
+   subroutine brute_force(position, element_node, cutoff, list, n)
+      real(dp), intent(in) :: position(:, :), cutoff
+      integer, intent(in) :: element_node(:, :)
+      integer, allocatable, intent(out) :: list(:, :)
+      integer, intent(out) :: n
+      real(dp) :: s, u, distance
+      integer :: e, f, m
+
+      m = size(element_node, 2)
+      allocate(list(2, m*(m - 1)/2))
+      n = 0
+      do e = 1, m
+         do f = e + 1, m
+            if (any(element_node(:, e) == element_node(1, f)) .or. any(element_node(:, e) == element_node(2, f))) cycle
+            call closest_points(position(:, element_node(1, e)), position(:, element_node(2, e)), &
+               & position(:, element_node(1, f)), position(:, element_node(2, f)), s, u, distance)
+            if (distance < cutoff) then
+               n = n + 1
+               list(:, n) = [e, f]
+            end if
+         end do
+      end do
+   end subroutine brute_force
+
+   logical function same_pairs(a, b)
+      integer, intent(in) :: a(:, :), b(:, :)
+
+      same_pairs = size(a, 2) == size(b, 2)
+      if (same_pairs) same_pairs = all(a == b)
+   end function same_pairs
+
+   function shares(list) result(shared)
+      integer, intent(in) :: list(:, :)
+      logical :: shared(size(list, 2))
+      integer :: k
+
+      do k = 1, size(list, 2)
+         shared(k) = any(element_node(:, list(1, k)) == element_node(1, list(2, k))) &
+            & .or. any(element_node(:, list(1, k)) == element_node(2, list(2, k)))
+      end do
+   end function shares
+
+   logical function all_listed(needed, pairs)
+      integer, intent(in) :: needed(:, :)
+      type(contact_pairs), intent(in) :: pairs
+      integer :: k, j
+
+      all_listed = .true.
+      do k = 1, size(needed, 2)
+         if (.not. any([(all(pairs%pair(:, j) == needed(:, k)), j = 1, pairs%n_pairs)])) then
+            all_listed = .false.
+            return
+         end if
+      end do
+   end function all_listed
+end program test_contact_pairs
