@@ -1,0 +1,264 @@
+!> Self-contact of a net's elements (SPEC §8) as one object the net model
+!> calls: the Verlet list of candidate pairs (pynet_contact_pairs), the law
+!> of each pair (pynet_contact_law), the sum of the pairs' forces on the
+!> nodes, the contact potential, and the entanglement indexes of a state
+!> (pairs in contact, their clusters, the nodes in them).
+!>
+!> Determinism: each pair's four forces are computed on their own (in any
+!> order, by any thread), then every node adds its own pair forces in
+!> ascending pair order through a node -> pair-end adjacency rebuilt with
+!> the list. No two threads write one node; the sum's order is fixed.
+module pynet_contact
+   use pynet_kinds, only : dp
+   use pynet_threads, only : max_threads
+   use pynet_contact_law, only : contact_parameters, pair_contact
+   use pynet_contact_pairs, only : contact_pairs
+   implicit none
+   private
+   public :: contact_model, entanglement_type
+
+   !> smallest pair list whose force pass runs in an OpenMP team
+   integer, parameter :: parallel_min_pairs = 4096
+
+   !> the entanglement indexes of one state
+   type :: entanglement_type
+      !> element pairs sharing no node whose chords are within t_c
+      integer :: pairs_in_contact = 0
+      !> connected components of the contact graph over elements
+      !> (an edge per pair in contact) with at least one edge
+      integer :: clusters = 0
+      !> nodes of the elements in a cluster, over all nodes [-]
+      real(dp) :: node_share = 0.0_dp
+   end type entanglement_type
+
+   !> contact between the elements of one net
+   type :: contact_model
+      !> the law of every pair
+      type(contact_parameters) :: law
+      !> Verlet skin of the pair list [m]
+      real(dp) :: skin = 0.0_dp
+      !> end nodes of each element, (2, n_element)
+      integer, allocatable :: element_node(:, :)
+      !> the candidate pairs
+      type(contact_pairs) :: pairs
+      !> each candidate pair's forces on its four ends [N], (3, 4, capacity)
+      real(dp), allocatable :: pair_force(:, :, :)
+      !> each candidate pair's damping and friction power [W] and potential [J]
+      real(dp), allocatable :: pair_damping(:), pair_friction(:), pair_potential(:)
+      !> node -> pair ends (CSR over nodes, ascending pair order): node i's
+      !> ends are node_end(node_end_start(i):node_end_start(i + 1) - 1), each
+      !> 4 (p - 1) + k for end k of pair p
+      integer, allocatable :: node_end_start(:), node_end(:)
+      !> the list the adjacency was made for
+      integer, private :: adjacency_build = -1
+   contains
+      procedure :: setup
+      procedure :: add_forces
+      procedure :: potential
+      procedure :: entanglement
+   end type contact_model
+
+contains
+
+   !> a contact model for a net's elements with the given law and skin
+   subroutine setup(self, element_node, law, skin)
+      class(contact_model), intent(inout) :: self
+      !> end nodes of each element, (2, n_element)
+      integer, intent(in) :: element_node(:, :)
+      !> the law (validated by the caller)
+      type(contact_parameters), intent(in) :: law
+      !> Verlet skin [m], > 0
+      real(dp), intent(in) :: skin
+
+      self%element_node = element_node
+      self%law = law
+      self%skin = skin
+      self%pairs = contact_pairs()
+      self%adjacency_build = -1
+   end subroutine setup
+
+   !> add the contact forces at positions x, velocities v to force, and
+   !> return the powers the pairs dissipate; the pair list is rebuilt first
+   !> when a node has moved more than half the skin since its build
+   subroutine add_forces(self, x, v, force, damping_power, friction_power)
+      class(contact_model), intent(inout) :: self
+      !> node positions [m] and velocities [m/s], (3, n_node)
+      real(dp), intent(in) :: x(:, :), v(:, :)
+      !> node forces to add to [N], (3, n_node)
+      real(dp), intent(inout) :: force(:, :)
+      !> power dissipated by contact damping and by friction [W]
+      real(dp), intent(out) :: damping_power, friction_power
+      integer :: p, k, i, n_pairs
+      logical :: active
+      real(dp) :: ends_x(3, 4), ends_v(3, 4)
+
+      if (self%pairs%needs_rebuild(x)) &
+         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin)
+      n_pairs = self%pairs%n_pairs
+      call ensure_capacity(self, size(self%pairs%pair, 2))
+      if (self%adjacency_build /= self%pairs%n_builds) call build_adjacency(self, size(x, 2))
+      !$omp parallel do default(shared) private(ends_x, ends_v, active) schedule(static) &
+      !$omp& if(n_pairs >= parallel_min_pairs) num_threads(max_threads())
+      do p = 1, n_pairs
+         call pair_ends(self, p, x, v, ends_x, ends_v)
+         call pair_contact(self%law, ends_x, ends_v, self%pair_force(:, :, p), self%pair_potential(p), &
+            & self%pair_damping(p), self%pair_friction(p), active)
+      end do
+      !$omp end parallel do
+      !$omp parallel do default(shared) private(k) schedule(static) &
+      !$omp& if(n_pairs >= parallel_min_pairs) num_threads(max_threads())
+      do i = 1, size(x, 2)
+         do k = self%node_end_start(i), self%node_end_start(i + 1) - 1
+            force(:, i) = force(:, i) + self%pair_force(:, mod(self%node_end(k) - 1, 4) + 1, &
+               & (self%node_end(k) - 1)/4 + 1)
+         end do
+      end do
+      !$omp end parallel do
+      ! sums in pair order: the same for any thread count
+      damping_power = 0.0_dp
+      friction_power = 0.0_dp
+      do p = 1, n_pairs
+         damping_power = damping_power + self%pair_damping(p)
+         friction_power = friction_power + self%pair_friction(p)
+      end do
+   end subroutine add_forces
+
+   !> the elastic energy of the overlaps at positions x [J]
+   real(dp) function potential(self, x)
+      class(contact_model), intent(inout) :: self
+      !> node positions [m], (3, n_node)
+      real(dp), intent(in) :: x(:, :)
+      real(dp) :: ends_x(3, 4), ends_v(3, 4), force(3, 4), energy, damping, friction
+      logical :: active
+      integer :: p
+
+      if (self%pairs%needs_rebuild(x)) &
+         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin)
+      potential = 0.0_dp
+      do p = 1, self%pairs%n_pairs
+         call pair_ends(self, p, x, x, ends_x, ends_v)
+         ends_v = 0.0_dp
+         call pair_contact(self%law, ends_x, ends_v, force, energy, damping, friction, active)
+         potential = potential + energy
+      end do
+   end function potential
+
+   !> pairs in contact at x, the clusters they form and the share of nodes
+   !> in them (union-find over elements, in pair order)
+   function entanglement(self, x) result(index)
+      class(contact_model), intent(inout) :: self
+      !> node positions [m], (3, n_node)
+      real(dp), intent(in) :: x(:, :)
+      type(entanglement_type) :: index
+      real(dp) :: ends_x(3, 4), ends_v(3, 4), force(3, 4), energy, damping, friction
+      integer, allocatable :: parent(:)
+      logical, allocatable :: linked(:), node_in(:)
+      logical :: active
+      integer :: p, e, f, m, root_e, root_f
+
+      if (self%pairs%needs_rebuild(x)) &
+         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin)
+      m = size(self%element_node, 2)
+      allocate(parent(m), linked(m), node_in(size(x, 2)))
+      parent = [(e, e = 1, m)]
+      linked = .false.
+      do p = 1, self%pairs%n_pairs
+         call pair_ends(self, p, x, x, ends_x, ends_v)
+         ends_v = 0.0_dp
+         call pair_contact(self%law, ends_x, ends_v, force, energy, damping, friction, active)
+         if (.not. active) cycle
+         index%pairs_in_contact = index%pairs_in_contact + 1
+         e = self%pairs%pair(1, p)
+         f = self%pairs%pair(2, p)
+         linked(e) = .true.
+         linked(f) = .true.
+         root_e = root(parent, e)
+         root_f = root(parent, f)
+         if (root_e /= root_f) parent(max(root_e, root_f)) = min(root_e, root_f)
+      end do
+      node_in = .false.
+      do e = 1, m
+         if (.not. linked(e)) cycle
+         if (root(parent, e) == e) index%clusters = index%clusters + 1
+         node_in(self%element_node(:, e)) = .true.
+      end do
+      index%node_share = real(count(node_in), dp)/max(size(x, 2), 1)
+   end function entanglement
+
+   !> the representative of e's set, halving the path on the way
+   integer function root(parent, e)
+      integer, intent(inout) :: parent(:)
+      integer, intent(in) :: e
+
+      root = e
+      do while (parent(root) /= root)
+         parent(root) = parent(parent(root))
+         root = parent(root)
+      end do
+   end function root
+
+   pure subroutine pair_ends(self, p, x, v, ends_x, ends_v)
+      type(contact_model), intent(in) :: self
+      integer, intent(in) :: p
+      real(dp), intent(in) :: x(:, :), v(:, :)
+      real(dp), intent(out) :: ends_x(3, 4), ends_v(3, 4)
+      integer :: nodes(4)
+
+      nodes = [self%element_node(:, self%pairs%pair(1, p)), self%element_node(:, self%pairs%pair(2, p))]
+      ends_x = x(:, nodes)
+      ends_v = v(:, nodes)
+   end subroutine pair_ends
+
+   !> per-pair workspace for at least `capacity` pairs (grown with the list)
+   subroutine ensure_capacity(self, capacity)
+      type(contact_model), intent(inout) :: self
+      integer, intent(in) :: capacity
+
+      if (allocated(self%pair_force)) then
+         if (size(self%pair_force, 3) >= capacity) return
+         deallocate(self%pair_force, self%pair_damping, self%pair_friction, self%pair_potential)
+      end if
+      allocate(self%pair_force(3, 4, capacity), self%pair_damping(capacity), self%pair_friction(capacity), &
+         & self%pair_potential(capacity))
+   end subroutine ensure_capacity
+
+   !> node -> pair-end adjacency of the current list, ascending pair order
+   subroutine build_adjacency(self, n_node)
+      type(contact_model), intent(inout) :: self
+      integer, intent(in) :: n_node
+      integer :: p, k, i, nodes(4)
+
+      if (allocated(self%node_end_start)) then
+         if (size(self%node_end_start) /= n_node + 1) deallocate(self%node_end_start)
+      end if
+      if (.not. allocated(self%node_end_start)) allocate(self%node_end_start(n_node + 1))
+      if (allocated(self%node_end)) then
+         if (size(self%node_end) < 4*self%pairs%n_pairs) deallocate(self%node_end)
+      end if
+      if (.not. allocated(self%node_end)) allocate(self%node_end(max(4*size(self%pairs%pair, 2), 1)))
+      self%node_end_start = 0
+      do p = 1, self%pairs%n_pairs
+         nodes = [self%element_node(:, self%pairs%pair(1, p)), self%element_node(:, self%pairs%pair(2, p))]
+         do k = 1, 4
+            self%node_end_start(nodes(k) + 1) = self%node_end_start(nodes(k) + 1) + 1
+         end do
+      end do
+      self%node_end_start(1) = 1
+      do i = 2, n_node + 1
+         self%node_end_start(i) = self%node_end_start(i) + self%node_end_start(i - 1)
+      end do
+      ! fill with a moving cursor kept in node_end_start(i) itself, then shift back
+      do p = 1, self%pairs%n_pairs
+         nodes = [self%element_node(:, self%pairs%pair(1, p)), self%element_node(:, self%pairs%pair(2, p))]
+         do k = 1, 4
+            self%node_end(self%node_end_start(nodes(k))) = 4*(p - 1) + k
+            self%node_end_start(nodes(k)) = self%node_end_start(nodes(k)) + 1
+         end do
+      end do
+      do i = n_node + 1, 2, -1
+         self%node_end_start(i) = self%node_end_start(i - 1)
+      end do
+      self%node_end_start(1) = 1
+      self%adjacency_build = self%pairs%n_builds
+   end subroutine build_adjacency
+end module pynet_contact
