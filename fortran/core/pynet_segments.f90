@@ -137,9 +137,11 @@ contains
    !> moved linearly from its start (suffix _start) to its end position
    !> over the step, and at which fraction tau of the step. Each sign change
    !> of V(tau), a cubic in tau, is located by bisection; it counts when
-   !> the closest points there are interior to both segments. A change
-   !> within the rounding of V (|V| below its error bound at both ends of a
-   !> bracket) does not count: coplanar motion has no crossing by this rule.
+   !> the closest points there are interior to both segments. |V| below its
+   !> rounding bound counts as zero: a step that ends at zero has the
+   !> crossing (if the segments meet there), the step that starts at zero
+   !> has none, so a crossing on a step boundary counts once; motion that
+   !> stays coplanar has none by this rule.
    pure subroutine crossed_in_step(a0_start, a1_start, b0_start, b1_start, a0_end, a1_end, b0_end, b1_end, &
          & crossed, tau)
       !> ends at the start of the step [m]
@@ -150,7 +152,7 @@ contains
       logical, intent(out) :: crossed
       !> the fraction of the step at the first crossing [-]; 1 when none
       real(dp), intent(out) :: tau
-      real(dp) :: c(0:3), breaks(4), low, high, v_low, v_high, noise
+      real(dp) :: c(0:3), breaks(4), low, high, v_low, v_high, noise, root
       integer :: n_breaks, k
 
       call volume_cubic(a0_start, a1_start, b0_start, b1_start, a0_end, a1_end, b0_end, b1_end, c, noise)
@@ -163,12 +165,22 @@ contains
          high = breaks(k + 1)
          v_low = cubic(c, low)
          v_high = cubic(c, high)
-         if (abs(v_low) <= noise .or. abs(v_high) <= noise) cycle
-         if ((v_low < 0.0_dp) .eqv. (v_high < 0.0_dp)) cycle
-         call bisect(c, low, high, v_low)
-         if (interior_at(0.5_dp*(low + high))) then
+         ! a bracket that starts at zero (within rounding) is the previous
+         ! step's crossing, or a touch at an extremum: not this one's
+         if (abs(v_low) <= noise) cycle
+         if (abs(v_high) <= noise) then
+            ! zero at an extremum inside the step is a touch; at the step's
+            ! end it is this step's crossing if the segments meet there
+            if (high < 1.0_dp) cycle
+            root = 1.0_dp
+         else
+            if ((v_low < 0.0_dp) .eqv. (v_high < 0.0_dp)) cycle
+            call bisect(c, low, high, v_low)
+            root = 0.5_dp*(low + high)
+         end if
+         if (interior_at(root)) then
             crossed = .true.
-            tau = 0.5_dp*(low + high)
+            tau = root
             return
          end if
       end do

@@ -88,6 +88,13 @@ contains
          & a0, a1, [0.0_dp, -1.0_dp, -0.5_dp], [0.0_dp, 1.0_dp, -0.5_dp], crossed, tau)
       call check(crossed, "b drops through a: crossed")
       call check_close(tau, 0.5_dp, 1.0e-14_dp, "b drops through a: at mid-step")
+      ! a crossing on the boundary of two steps counts in the first, not the second
+      call crossed_in_step(a0, a1, [0.0_dp, -1.0_dp, 0.5_dp], [0.0_dp, 1.0_dp, 0.5_dp], &
+         & a0, a1, [0.0_dp, -1.0_dp, 0.0_dp], [0.0_dp, 1.0_dp, 0.0_dp], crossed, tau)
+      call check(crossed .and. tau == 1.0_dp, "a step that ends on a: crossed, at its end")
+      call crossed_in_step(a0, a1, [0.0_dp, -1.0_dp, 0.0_dp], [0.0_dp, 1.0_dp, 0.0_dp], &
+         & a0, a1, [0.0_dp, -1.0_dp, -0.5_dp], [0.0_dp, 1.0_dp, -0.5_dp], crossed, tau)
+      call check(.not. crossed, "the step that starts on a: not counted again")
       ! the same motion stopping short of a
       call crossed_in_step(a0, a1, [0.0_dp, -1.0_dp, 0.5_dp], [0.0_dp, 1.0_dp, 0.5_dp], &
          & a0, a1, [0.0_dp, -1.0_dp, 0.1_dp], [0.0_dp, 1.0_dp, 0.1_dp], crossed, tau)
