@@ -39,6 +39,8 @@ module pynet_contact
       real(dp) :: skin = 0.0_dp
       !> end nodes of each element, (2, n_element)
       integer, allocatable :: element_node(:, :)
+      !> elements that take part (false: still packed in the canister)
+      logical, allocatable :: element_active(:)
       !> the candidate pairs
       type(contact_pairs) :: pairs
       !> each candidate pair's forces on its four ends [N], (3, 4, capacity)
@@ -53,6 +55,7 @@ module pynet_contact
       integer, private :: adjacency_build = -1
    contains
       procedure :: setup
+      procedure :: set_active
       procedure :: add_forces
       procedure :: potential
       procedure :: entanglement
@@ -75,7 +78,19 @@ contains
       self%skin = skin
       self%pairs = contact_pairs()
       self%adjacency_build = -1
+      allocate(self%element_active(size(element_node, 2)))
+      self%element_active = .true.
    end subroutine setup
+
+   !> which elements take part; the list is rebuilt at the next use
+   subroutine set_active(self, active)
+      class(contact_model), intent(inout) :: self
+      !> one per element
+      logical, intent(in) :: active(:)
+
+      self%element_active = active
+      call self%pairs%invalidate()
+   end subroutine set_active
 
    !> add the contact forces at positions x, velocities v to force, and
    !> return the powers the pairs dissipate; the pair list is rebuilt first
@@ -93,14 +108,15 @@ contains
       real(dp) :: ends_x(3, 4), ends_v(3, 4)
 
       if (self%pairs%needs_rebuild(x)) &
-         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin)
+         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin, self%element_active)
       n_pairs = self%pairs%n_pairs
       call ensure_capacity(self, size(self%pairs%pair, 2))
       if (self%adjacency_build /= self%pairs%n_builds) call build_adjacency(self, size(x, 2))
       !$omp parallel do default(shared) private(ends_x, ends_v, active) schedule(static) &
       !$omp& if(n_pairs >= parallel_min_pairs) num_threads(max_threads())
       do p = 1, n_pairs
-         call pair_ends(self, p, x, v, ends_x, ends_v)
+         ends_x = x(:, pair_nodes(self, self%pairs, p))
+         ends_v = v(:, pair_nodes(self, self%pairs, p))
          call pair_contact(self%law, ends_x, ends_v, self%pair_force(:, :, p), self%pair_potential(p), &
             & self%pair_damping(p), self%pair_friction(p), active)
       end do
@@ -124,20 +140,20 @@ contains
    end subroutine add_forces
 
    !> the elastic energy of the overlaps at positions x [J]
-   real(dp) function potential(self, x)
-      class(contact_model), intent(inout) :: self
+   pure real(dp) function potential(self, x)
+      class(contact_model), intent(in) :: self
       !> node positions [m], (3, n_node)
       real(dp), intent(in) :: x(:, :)
+      type(contact_pairs) :: pairs
       real(dp) :: ends_x(3, 4), ends_v(3, 4), force(3, 4), energy, damping, friction
       logical :: active
       integer :: p
 
-      if (self%pairs%needs_rebuild(x)) &
-         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin)
+      call current_pairs(self, x, pairs)
       potential = 0.0_dp
-      do p = 1, self%pairs%n_pairs
-         call pair_ends(self, p, x, x, ends_x, ends_v)
-         ends_v = 0.0_dp
+      ends_v = 0.0_dp
+      do p = 1, pairs%n_pairs
+         ends_x = x(:, pair_nodes(self, pairs, p))
          call pair_contact(self%law, ends_x, ends_v, force, energy, damping, friction, active)
          potential = potential + energy
       end do
@@ -145,69 +161,83 @@ contains
 
    !> pairs in contact at x, the clusters they form and the share of nodes
    !> in them (union-find over elements, in pair order)
-   function entanglement(self, x) result(index)
-      class(contact_model), intent(inout) :: self
+   pure function entanglement(self, x) result(index)
+      class(contact_model), intent(in) :: self
       !> node positions [m], (3, n_node)
       real(dp), intent(in) :: x(:, :)
       type(entanglement_type) :: index
+      type(contact_pairs) :: pairs
       real(dp) :: ends_x(3, 4), ends_v(3, 4), force(3, 4), energy, damping, friction
       integer, allocatable :: parent(:)
       logical, allocatable :: linked(:), node_in(:)
       logical :: active
       integer :: p, e, f, m, root_e, root_f
 
-      if (self%pairs%needs_rebuild(x)) &
-         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin)
+      call current_pairs(self, x, pairs)
       m = size(self%element_node, 2)
       allocate(parent(m), linked(m), node_in(size(x, 2)))
       parent = [(e, e = 1, m)]
       linked = .false.
-      do p = 1, self%pairs%n_pairs
-         call pair_ends(self, p, x, x, ends_x, ends_v)
-         ends_v = 0.0_dp
+      ends_v = 0.0_dp
+      do p = 1, pairs%n_pairs
+         ends_x = x(:, pair_nodes(self, pairs, p))
          call pair_contact(self%law, ends_x, ends_v, force, energy, damping, friction, active)
          if (.not. active) cycle
          index%pairs_in_contact = index%pairs_in_contact + 1
-         e = self%pairs%pair(1, p)
-         f = self%pairs%pair(2, p)
+         e = pairs%pair(1, p)
+         f = pairs%pair(2, p)
          linked(e) = .true.
          linked(f) = .true.
-         root_e = root(parent, e)
-         root_f = root(parent, f)
+         call find_root(parent, e, root_e)
+         call find_root(parent, f, root_f)
          if (root_e /= root_f) parent(max(root_e, root_f)) = min(root_e, root_f)
       end do
       node_in = .false.
       do e = 1, m
          if (.not. linked(e)) cycle
-         if (root(parent, e) == e) index%clusters = index%clusters + 1
+         call find_root(parent, e, root_e)
+         if (root_e == e) index%clusters = index%clusters + 1
          node_in(self%element_node(:, e)) = .true.
       end do
       index%node_share = real(count(node_in), dp)/max(size(x, 2), 1)
    end function entanglement
 
    !> the representative of e's set, halving the path on the way
-   integer function root(parent, e)
+   pure subroutine find_root(parent, e, root)
       integer, intent(inout) :: parent(:)
       integer, intent(in) :: e
+      integer, intent(out) :: root
 
       root = e
       do while (parent(root) /= root)
          parent(root) = parent(parent(root))
          root = parent(root)
       end do
-   end function root
+   end subroutine find_root
 
-   pure subroutine pair_ends(self, p, x, v, ends_x, ends_v)
+   !> the four nodes of pair p of a list: a0, a1, b0, b1
+   pure function pair_nodes(self, pairs, p) result(nodes)
       type(contact_model), intent(in) :: self
+      type(contact_pairs), intent(in) :: pairs
       integer, intent(in) :: p
-      real(dp), intent(in) :: x(:, :), v(:, :)
-      real(dp), intent(out) :: ends_x(3, 4), ends_v(3, 4)
       integer :: nodes(4)
 
-      nodes = [self%element_node(:, self%pairs%pair(1, p)), self%element_node(:, self%pairs%pair(2, p))]
-      ends_x = x(:, nodes)
-      ends_v = v(:, nodes)
-   end subroutine pair_ends
+      nodes = [self%element_node(:, pairs%pair(1, p)), self%element_node(:, pairs%pair(2, p))]
+   end function pair_nodes
+
+   !> the stored list when it holds for x, else one built for x (an output
+   !> time's query must not change what the right-hand side uses)
+   pure subroutine current_pairs(self, x, pairs)
+      type(contact_model), intent(in) :: self
+      real(dp), intent(in) :: x(:, :)
+      type(contact_pairs), intent(out) :: pairs
+
+      if (self%pairs%needs_rebuild(x)) then
+         call pairs%build(x, self%element_node, self%law%thickness, self%skin, self%element_active)
+      else
+         pairs = self%pairs
+      end if
+   end subroutine current_pairs
 
    !> per-pair workspace for at least `capacity` pairs (grown with the list)
    subroutine ensure_capacity(self, capacity)

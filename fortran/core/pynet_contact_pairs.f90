@@ -44,12 +44,13 @@ module pynet_contact_pairs
    contains
       procedure :: build
       procedure :: needs_rebuild
+      procedure :: invalidate
    end type contact_pairs
 
 contains
 
    !> make the list from the current positions
-   subroutine build(self, position, element_node, reach, skin)
+   pure subroutine build(self, position, element_node, reach, skin, active)
       class(contact_pairs), intent(inout) :: self
       !> node positions [m], (3, n_node)
       real(dp), intent(in) :: position(:, :)
@@ -57,6 +58,8 @@ contains
       integer, intent(in) :: element_node(:, :)
       !> contact reach and Verlet skin [m], >= 0
       real(dp), intent(in) :: reach, skin
+      !> elements that may be in a pair; all when absent
+      logical, intent(in), optional :: active(:)
       real(dp) :: cell_size, cutoff, longest, midpoint(3), s, u, distance
       integer :: m, e, f, k, i, n_buckets, offset(3), neighbour(3), slot, n_partner
 
@@ -115,6 +118,9 @@ contains
                f = self%bucket_item(k)
                if (f <= e) cycle
                if (any(self%cell(:, f) /= neighbour)) cycle
+               if (present(active)) then
+                  if (.not. (active(e) .and. active(f))) cycle
+               end if
                if (shares_node(element_node(:, e), element_node(:, f))) cycle
                call closest_points(position(:, element_node(1, e)), position(:, element_node(2, e)), &
                   & position(:, element_node(1, f)), position(:, element_node(2, f)), s, u, distance)
@@ -151,7 +157,14 @@ contains
       needs_rebuild = .false.
    end function needs_rebuild
 
-   subroutine ensure_workspace(self, m, n_buckets)
+   !> the next needs_rebuild is true, whatever the positions
+   pure subroutine invalidate(self)
+      class(contact_pairs), intent(inout) :: self
+
+      if (allocated(self%position_at_build)) deallocate(self%position_at_build)
+   end subroutine invalidate
+
+   pure subroutine ensure_workspace(self, m, n_buckets)
       type(contact_pairs), intent(inout) :: self
       integer, intent(in) :: m, n_buckets
 
@@ -202,7 +215,7 @@ contains
    end subroutine insertion_sort
 
    !> double the capacity, keeping the contents
-   subroutine grow_vector(values)
+   pure subroutine grow_vector(values)
       integer, allocatable, intent(inout) :: values(:)
       integer, allocatable :: larger(:)
 
@@ -211,7 +224,7 @@ contains
       call move_alloc(larger, values)
    end subroutine grow_vector
 
-   subroutine grow_pairs(values)
+   pure subroutine grow_pairs(values)
       integer, allocatable, intent(inout) :: values(:, :)
       integer, allocatable :: larger(:, :)
 

@@ -24,12 +24,15 @@ module pynet_crossings
    type :: crossing_detector
       !> end nodes of each element, (2, n_element)
       integer, allocatable :: element_node(:, :)
+      !> elements that take part (false: still packed in the canister)
+      logical, allocatable :: element_active(:)
       !> the candidate pairs
       type(contact_pairs) :: pairs
       !> crossings counted since the start of the run
       integer :: total = 0
    contains
       procedure :: setup
+      procedure :: set_active
       procedure :: count_step
    end type crossing_detector
 
@@ -43,13 +46,28 @@ contains
       self%element_node = element_node
       self%pairs = contact_pairs()
       self%total = 0
+      allocate(self%element_active(size(element_node, 2)))
+      self%element_active = .true.
    end subroutine setup
 
-   !> the crossings of the step from x_start to x_end; added to the total
-   function count_step(self, x_start, x_end) result(crossings)
+   !> which elements take part; the list is rebuilt at the next step
+   subroutine set_active(self, active)
       class(crossing_detector), intent(inout) :: self
-      !> node positions at the step's start and end [m], (3, n_node)
-      real(dp), intent(in) :: x_start(:, :), x_end(:, :)
+      !> one per element
+      logical, intent(in) :: active(:)
+
+      self%element_active = active
+      call self%pairs%invalidate()
+   end subroutine set_active
+
+   !> the crossings of the step from x_start to x_end; added to the total
+   function count_step(self, n, x_start, x_end) result(crossings)
+      class(crossing_detector), intent(inout) :: self
+      !> number of nodes
+      integer, intent(in) :: n
+      !> node positions at the step's start and end [m], (3, n) (the leading
+      !> part of a state vector may be passed)
+      real(dp), intent(in) :: x_start(3, n), x_end(3, n)
       integer :: crossings
       real(dp) :: tau, motion
       logical :: crossed
@@ -57,10 +75,11 @@ contains
 
       if (self%pairs%needs_rebuild(x_end)) then
          motion = 0.0_dp
-         do i = 1, size(x_start, 2)
+         do i = 1, n
             motion = max(motion, norm2(x_end(:, i) - x_start(:, i)))
          end do
-         call self%pairs%build(x_start, self%element_node, 0.0_dp, max(skin_steps*motion, tiny(1.0_dp)))
+         call self%pairs%build(x_start, self%element_node, 0.0_dp, max(skin_steps*motion, tiny(1.0_dp)), &
+            & self%element_active)
       end if
       crossings = 0
       do p = 1, self%pairs%n_pairs

@@ -17,6 +17,9 @@ module pynet_net_model
       & scene_vacuum, scene_ground, scene_orbit, unit_vector
    use pynet_text, only : int_text
    use pynet_tether_jacobian, only : tether_jacobian
+   use pynet_contact_law, only : contact_parameters
+   use pynet_contact, only : contact_model
+   use pynet_crossings, only : crossing_detector
    implicit none
    private
    public :: net_model, build_net_model, energy_type
@@ -114,6 +117,14 @@ module pynet_net_model
       real(dp), allocatable :: drag_power(:)
       !> the tethers' Jacobian at the last linearisation (linearly implicit methods)
       type(tether_jacobian) :: jacobian
+      !> self-contact between elements (off unless enable_contact was called)
+      logical :: has_contact = .false.
+      type(contact_model) :: contact
+      !> contact forces on the nodes [N], (3, n_node); only with contact
+      real(dp), allocatable :: contact_force(:, :)
+      !> chords passing through each other are looked for after each step
+      logical :: watches_crossings = .false.
+      type(crossing_detector) :: crossings
    contains
       procedure :: rhs => net_rhs
       procedure :: linearise => net_linearise
@@ -127,6 +138,9 @@ module pynet_net_model
       procedure :: release_pulled
       procedure :: stable_step
       procedure :: reference_orbit
+      procedure :: enable_contact
+      procedure :: watch_crossings
+      procedure :: count_crossings
    end type net_model
 
 contains
@@ -354,6 +368,7 @@ contains
       damping_power = 0.0_dp
       air_power = 0.0_dp
       frame_power = 0.0_dp
+      if (self%has_contact) call add_contact(self, n, position, velocity, acceleration, damping_power)
       if (.not. self%quadratures) return
       do b = 1, size(self%block_damping_power)
          damping_power = damping_power + self%block_damping_power(b)
@@ -372,6 +387,73 @@ contains
          end do
       end if
    end subroutine net_derivative
+
+   !> contact forces on the nodes, divided by their masses into the
+   !> accelerations (held nodes get none); the contact's damping and friction
+   !> power join the damping quadrature (both are dissipation, SPEC §8)
+   subroutine add_contact(self, n, position, velocity, acceleration, dissipated_power)
+      type(net_model), intent(inout) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(inout) :: acceleration(3, n)
+      !> power dissipated by contact [W]
+      real(dp), intent(out) :: dissipated_power
+      real(dp) :: damping_power, friction_power
+      integer :: i
+
+      self%contact_force = 0.0_dp
+      call self%contact%add_forces(position, velocity, self%contact_force, damping_power, friction_power)
+      do i = 1, n
+         acceleration(:, i) = acceleration(:, i) + self%contact_force(:, i)*self%inverse_mass_free(i)
+      end do
+      dissipated_power = damping_power + friction_power
+   end subroutine add_contact
+
+   !> switch self-contact on with the given law and Verlet skin; elements
+   !> with a stowed end take no part until both ends are out of the canister
+   subroutine enable_contact(self, law, skin)
+      class(net_model), intent(inout) :: self
+      !> the law (validated by the caller)
+      type(contact_parameters), intent(in) :: law
+      !> Verlet skin of the pair list [m], > 0
+      real(dp), intent(in) :: skin
+
+      call self%contact%setup(self%element_node, law, skin)
+      call self%contact%set_active(out_of_canister(self))
+      allocate(self%contact_force(3, self%n_node))
+      self%contact_force = 0.0_dp
+      self%has_contact = .true.
+   end subroutine enable_contact
+
+   !> look for crossings of the chords after each step (elements with a
+   !> stowed end take no part, as in contact)
+   subroutine watch_crossings(self)
+      class(net_model), intent(inout) :: self
+
+      call self%crossings%setup(self%element_node)
+      call self%crossings%set_active(out_of_canister(self))
+      self%watches_crossings = .true.
+   end subroutine watch_crossings
+
+   !> pairs of chords that passed through each other over a step from
+   !> y_start to y_end (positions moving linearly)
+   function count_crossings(self, y_start, y_end) result(crossings)
+      class(net_model), intent(inout) :: self
+      !> states at the step's start and end
+      real(dp), intent(in) :: y_start(:), y_end(:)
+      integer :: crossings
+
+      crossings = self%crossings%count_step(self%n_node, y_start, y_end)
+   end function count_crossings
+
+   !> elements with neither end stowed
+   pure function out_of_canister(self) result(out)
+      type(net_model), intent(in) :: self
+      logical :: out(self%n_element)
+
+      out = self%hold_group(self%element_node(1, :)) /= hold_stowed &
+         & .and. self%hold_group(self%element_node(2, :)) /= hold_stowed
+   end function out_of_canister
 
    !> the element pass, then the node pass; inside a parallel region or not
    !> (orphaned worksharing: outside one, a single thread does all blocks)
@@ -759,6 +841,8 @@ contains
                & *(c(1)/2 + strain*(c(2)/3 + strain*(c(3)/4 + strain*c(4)/5)))
          end if
       end do
+      if (self%has_contact) energy%elastic = energy%elastic + &
+         & self%contact%potential(reshape(y(1:3*n), [3, n]))
       energy%damping = y(6*n + 1)
       energy%air = y(6*n + 2)
       energy%input = self%released_energy
@@ -836,6 +920,8 @@ contains
       end do
       self%n_stowed = self%n_stowed - released
       if (released > 0) call share_air(self)
+      if (released > 0 .and. self%has_contact) call self%contact%set_active(out_of_canister(self))
+      if (released > 0 .and. self%watches_crossings) call self%crossings%set_active(out_of_canister(self))
    end function release_pulled
    !> a step that keeps velocity Verlet (its damping evaluated at the predicted
    !> velocity v + h a, pynet_verlet) stable on the axial springs [s]:
@@ -872,6 +958,12 @@ contains
             damping(node) = damping(node) + 2.0_dp*self%damping_coefficient(e)
          end do
       end do
+      ! contact: a node in up to two contacts at full weight (an end, or
+      ! where two chords cross it); more at once is left to the safety factor
+      if (self%has_contact) then
+         stiffness = stiffness + 2.0_dp*self%contact%law%stiffness
+         damping = damping + 2.0_dp*self%contact%law%damping
+      end if
       where (self%hold_group == -1)
          stiffness = 0.0_dp
          damping = 0.0_dp

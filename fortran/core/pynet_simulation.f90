@@ -20,6 +20,9 @@ module pynet_simulation
 
    !> most bisection/secant iterations when locating an event
    integer, parameter :: max_event_iterations = 200
+   !> a step in which chords passed through each other despite contact is
+   !> taken again at this fraction of its size (until the step underflows)
+   real(dp), parameter :: crossing_retry_fraction = 0.25_dp
 
    !> everything a run carries between output times
    type :: simulation_type
@@ -37,6 +40,11 @@ module pynet_simulation
       real(dp), allocatable :: y_event(:)
       !> end time of the run [s]
       real(dp) :: t_end = 0.0_dp
+      !> crossings of chords since the start: passed through each other
+      !> (without contact) or prevented by taking the step again (with it)
+      integer :: crossings = 0
+      !> the stop time of the integrator while a step is shortened after a crossing
+      real(dp), private :: t_stop_kept = -1.0_dp
    contains
       procedure :: start
       procedure :: advance_to
@@ -138,6 +146,7 @@ contains
       !> step-size underflow, divergence, too many steps
       type(error_type), allocatable, intent(out) :: error
       integer :: steps
+      logical :: retry
 
       associate (ode => self%integrator)
          do while (valid_until(self) < t_target)
@@ -151,6 +160,11 @@ contains
             end if
             call ode%step(self%model, error)
             if (allocated(error)) return
+            if (self%model%watches_crossings) then
+               call check_crossings(self, retry, error)
+               if (allocated(error)) return
+               if (retry) cycle
+            end if
             ! the interpolant is complete before the model changes (a release below)
             if (ode%t > t_target) call ode%prepare_dense(self%model)
             call locate_triggers(self)
@@ -170,6 +184,52 @@ contains
          call fatal_error(error, "non-finite state at t = "//real_text(t_target)//" s", code_nonfinite)
       end if
    end subroutine advance_to
+
+   !> count the chords that passed through each other in the step just
+   !> taken. Without contact they are counted and the run goes on; with
+   !> contact none may pass (SPEC §8): the step is taken back and tried at a
+   !> quarter of its size, down to a limit, and each prevented crossing counts.
+   subroutine check_crossings(self, retry, error)
+      type(simulation_type), intent(inout) :: self
+      !> the step was taken back: step again
+      logical, intent(out) :: retry
+      !> contact could not prevent a crossing
+      type(error_type), allocatable, intent(out) :: error
+      integer :: crossings, n3
+      real(dp) :: h
+      logical :: shortened
+
+      associate (ode => self%integrator)
+         n3 = 3*self%model%n_node
+         crossings = self%model%count_crossings(ode%y_old(1:n3), ode%y(1:n3))
+         retry = crossings > 0 .and. self%model%has_contact
+         shortened = self%t_stop_kept > 0.0_dp
+         ! a retried step's crossings are those already counted
+         if (.not. shortened) self%crossings = self%crossings + crossings
+         if (.not. retry) then
+            ! a shortened step is done: the integrator's own end again
+            if (shortened .and. ode%t >= ode%t_stop) then
+               ode%t_stop = self%t_stop_kept
+               self%t_stop_kept = -1.0_dp
+            end if
+            return
+         end if
+         h = ode%h_done
+         ode%y = ode%y_old
+         ode%t = ode%t_old
+         ode%stats%n_accepted = ode%stats%n_accepted - 1
+         ode%stats%n_rejected = ode%stats%n_rejected + 1
+         if (.not. shortened) self%t_stop_kept = ode%t_stop
+         ! the next step ends here, whatever the method (Verlet's fixed step too)
+         ode%t_stop = ode%t + crossing_retry_fraction*h
+         call ode%restart()
+         if (crossing_retry_fraction*h <= 10*epsilon(1.0_dp)*max(abs(ode%t), tiny(1.0_dp))) then
+            call fatal_error(error, "contact: chords still pass through each other at t = "//real_text(ode%t)// &
+               & " s with a step of "//real_text(crossing_retry_fraction*h)//" s; raise the contact stiffness "// &
+               & "or the thickness", code_nonfinite)
+         end if
+      end associate
+   end subroutine check_crossings
 
    !> end of the interval on which the current state or interpolant holds: the
    !> step's end, or a located event not yet applied

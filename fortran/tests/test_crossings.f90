@@ -24,7 +24,7 @@ program test_crossings
    do k = 1, n_steps
       x_old = x
       x(3, 4:5) = x(3, 4:5) - drop
-      if (detector%count_step(x_old, x) > 1) call check(.false., "at most one crossing in a step")
+      if (detector%count_step(6, x_old, x) > 1) call check(.false., "at most one crossing in a step")
    end do
    call check(detector%total == 1, "B dropped through A in 50 steps: one crossing")
    ! B's end swept back up through A beside its end: no crossing (outside A)
@@ -32,7 +32,7 @@ program test_crossings
       x_old = x
       x(1, 4:5) = x(1, 4:5) - 0.05_dp
       if (k == 25) x(3, 4:5) = x(3, 4:5) + 0.04_dp
-      if (detector%count_step(x_old, x) > 0) call check(.false., "no crossing when passing beside A")
+      if (detector%count_step(6, x_old, x) > 0) call check(.false., "no crossing when passing beside A")
    end do
    call check(detector%total == 1, "passing beside A's end adds none")
    ! back over A and down through it again: a second crossing
@@ -41,7 +41,7 @@ program test_crossings
    do k = 1, n_steps
       x_old = x
       x(3, 4:5) = x(3, 4:5) - 0.0004_dp
-      if (detector%count_step(x_old, x) > 1) call check(.false., "at most one crossing in a step")
+      if (detector%count_step(6, x_old, x) > 1) call check(.false., "at most one crossing in a step")
    end do
    call check(detector%total == 2, "down through A's second element: two in all")
    call finish()
