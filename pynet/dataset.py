@@ -7,20 +7,41 @@ import os
 import numpy as np
 import xarray as xr
 
-__all__ = ["open_dataset", "energy_budget", "momentum"]
+__all__ = ["open_dataset", "energy_budget", "momentum", "TIME_UNITS", "TIME_CALENDAR", "time_attributes"]
+
+#: CF units of every ``time`` pynet writes: seconds since the launch, said as
+#: CF must, seconds since a date. The date is nominal (a simulated deployment
+#: has none); the values are seconds from t = 0. The trajectory writer
+#: (fortran/io/pynet_output.f90) holds the same text; a test compares them.
+TIME_UNITS = "seconds since 2000-01-01 00:00:00"
+#: the calendar of TIME_UNITS (CF's default, spelled out as CF asks)
+TIME_CALENDAR = "standard"
+
+
+def time_attributes(long_name: str = "time since the start of the launch") -> dict:
+    """CF attributes of a ``time`` coordinate in float seconds since the launch."""
+    return {"units": TIME_UNITS, "calendar": TIME_CALENDAR, "standard_name": "time", "axis": "T",
+            "long_name": long_name}
 
 
 def open_dataset(path: str | os.PathLike, **kwargs) -> xr.Dataset:
-    """Open a pynet trajectory file with labelled coordinates.
+    """Open a file pynet wrote: a trajectory or a mesh file.
 
-    Always the netCDF4 engine; no time decoding (``time`` is seconds since the
-    launch, not a calendar date). ``spatial`` gets the labels x, y, z.
+    Always the netCDF4 engine; no time decoding: ``time`` stays float seconds
+    since the launch (its units say ``seconds since`` a nominal date, which
+    xarray would otherwise turn into datetimes). A trajectory's ``spatial``
+    gets the labels x, y, z.
     """
     kwargs.setdefault("engine", "netcdf4")
     kwargs.setdefault("decode_times", False)
     kwargs.setdefault("decode_timedelta", False)
     dataset = xr.open_dataset(os.fspath(path), **kwargs)
-    coords = {"spatial": ["x", "y", "z"], "node": np.arange(dataset.sizes["node"])}
+    if "node" not in dataset.sizes:  # not a trajectory: opened as it is
+        return dataset
+    # the node numbers (the file's trajectory ids, 0-based) as int64, their CF attributes kept
+    node_attrs = dict(dataset["node"].attrs) if "node" in dataset.variables else {}
+    coords = {"spatial": ["x", "y", "z"],
+              "node": ("node", np.arange(dataset.sizes["node"]), node_attrs)}
     if "element" in dataset.sizes:  # a net without elements has no element dimension
         coords["element"] = np.arange(dataset.sizes["element"])
     return dataset.assign_coords(coords)

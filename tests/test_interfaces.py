@@ -134,7 +134,9 @@ def test_every_variable_has_units_and_long_name(both_doors):
             attributes = variable.ncattrs()
             assert "units" in attributes and "long_name" in attributes, name
             assert variable.units.strip() and variable.long_name.strip(), name
-        assert nc.variables["time"].units == "s"
+        # seconds since the launch, said the CF way (a nominal reference date, docs/output.md)
+        assert nc.variables["time"].units == pynet.dataset.TIME_UNITS == "seconds since 2000-01-01 00:00:00"
+        assert nc.variables["time"].calendar == pynet.dataset.TIME_CALENDAR
         assert "_FillValue" not in nc.variables["time"].ncattrs()
 
 

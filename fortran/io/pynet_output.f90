@@ -1,7 +1,9 @@
 !> The trajectory file: one writer for the executable and for Python.
 !>
-!> A netCDF file following CF-1.8 where it fits: a `time` record dimension,
-!> every variable with `units` and `long_name`, the input namelist and the
+!> A netCDF file following CF-1.8 (cfchecks finds no error and no warning in
+!> it: tests/test_cf.py): a `time` record dimension in seconds since the
+!> launch, CF's trajectory feature type with one trajectory per node, every
+!> variable with `units` and `long_name`, the input namelist and the
 !> solver's statistics as global attributes. Records are written and synced as
 !> the run goes, so a run that stops midway (error or kill) leaves a valid
 !> file with every complete record; the `status` attribute says how it ended.
@@ -62,6 +64,15 @@ module pynet_output
    character(len=*), parameter :: paper_reference = "Study on launch scheme of space-net capturing "// &
       & "system, PLOS ONE 12(8): e0183770 (2017), doi:10.1371/journal.pone.0183770"
 
+   !> CF time units: seconds since the launch, which CF can only say as seconds
+   !> since a date. A simulated deployment has no calendar date, so the date is
+   !> nominal: 2000-01-01 00:00:00 (the J2000 year, a date every calendar
+   !> library holds). The values stay seconds from t = 0; a reader who knows
+   !> the real launch date may change this attribute and nothing else.
+   character(len=*), parameter :: time_units = "seconds since 2000-01-01 00:00:00"
+   !> the calendar of `time_units`: CF's default, spelled out as CF asks
+   character(len=*), parameter :: time_calendar = "standard"
+
    !> an open trajectory file
    type :: output_file_type
       integer :: ncid = -1
@@ -100,7 +111,7 @@ contains
       !> the file cannot be created
       type(error_type), allocatable, intent(out) :: error
       integer :: stat, mode, time_dim, node_dim, element_dim, spatial_dim, end_dim, coefficient_dim
-      integer :: trigger_dim, varid, static_id(15), old_fill, buffer_bytes
+      integer :: trigger_dim, varid, static_id(15), old_fill, buffer_bytes, node_id
       logical :: exists
       character(len=:), allocatable :: partial
       character(len=16) :: pid_text
@@ -148,9 +159,17 @@ contains
          call put_global("status", "running")
          call copy_mesh_attributes()
 
-         self%time_id = define("time", nf90_double, [time_dim], "s", "time since the start of the launch")
+         self%time_id = define("time", nf90_double, [time_dim], time_units, "time since the start of the launch")
          call check(nf90_put_att(ncid, self%time_id, "standard_name", "time"))
+         call check(nf90_put_att(ncid, self%time_id, "calendar", time_calendar))
          call check(nf90_put_att(ncid, self%time_id, "axis", "T"))
+         call check(nf90_put_att(ncid, self%time_id, "comment", "t = 0 is the launch; the reference date is "// &
+            & "nominal (a simulated deployment has no calendar date)"))
+         ! CF's trajectory feature type, orthogonal multidimensional form: one
+         ! trajectory per node, all sampled at the shared `time`, this variable
+         ! naming each (CF-1.8 section 9.3.1, H.4.1)
+         node_id = define("node", nf90_int, [node_dim], "1", "node number, counted from 0: the trajectory of each node")
+         call check(nf90_put_att(ncid, node_id, "cf_role", "trajectory_id"))
          self%position_id = define("position", nf90_double, [spatial_dim, node_dim, time_dim], "m", &
             & "node position (canister frame; orbit: relative to the reference point)")
          if (with_velocity) then
@@ -212,6 +231,7 @@ contains
          ! every value is written, so netCDF's prefill of each new record is wasted work
          call check(nf90_set_fill(ncid, nf90_nofill, old_fill))
          call check(nf90_enddef(ncid, h_minfree=header_reserve_bytes))
+         call check(nf90_put_var(ncid, node_id, [(varid - 1, varid = 1, model%n_node)]))
          call check(nf90_put_var(ncid, static_id(1), model%node_mass))
          call check(nf90_put_var(ncid, static_id(2), mesh%point_mass))
          call check(nf90_put_var(ncid, static_id(3), mesh%drag_area))
