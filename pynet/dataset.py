@@ -25,17 +25,22 @@ def time_attributes(long_name: str = "time since the start of the launch") -> di
 
 
 def open_dataset(path: str | os.PathLike, **kwargs) -> xr.Dataset:
-    """Open a file pynet wrote: a trajectory or a mesh file.
+    """Open a file pynet wrote: a trajectory, a sweep's or an ensemble's ``sweep.nc``, a mesh file.
 
     Always the netCDF4 engine; no time decoding: ``time`` stays float seconds
     since the launch (its units say ``seconds since`` a nominal date, which
     xarray would otherwise turn into datetimes). A trajectory's ``spatial``
-    gets the labels x, y, z.
+    gets the labels x, y, z; a sweep result gets its parameters' own names
+    back (``launch.angle``: the file holds CF names, docs/sweeps.md).
     """
     kwargs.setdefault("engine", "netcdf4")
     kwargs.setdefault("decode_times", False)
     kwargs.setdefault("decode_timedelta", False)
     dataset = xr.open_dataset(os.fspath(path), **kwargs)
+    if "sweep_dimensions" in dataset.attrs:
+        from .sweep import from_file
+
+        return from_file(dataset)
     if "node" not in dataset.sizes:  # not a trajectory: opened as it is
         return dataset
     # the node numbers (the file's trajectory ids, 0-based) as int64, their CF attributes kept

@@ -190,7 +190,7 @@ def ensemble(case: Case, n: int, perturb: Perturbation | None = None, *, seed: i
         grid["solver"] = list(solvers)
     base = _Members(case, perturb, int(seed), dict(solvers) if solvers else None)
     result = sweep(base, grid, folder=folder, scheduler=scheduler, n_workers=n_workers, time_series=True,
-                   indexes=indexes, progress=progress)
+                   indexes=indexes, units={"member": "1"}, progress=progress)
     result.attrs.update(ensemble_members=int(n), ensemble_seed=int(seed),
                         ensemble_position_sd_m=float(perturb.position),
                         ensemble_launch_perturbed=", ".join(sorted(perturb.launch)) or "none")

@@ -35,6 +35,7 @@ import json
 import logging
 import math
 import os
+import re
 import time
 from pathlib import Path
 
@@ -45,10 +46,13 @@ from . import _core
 from .case import Case
 from .exceptions import InputError
 
-__all__ = ["sweep", "apply_changes", "case_fingerprint", "open_trajectories", "run_file", "RESULT_FILE"]
+__all__ = ["sweep", "apply_changes", "case_fingerprint", "open_trajectories", "run_file", "to_file", "from_file",
+           "RESULT_FILE"]
 
 #: the sweep's index Dataset, written into the sweep folder
 RESULT_FILE = "sweep.nc"
+#: the CF version sweep.nc follows: that of the trajectory files, the newest the checker knows
+CONVENTIONS = "CF-1.8"
 #: top-level Case fields a dotted parameter may start with (``tether`` is the namelist's name of ``material``)
 _CASE_GROUPS = {"launch": "launch", "scene": "scene", "material": "material", "tether": "material",
                 "solver": "solver", "output": "output"}
@@ -342,7 +346,7 @@ def _combinations(grid, changes):
 def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
           folder: str | os.PathLike, scheduler=None, n_workers: int | None = None,
           time_series: bool = False, trajectories: bool = False, fraction: float | None = None,
-          indexes=None, progress: bool = False) -> xr.Dataset:
+          indexes=None, units: dict[str, str] | None = None, progress: bool = False) -> xr.Dataset:
     """Run ``base`` once per parameter combination, one Dask task per run.
 
     ``grid`` (dict name -> values) sweeps the outer product, the parameters
@@ -362,7 +366,10 @@ def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
     Dataset -> Dataset computed on each run instead of pynet's indexes (its
     scalars and its variables over ``time``). The solver's effort
     (``rhs_evaluations_total``, ``steps_accepted_total``,
-    ``steps_rejected_total``) is always kept.
+    ``steps_rejected_total``) is always kept. ``units``: parameter name ->
+    its units (UDUNITS text: ``{"launch.angle": "degree"}``), recorded on the
+    parameter's coordinate (pynet cannot know the units of a function's
+    argument; a parameter without them has no ``units`` attribute).
     """
     from distributed import as_completed
 
@@ -371,6 +378,7 @@ def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
     fraction = DEFAULT_EFFECTIVE_FRACTION if fraction is None else float(fraction)
     dims, coords, runs = _combinations(grid, changes)
     _check_names(base, runs[0])
+    units = _check_units(units, runs[0])
     folder = Path(folder).resolve()
     folder.mkdir(parents=True, exist_ok=True)
     paths = [str(folder / run_file(r)) for r in runs]
@@ -409,11 +417,12 @@ def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
             if bar is not None:
                 bar.close()
             client.cancel(list(futures))
-    result = _assemble(records, dims, coords, folder)
+    result = _assemble(records, dims, coords, folder, units)
     # written aside and renamed: an older sweep.nc may be open in a notebook
     # (xarray keeps files open), and a Ctrl-C must not leave it truncated
     partial = folder / (RESULT_FILE + ".partial")
-    result.to_netcdf(partial)
+    on_disk, encoding = to_file(result)
+    on_disk.to_netcdf(partial, engine="netcdf4", encoding=encoding)
     os.replace(partial, folder / RESULT_FILE)
     if trajectories:
         result = xr.merge([result, open_trajectories(result, folder)], combine_attrs="override")
@@ -421,14 +430,40 @@ def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
 
 
 # ------------------------------------------------------------- the result
-def _assemble(records, dims, coords, folder) -> xr.Dataset:
+def _check_units(units, parameters) -> dict:
+    """The ``units`` argument: parameter name -> units text, for swept parameters only."""
+    if units is None:
+        return {}
+    if not isinstance(units, dict):
+        raise InputError(f"sweep: units must be a dict parameter name -> units text, got {type(units).__name__}")
+    for name, text in units.items():
+        if name not in parameters:
+            raise InputError(f"sweep: units given for {name!r}, which is not a swept parameter; "
+                             f"the parameters are: {', '.join(parameters)}")
+        if not isinstance(text, str) or not text.strip():
+            raise InputError(f"sweep: the units of {name!r} must be a non-empty string, got {text!r}")
+    return dict(units)
+
+
+def _parameter_attributes(name, units) -> dict:
+    attributes = {"long_name": f"swept parameter {name}", "sweep_parameter": name}
+    if name in units:
+        attributes["units"] = units[name]
+    return attributes
+
+
+def _assemble(records, dims, coords, folder, units=None) -> xr.Dataset:
     """The runs' records as one Dataset over the swept dimensions."""
+    from .dataset import time_attributes
+
+    units = {} if units is None else units
     if dims == ("run",):
         shape = (len(records),)
-        coordinates = coords
+        coordinates = {name: ("run", values, _parameter_attributes(name, units))
+                       for name, (_, values) in coords.items()}
     else:
         shape = tuple(len(coords[d]) for d in dims)
-        coordinates = {d: coords[d] for d in dims}
+        coordinates = {d: (d, coords[d], _parameter_attributes(d, units)) for d in dims}
 
     def array(values, dtype=None):
         return np.asarray(values, dtype=dtype).reshape(shape)
@@ -441,7 +476,7 @@ def _assemble(records, dims, coords, folder) -> xr.Dataset:
         "file": (dims, array([os.path.relpath(r["file"], folder) for r in records], str),
                  {"long_name": "the run's trajectory file, relative to the sweep folder"}),
         "reused": (dims, array([r["reused"] for r in records], bool),
-                   {"long_name": "the file of an earlier sweep was complete and valid, and kept"}),
+                   {"units": "1", "long_name": "the file of an earlier sweep was complete and valid, and kept"}),
         "wall_time_s": (dims, array([r["wall_time_s"] for r in records], float),
                         {"units": "s", "long_name": "wall time of the run's task (NaN when reused or failed)"}),
     }
@@ -466,13 +501,102 @@ def _assemble(records, dims, coords, folder) -> xr.Dataset:
                 if s is not None and name in s:
                     values[k, np.searchsorted(times, s["time"])] = s[name][0]
             data[name] = ((*dims, "time"), values.reshape(*shape, len(times)), attrs)
-        coordinates = {**coordinates, "time": ("time", times, {"units": "s", "long_name": "time since the launch"})}
+        coordinates = {**coordinates, "time": ("time", times, time_attributes("time since the launch"))}
     result = xr.Dataset(data, coords=coordinates)
-    result.attrs = {"title": "pynet parameter sweep: indexes of each run",
+    result.attrs = {"Conventions": CONVENTIONS,
+                    "title": "pynet parameter sweep: indexes of each run",
+                    "source": f"pynet {_core.version()}",
                     "sweep_dimensions": json.dumps(list(dims)),
                     "runs_completed": int((result.status == "completed").sum()),
                     "runs_failed": int((result.status == "failed").sum())}
     return result
+
+
+def _cf_name(name: str, taken: set) -> str:
+    """A name CF accepts for a variable or dimension (CF-1.8 section 2.3: letters,
+    digits and underscores, a letter first) made from a parameter's name, unused in ``taken``."""
+    valid = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    if not valid[:1].isalpha():
+        valid = "p_" + valid
+    while valid in taken:
+        valid += "_"
+    return valid
+
+
+def _is_text(values) -> bool:
+    return values.dtype.kind in "USO"
+
+
+def to_file(result: xr.Dataset) -> tuple[xr.Dataset, dict]:
+    """The sweep result as ``sweep.nc`` holds it, with the encoding to write it
+    with: CF-1.8 (docs/output.md).
+
+    - A parameter's name (``launch.angle``) is no CF name: its dimension and
+      coordinate are stored as ``launch_angle``, the name in the coordinate's
+      attribute ``sweep_parameter`` (and the global ``sweep_dimensions``).
+    - CF coordinate variables are numeric: a dimension of text values (an
+      ensemble's ``solver`` names) has none; its values are the auxiliary
+      coordinate ``<dimension>_label``.
+    - Text is stored as char arrays, not netCDF-4 variable-length strings
+      (which CF does not allow).
+    - Coordinates get no ``_FillValue``.
+
+    :func:`from_file` (what ``pynet.open_dataset`` calls) undoes the renaming.
+    """
+    parameters = [name for name in result.coords if "sweep_parameter" in result[name].attrs]
+    taken = (set(result.variables) | set(result.dims)) - set(parameters)
+    out = result
+    for name in parameters:
+        coordinate = result[name]
+        valid = _cf_name(name, taken)
+        taken.add(valid)
+        if coordinate.dims != (name,):  # a coordinate along `run` (a list of changes)
+            out = out.rename_vars({name: valid})
+        elif _is_text(coordinate):
+            label = _cf_name(f"{valid}_label", taken)
+            taken.add(label)
+            out = out.drop_vars(name)
+            if valid != name:
+                out = out.rename_dims({name: valid})
+            out = out.assign_coords({label: (valid, coordinate.values, coordinate.attrs)})
+        elif valid != name:
+            out = out.rename({name: valid})
+    encoding = {}
+    for name, variable in out.variables.items():
+        entry = {}
+        if _is_text(variable):
+            entry["dtype"] = "S1"
+        if name in out.coords and variable.dtype.kind in "fc":
+            entry["_FillValue"] = None
+        if entry:
+            encoding[name] = entry
+    return out, encoding
+
+
+def from_file(dataset: xr.Dataset) -> xr.Dataset:
+    """A ``sweep.nc`` opened with xarray (no time decoding) as :func:`sweep`
+    returned it: every parameter under its own name again (:func:`to_file`)."""
+    dimensions = json.loads(dataset.attrs.get("sweep_dimensions", "[]"))
+    for name in list(dataset.variables):
+        parameter = dataset[name].attrs.get("sweep_parameter")
+        if parameter is None or parameter == name:
+            continue
+        variable = dataset[name]
+        if variable.dims == (name,):  # a numeric dimension coordinate
+            dataset = dataset.rename({name: parameter})
+        elif parameter in dimensions:  # the labels of a dimension of text values
+            [dimension] = variable.dims
+            values = np.asarray(variable.values, dtype=str)
+            dataset = dataset.drop_vars(name)
+            if dimension != parameter:
+                dataset = dataset.rename_dims({dimension: parameter})
+            dataset = dataset.assign_coords({parameter: (parameter, values, variable.attrs)})
+        else:  # a coordinate along `run`
+            dataset = dataset.rename_vars({name: parameter})
+    for name in dataset.data_vars:  # text comes back as objects: the str arrays sweep() made
+        if dataset[name].dtype.kind == "O":
+            dataset[name] = dataset[name].astype(str)
+    return dataset
 
 
 def _label(ds: xr.Dataset) -> xr.Dataset:

@@ -158,7 +158,7 @@ def test_command_line_ensemble(cluster, tmp_path, capsys):
     assert code == 0
     printed = capsys.readouterr().out
     assert "3 members: 3 completed" in printed and "max_projected_area" in printed
-    with xr.open_dataset(tmp_path / "e" / "sweep.nc") as kept:
+    with pynet.open_dataset(tmp_path / "e" / "sweep.nc") as kept:
         assert kept.sizes["member"] == 3 and (kept.status == "completed").all()
     code = cli_main(["ensemble", str(path), "-n", "3", "--launch", "angle=normal:25,1", "--folder",
                      str(tmp_path / "f"), "-q"])

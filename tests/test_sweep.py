@@ -86,9 +86,12 @@ def test_grid_sweep_matches_direct_runs_and_records_its_parameters(cluster, tmp_
                 assert nc.status == "completed" and nc.launch_angle_deg == angle
     # the ignition length changes the trigger; the angle the spread: every run differs
     assert len(np.unique(result.max_projected_area.values)) == 4
-    # the result is also in the folder
-    with xr.open_dataset(tmp_path / "sweep.nc") as kept:
-        np.testing.assert_array_equal(kept.max_projected_area.values, result.max_projected_area.values)
+    # the result is also in the folder (under CF names: launch_angle); pynet.open_dataset gives it back whole
+    with pynet.open_dataset(tmp_path / "sweep.nc") as kept:
+        xr.testing.assert_identical(kept.load(), result)
+    with xr.open_dataset(tmp_path / "sweep.nc", engine="netcdf4", decode_times=False) as raw:
+        assert raw.status.dims == ("launch_angle", "launch_ignition_length")
+        assert raw.launch_angle.attrs["sweep_parameter"] == "launch.angle"
 
 
 def test_failing_runs_are_recorded_and_the_sweep_goes_on(cluster, tmp_path):
@@ -245,7 +248,7 @@ def test_command_line_sweep_of_a_namelist(cluster, tmp_path, capsys):
     assert code == 0
     printed = capsys.readouterr().out
     assert "2 x 2 runs: 4 completed, 0 failed, 0 reused" in printed
-    with xr.open_dataset(folder / "sweep.nc") as result:
+    with pynet.open_dataset(folder / "sweep.nc") as result:
         assert result.status.dims == ("solver.rtol", "output.t_end")
         assert result["solver.rtol"].values.tolist() == [1e-6, 1e-8]
         assert (result.status == "completed").all()
