@@ -5,6 +5,21 @@ driven from Python or from the ``pynet-run`` namelist executable, writing
 NetCDF trajectories analysed with xarray. See README.md.
 """
 
+import importlib.util as _importlib_util
+from pathlib import Path as _Path
+
+# The compiled extension is built by meson-python into the installed package;
+# the source folder has none. Run from the repository root (`python -c`,
+# `python -m pytest`), Python imports that folder in place of the installed
+# package and then fails deep inside with "most likely due to a circular
+# import": say what really happened, and how to get out of it.
+if _importlib_util.find_spec(f"{__name__}._pynet") is None:
+    raise ImportError(
+        f"pynet is imported from the source folder {_Path(__file__).parent}, which has no compiled "
+        "extension (pynet._pynet) and shadows the installed package: run from another folder "
+        "(run the tests with `pytest`, not `python -m pytest`), or install pynet editable "
+        "(pip install --no-build-isolation -e .)", name=f"{__name__}._pynet")
+
 from ._core import Session, threads, version as _core_version
 from .case import Case, Output, Scene, Solver, Trigger
 from .dataset import energy_budget, momentum, open_dataset
