@@ -114,6 +114,7 @@ py.install_sources(
   'pynet/__main__.py',
   'pynet/_core.py',
   'pynet/exceptions.py',
+  'pynet/_validate.py',
   'pynet/mesh.py',
   'pynet/nets.py',
   'pynet/case.py',

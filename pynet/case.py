@@ -14,7 +14,7 @@ from pathlib import Path
 import f90nml
 import numpy as np
 
-from . import _core
+from . import _core, _validate
 from .dataset import open_dataset
 from .exceptions import InputError, SolverError
 from .mesh import KEVLAR_49, Material, Mesh, read_mesh, write_mesh
@@ -49,6 +49,12 @@ class Scene:
     def __post_init__(self):
         if self.kind not in ("vacuum", "ground", "orbit"):
             raise InputError(f"scene: kind must be 'vacuum', 'ground' or 'orbit', got {self.kind!r}")
+        # a short vector would be padded from the defaults by the namelist
+        # reader: refuse it here, where the mistake was made (ranges: the core)
+        object.__setattr__(self, "gravity", _validate.vector("scene", "gravity", self.gravity, 3, "m/s^2"))
+        object.__setattr__(self, "wind", _validate.vector("scene", "wind", self.wind, 3, "m/s"))
+        for name, unit in (("air_density", "kg/m^3"), ("mu", "m^3/s^2"), ("orbit_radius", "m")):
+            object.__setattr__(self, name, _validate.real("scene", name, getattr(self, name), unit=unit))
 
 
 @dataclass(frozen=True)
@@ -60,6 +66,12 @@ class Trigger:
     node: int
     distance: float
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def __post_init__(self):
+        # 1.5 must not become node 1, nor (1, 0) the axis (1, 0, 1) (ranges: Case and the core)
+        object.__setattr__(self, "node", _validate.integer("trigger", "node", self.node))
+        object.__setattr__(self, "distance", _validate.real("trigger", "distance", self.distance, unit="m"))
+        object.__setattr__(self, "axis", _validate.vector("trigger", "axis", self.axis, 3))
 
 
 @dataclass(frozen=True)
@@ -190,9 +202,14 @@ class Case:
     output: Output = field(default_factory=Output)
 
     def __post_init__(self):
+        if not isinstance(self.triggers, (str, bytes)):
+            try:
+                self.triggers = tuple(self.triggers)
+            except TypeError:
+                pass  # _check_types names it
+        self._check_types()
         if isinstance(self.scene, str):
             self.scene = Scene(kind=self.scene)
-        self.triggers = tuple(self.triggers)
         self.design_net = self.mesh
         if self.launch is not None:
             if self.triggers:
@@ -207,6 +224,28 @@ class Case:
         if self.mesh.hold_group.max(initial=0) > len(self.triggers):
             raise InputError(f"mesh: hold_group reaches {self.mesh.hold_group.max()}, but only "
                              f"{len(self.triggers)} triggers are defined")
+
+    def _check_types(self) -> None:
+        """Each field is what it must be: Case('net.nc') says how to read a file
+        instead of failing later on an attribute a string does not have."""
+        if not isinstance(self.mesh, Mesh):
+            hint = ""
+            if isinstance(self.mesh, (str, bytes, os.PathLike)):
+                hint = (" (a mesh file: pynet.read_mesh(path); a case file: pynet.Case.from_namelist(path); "
+                        "a trajectory: pynet.open_dataset(path))")
+            raise InputError(f"case: mesh must be a pynet.Mesh, got {type(self.mesh).__name__}{hint}")
+        if self.launch is not None and not callable(getattr(self.launch, "apply", None)):
+            raise InputError(f"case: launch must be None or a launch (pynet.one_step, pynet.two_step), "
+                             f"got {type(self.launch).__name__}")
+        expected = {"scene": (Scene, str), "material": (Material,), "solver": (Solver,),
+                    "output": (Output,)}
+        for name, types in expected.items():
+            if not isinstance(getattr(self, name), types):
+                names = " or ".join("None" if t is type(None) else "a str" if t is str else f"a pynet.{t.__name__}"
+                                    for t in types)
+                raise InputError(f"case: {name} must be {names}, got {type(getattr(self, name)).__name__}")
+        if not isinstance(self.triggers, tuple) or not all(isinstance(t, Trigger) for t in self.triggers):
+            raise InputError("case: triggers must be a sequence of pynet.Trigger")
 
     # ------------------------------------------------------------------ files
     def to_namelist(self, mesh_file: str = "mesh.nc"):

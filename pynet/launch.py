@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _validate
 from .case import Trigger
 from .exceptions import InputError
 from .mesh import HOLD_FREE, HOLD_STOWED, Mesh
@@ -30,19 +31,15 @@ DOWN = (0.0, 0.0, -1.0)
 
 
 def _unit(vector, name) -> np.ndarray:
-    vector = np.asarray(vector, dtype=float)
+    vector = np.asarray(_validate.vector("launch", name, vector, 3))
     norm = np.linalg.norm(vector)
-    if vector.shape != (3,) or not (norm > 0 and np.isfinite(norm)):
+    if not (norm > 0 and np.isfinite(norm)):
         raise InputError(f"launch: {name} must be a finite non-zero 3-vector, got {vector.tolist()}")
     return vector / norm
 
 
 def _positive(value, name, unit, allow_zero=False):
-    ok = value >= 0 if allow_zero else value > 0
-    if not (ok and math.isfinite(value)):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise InputError(f"launch: {name} must be {bound} and finite [{unit}], got {value!r}")
-    return float(value)
+    return _validate.real("launch", name, value, 0.0, open_low=not allow_zero, unit=unit)
 
 
 @dataclass(frozen=True)
@@ -121,8 +118,8 @@ class _Launch:
         _positive(self.cap_mass, "cap_mass", "kg", allow_zero=True)
         _positive(self.bullet_drag_area, "bullet_drag_area", "m^2", allow_zero=True)
         _positive(self.cap_drag_area, "cap_drag_area", "m^2", allow_zero=True)
-        if not (0.0 <= self.angle < 90.0):
-            raise InputError(f"launch: angle (alpha, from the axis) must be in [0, 90) degrees, got {self.angle!r}")
+        _validate.real("launch", "angle (alpha, from the axis)", self.angle, 0.0, 90.0, open_high=True,
+                       unit="degrees")
 
     def _stowed(self, net: Mesh):
         if "corner_nodes" not in net.attributes or "centre_node" not in net.attributes:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _validate
 from .exceptions import InputError, OutputError
 
 __all__ = ["Mesh", "Material", "KEVLAR_49", "write_mesh", "read_mesh",
@@ -41,6 +42,15 @@ class Material:
     #: stress polynomial c1..c4 [Pa]; None = linear, c1 = modulus
     stress_coefficients: tuple[float, float, float, float] | None = None
 
+    def __post_init__(self):
+        # types and lengths here; ranges where they matter (rhombic_net, the core), so that a
+        # Case of an out-of-range material is refused by the core's message, as from a file
+        for name, unit in (("density", "kg/m^3"), ("modulus", "Pa"), ("damping_ratio", "")):
+            object.__setattr__(self, name, _validate.real("material", name, getattr(self, name), unit=unit))
+        if self.stress_coefficients is not None:
+            object.__setattr__(self, "stress_coefficients", _validate.vector(
+                "material", "stress_coefficients", self.stress_coefficients, 4, "Pa"))
+
     def coefficients(self) -> np.ndarray:
         if self.stress_coefficients is None:
             return np.array([self.modulus, 0.0, 0.0, 0.0])
@@ -52,13 +62,23 @@ KEVLAR_49 = Material()
 
 
 def _array(name, value, shape, dtype=float):
-    try:
-        array = np.array(value, dtype=dtype)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"mesh: {name} must be an array of numbers: {exc}") from None
-    if shape is not None and array.shape != shape:
-        raise InputError(f"mesh: {name} has shape {array.shape}, expected {shape}")
-    return array
+    """A mesh array of ``shape``: reals refuse complex values, integers refuse 0.5."""
+    if dtype is float:
+        return _validate.real_array("mesh", name, value, shape)
+    return _validate.integer_array("mesh", name, value, shape)
+
+
+def _per_element(name, value, shape):
+    """A per-element array of ``shape`` (m,) or (m, k); a single number (or, for
+    (m, k), one row of k) stands for every element. Any other shape is refused
+    by name, not left to a numpy broadcast error."""
+    array = _validate.real_array("mesh", name, value)
+    if array.shape == shape:
+        return array
+    if array.ndim == 0 or (len(shape) == 2 and array.shape == shape[1:]):
+        return np.array(np.broadcast_to(array, shape))
+    one = "a single number" if len(shape) == 1 else f"one row of {shape[1]}"
+    raise InputError(f"mesh: {name} has shape {array.shape}, expected {shape} (one per element) or {one}")
 
 
 @dataclass
@@ -108,8 +128,8 @@ class Mesh:
             raise InputError(f"mesh: element_nodes must have shape (n_element, 2), got "
                              f"{self.element_nodes.shape}")
         m = len(self.element_nodes)
-        self.rest_length = _array("rest_length", np.broadcast_to(self.rest_length, (m,)), (m,))
-        self.diameter = _array("diameter", np.broadcast_to(self.diameter, (m,)), (m,))
+        self.rest_length = _per_element("rest_length", self.rest_length, (m,))
+        self.diameter = _per_element("diameter", self.diameter, (m,))
         self.velocity = _array("velocity", np.zeros((n, 3)) if self.velocity is None else self.velocity, (n, 3))
         self.point_mass = _array("point_mass", np.zeros(n) if self.point_mass is None else self.point_mass, (n,))
         self.drag_area = _array("drag_area", np.zeros(n) if self.drag_area is None else self.drag_area, (n,))
@@ -122,7 +142,7 @@ class Mesh:
                             ("stress_coefficients", (m, 4))):
             value = getattr(self, name)
             if value is not None:
-                setattr(self, name, _array(name, np.broadcast_to(value, shape), shape))
+                setattr(self, name, _per_element(name, value, shape))
         self.validate()
 
     @property

@@ -23,13 +23,44 @@ import math
 
 import numpy as np
 
+from . import _validate
 from .exceptions import InputError
 from .mesh import KEVLAR_49, Material, Mesh
 
-__all__ = ["rhombic_net", "square_net", "polygon_corners", "rest_length_spread"]
+__all__ = ["rhombic_net", "square_net", "polygon_corners", "rest_length_spread", "node_count", "MAX_NODES"]
 
-#: most cells per side (about 10^7 elements): beyond that a net does not fit in memory here
-MAX_CELLS = 2000
+#: most nodes of a net (about 10^7 elements): beyond that a net does not fit in memory here
+MAX_NODES = 4_000_000
+
+
+def cells_per_side(corners: int, diameter: float, grid: float) -> int:
+    """Cells along each side of the construction's rhombi (the square's edge; the corner radius otherwise)."""
+    radius = diameter / 2.0
+    if corners == 4:
+        return max(2, 2 * round(radius * math.sqrt(2.0) / (2 * grid)))
+    return max(1, round(radius / grid))
+
+
+def node_count(corners: int, cells: int) -> int:
+    """Nodes of the net in closed form, known before anything is built: the
+    square's (M + 1)^2; three rhombi sharing their sides, 3 M^2 + 3 M + 1; N
+    half rhombi sharing their radii, N M (M + 1) / 2 + 1."""
+    if corners == 4:
+        return (cells + 1) ** 2
+    if corners == 6:
+        return 3 * cells * cells + 3 * cells + 1
+    return corners * cells * (cells + 1) // 2 + 1
+
+
+def minimum_grid(corners: int, diameter: float) -> float:
+    """About the finest grid [m] whose net stays within MAX_NODES."""
+    cells = 1
+    while node_count(corners, 2 * cells) <= MAX_NODES:
+        cells *= 2
+    while node_count(corners, cells + 1) <= MAX_NODES:
+        cells += 1
+    span = diameter / 2.0 * (math.sqrt(2.0) if corners == 4 else 1.0)
+    return span / cells
 
 
 def polygon_corners(corners: int, diameter: float) -> np.ndarray:
@@ -91,43 +122,46 @@ def rhombic_net(corners: int = 4, diameter: float = 56.0, grid: float = 0.4, *, 
     (in corner order), the centre node, the construction and the rest-length
     spread.
     """
-    if not (isinstance(corners, (int, np.integer)) and 3 <= corners <= 64):
+    if isinstance(corners, bool) or not (isinstance(corners, (int, np.integer)) and 3 <= corners <= 64):
         raise InputError(f"rhombic_net: corners must be an integer in [3, 64], got {corners!r}")
-    if not (diameter > 0 and math.isfinite(diameter)):
-        raise InputError(f"rhombic_net: diameter must be > 0 and finite [m], got {diameter!r}")
-    if not (grid > 0 and math.isfinite(grid) and grid <= diameter / 2):
-        raise InputError(f"rhombic_net: grid must be in (0, diameter/2] [m], got {grid!r}")
+    diameter = _validate.real("rhombic_net", "diameter", diameter, 0.0, open_low=True, unit="m")
+    grid = _validate.real("rhombic_net", "grid", grid, 0.0, diameter / 2, open_low=True, unit="m")
     if (mass is None) == (tether_diameter is None):
         raise InputError("rhombic_net: give exactly one of mass [kg] or tether_diameter [m]")
-    if mass is not None and not (mass > 0 and math.isfinite(mass)):
-        raise InputError(f"rhombic_net: mass must be > 0 and finite [kg], got {mass!r}")
-    if tether_diameter is not None and not (tether_diameter > 0 and math.isfinite(tether_diameter)):
-        raise InputError(f"rhombic_net: tether_diameter must be > 0 and finite [m], got {tether_diameter!r}")
+    if mass is not None:
+        mass = _validate.real("rhombic_net", "mass", mass, 0.0, open_low=True, unit="kg")
+    if tether_diameter is not None:
+        tether_diameter = _validate.real("rhombic_net", "tether_diameter", tether_diameter, 0.0, open_low=True,
+                                         unit="m")
+    if not isinstance(material, Material):
+        raise InputError(f"rhombic_net: material must be a pynet.Material, got {type(material).__name__}")
+    _validate.real("rhombic_net", "material density", material.density, 0.0, open_low=True, unit="kg/m^3")
+    cells = cells_per_side(corners, diameter, grid)
+    nodes_needed = node_count(corners, cells)
+    if nodes_needed > MAX_NODES:
+        raise InputError(f"rhombic_net: grid {grid!r} m on a {diameter!r} m net of {corners} corners makes "
+                         f"{nodes_needed:.3g} nodes, more than the limit of {MAX_NODES:.0e} (memory): raise grid "
+                         f"to at least about {minimum_grid(corners, diameter):.3g} m")
 
     radius = diameter / 2.0
     corner_points = polygon_corners(corners, diameter)
     centre = np.zeros(3)
     if corners == 4:
         edge = radius * math.sqrt(2.0)
-        cells = max(2, 2 * round(edge / (2 * grid)))
         origin = corner_points[3]
         patches = [_patch(origin, corner_points[0] - origin, corner_points[2] - origin, cells, half=False)]
         construction = "one rhombus (the square), even cell count per edge"
         side = edge / cells
     elif corners == 6:
-        cells = max(1, round(radius / grid))
         patches = [_patch(centre, corner_points[2 * k], corner_points[(2 * k + 2) % 6], cells, half=False)
                    for k in range(3)]
         construction = "three 120-degree rhombi meeting at the centre"
         side = radius / cells
     else:
-        cells = max(1, round(radius / grid))
         patches = [_patch(centre, corner_points[k], corner_points[(k + 1) % corners], cells, half=True)
                    for k in range(corners)]
         construction = "sectors from the centre: half rhombi closed by border elements along the outline"
         side = radius / cells
-    if cells > MAX_CELLS:
-        raise InputError(f"rhombic_net: {cells} cells per side is too many (at most {MAX_CELLS}): raise grid")
     nodes, elements = _merge(patches, radius)
     rest = np.linalg.norm(nodes[elements[:, 1]] - nodes[elements[:, 0]], axis=1)
 
