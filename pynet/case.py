@@ -196,7 +196,8 @@ class Case:
     mesh: Mesh
     launch: object | None = None
     scene: Scene | str = field(default_factory=Scene)
-    material: Material = KEVLAR_49
+    #: None: the mesh's own material (the one rhombic_net sized it for), else Kevlar 49
+    material: Material | None = None
     triggers: tuple[Trigger, ...] = ()
     solver: Solver = field(default_factory=Solver)
     output: Output = field(default_factory=Output)
@@ -210,6 +211,8 @@ class Case:
         self._check_types()
         if isinstance(self.scene, str):
             self.scene = Scene(kind=self.scene)
+        if self.material is None:
+            self.material = self.mesh.material or KEVLAR_49
         self.design_net = self.mesh
         if self.launch is not None:
             if self.triggers:
@@ -237,7 +240,7 @@ class Case:
         if self.launch is not None and not callable(getattr(self.launch, "apply", None)):
             raise InputError(f"case: launch must be None or a launch (pynet.one_step, pynet.two_step), "
                              f"got {type(self.launch).__name__}")
-        expected = {"scene": (Scene, str), "material": (Material,), "solver": (Solver,),
+        expected = {"scene": (Scene, str), "material": (Material, type(None)), "solver": (Solver,),
                     "output": (Output,)}
         for name, types in expected.items():
             if not isinstance(getattr(self, name), types):

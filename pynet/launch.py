@@ -142,7 +142,7 @@ class _Launch:
                     diameter=net.diameter, velocity=velocity, point_mass=point_mass, drag_area=drag_area,
                     hold_group=hold, release_velocity=release, density=net.density, modulus=net.modulus,
                     stress_coefficients=net.stress_coefficients, damping_ratio=net.damping_ratio,
-                    attributes={**net.attributes, **attributes})
+                    material=net.material, attributes={**net.attributes, **attributes})
 
 
 @dataclass(frozen=True)

@@ -112,6 +112,9 @@ class Mesh:
     modulus: np.ndarray | None = None
     stress_coefficients: np.ndarray | None = None
     damping_ratio: np.ndarray | None = None
+    #: the tether material the net was built for (rhombic_net sizes its tethers
+    #: for it): a Case of this mesh runs it unless given another; None = the case's
+    material: Material | None = None
     #: free-form description carried into files
     attributes: dict = field(default_factory=dict)
 
@@ -143,6 +146,8 @@ class Mesh:
             value = getattr(self, name)
             if value is not None:
                 setattr(self, name, _per_element(name, value, shape))
+        if self.material is not None and not isinstance(self.material, Material):
+            raise InputError(f"mesh: material must be a pynet.Material or None, got {type(self.material).__name__}")
         self.validate()
 
     @property
@@ -193,8 +198,10 @@ class Mesh:
         """Sum of rest lengths [m]."""
         return float(self.rest_length.sum())
 
-    def tether_mass(self, material: Material = KEVLAR_49) -> float:
-        """Mass of the tethers [kg] (per-element density where set)."""
+    def tether_mass(self, material: Material | None = None) -> float:
+        """Mass of the tethers [kg]: per-element density where set, else that of
+        ``material`` (default: the mesh's own material, else Kevlar 49)."""
+        material = material or self.material or KEVLAR_49
         density = material.density if self.density is None else self.density
         return float(np.sum(density * math.pi / 4 * self.diameter**2 * self.rest_length))
 

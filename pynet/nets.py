@@ -180,8 +180,9 @@ def rhombic_net(corners: int = 4, diameter: float = 56.0, grid: float = 0.4, *, 
                   "rest_length_distinct": spread["distinct"],
                   "tether_diameter": float(tether_diameter),
                   "net_mass": float(material.density * math.pi / 4 * tether_diameter**2 * total_length)}
+    # the mesh carries the material its tethers were sized for: a Case of it runs that material
     return Mesh(position=nodes, element_nodes=elements, rest_length=rest,
-                diameter=np.full(len(elements), tether_diameter), attributes=attributes)
+                diameter=np.full(len(elements), tether_diameter), material=material, attributes=attributes)
 
 
 def rest_length_spread(rest_length: np.ndarray) -> dict:

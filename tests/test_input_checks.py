@@ -146,3 +146,36 @@ def test_too_fine_a_grid_is_refused_before_it_is_built():
 def test_node_count_in_closed_form_is_that_of_the_built_net(corners, diameter, grid):
     net = pynet.rhombic_net(corners, diameter, grid, mass=1.0)
     assert pynet.nets.node_count(corners, pynet.nets.cells_per_side(corners, diameter, grid)) == net.n_node
+
+
+# ---------------------------------- defect 23: the net carries the material it was sized for
+
+def test_net_of_another_material_runs_that_material(tmp_path):
+    """rhombic_net(mass=0.05, material=M) sizes the tethers for M's density;
+    the case of that net runs M: the net weighs 0.05 kg (it weighed 0.0742 kg,
+    Kevlar's density on M's diameter), and the tension law is M's. The net
+    is stretched by 0.1 % at rest, so every element's tension at t = 0 is
+    A E 1e-3 with M's modulus."""
+    material = pynet.Material(density=970.0, modulus=100e9, damping_ratio=0.05)
+    net = pynet.rhombic_net(4, 2.0, 0.5, mass=0.05, material=material)
+    assert net.material == material and net.tether_mass() == pytest.approx(0.05, rel=1e-12)
+    stretched = dataclasses.replace(net, position=1.001 * net.position)
+    case = pynet.Case(stretched, output=pynet.Output(t_end=1e-5, interval=1e-5))
+    assert case.material == material
+    with case.run(tmp_path / "m.nc") as ds:
+        assert float(ds.node_mass.sum()) == pytest.approx(0.05, rel=1e-12)
+        np.testing.assert_allclose(ds.element_density.values, 970.0, rtol=0)
+        np.testing.assert_allclose(ds.element_stress_coefficients.values[:, 0], 100e9, rtol=0)
+        area = math.pi / 4 * net.attributes["tether_diameter"] ** 2
+        np.testing.assert_allclose(ds.tension.values[0], area * 100e9 * 1e-3, rtol=1e-9)
+
+
+def test_material_given_to_the_case_overrides_the_nets():
+    """An explicit Case material is the user's choice (and what a sweep of material.* changes)."""
+    net = pynet.rhombic_net(4, 2.0, 0.5, mass=0.05, material=pynet.Material(density=970.0))
+    other = pynet.Material(damping_ratio=0.3)
+    assert pynet.Case(net, material=other).material == other
+    launched = pynet.Case(net, pynet.two_step(ignition_length=0.5, bullet_mass=0.1))
+    assert launched.material.density == 970.0 and launched.mesh.material.density == 970.0
+    # a mesh of the user's own, with no material, runs Kevlar 49 as before
+    assert pynet.Case(pynet.Mesh(**two_nodes())).material == pynet.KEVLAR_49
