@@ -183,6 +183,15 @@ def _group(obj, exclude=()) -> list[tuple[str, object]]:
     return pairs
 
 
+def _file_name(method: str, path) -> str:
+    """A file name as str: a str, an os.PathLike or bytes (decoded as the file
+    system does), so that the core and the reader see the same file."""
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise InputError(f"case: {method}'s path must be a str, os.PathLike or bytes file name, "
+                         f"got {type(path).__name__}")
+    return os.fsdecode(path)
+
+
 @dataclass
 class Case:
     """Everything one run needs.
@@ -353,7 +362,7 @@ class Case:
             handle, path = tempfile.mkstemp(prefix="pynet-", suffix=".nc")
             os.close(handle)
             os.unlink(path)
-        path = os.fspath(path)
+        path = _file_name("run", path)
         # the core writes under a temporary name and renames once the file is
         # valid: a refused run leaves an older file of that name as it was
         with tempfile.TemporaryDirectory(prefix="pynet-case-") as folder:
@@ -374,7 +383,7 @@ class Case:
                 overwrite: bool = True) -> _core.Session:
         """An open run handle (for stepping record by record, or evaluating the RHS)."""
         namelist = self.write(folder)
-        return _core.Session(namelist, path or Path(folder) / "session.nc", overwrite)
+        return _core.Session(namelist, _file_name("session", path or Path(folder) / "session.nc"), overwrite)
 
     def replace(self, **changes) -> "Case":
         """A copy with some fields changed; with a launch, applied again to the design net."""

@@ -25,7 +25,7 @@ def time_attributes(long_name: str = "time since the start of the launch") -> di
 
 
 def open_dataset(path: str | os.PathLike, **kwargs) -> xr.Dataset:
-    """Open a file pynet wrote: a trajectory, a sweep's or an ensemble's ``sweep.nc``, a mesh file.
+    """Open a file pynet wrote: a trajectory, or a sweep's or an ensemble's ``sweep.nc``.
 
     Always the netCDF4 engine; no time decoding: ``time`` stays float seconds
     since the launch (its units say ``seconds since`` a nominal date, which
@@ -36,13 +36,18 @@ def open_dataset(path: str | os.PathLike, **kwargs) -> xr.Dataset:
     kwargs.setdefault("engine", "netcdf4")
     kwargs.setdefault("decode_times", False)
     kwargs.setdefault("decode_timedelta", False)
-    dataset = xr.open_dataset(os.fspath(path), **kwargs)
+    path = os.fsdecode(path)  # bytes would be taken for the file's contents
+    dataset = _opened(path, kwargs)
     if "sweep_dimensions" in dataset.attrs:
         from .sweep import from_file
 
         return from_file(dataset)
-    if "node" not in dataset.sizes:  # not a trajectory: opened as it is
-        return dataset
+    if "node" not in dataset.sizes or "time" not in dataset.sizes:
+        dataset.close()
+        from .exceptions import InputError
+
+        raise InputError(f"open_dataset: '{path}' is NetCDF but not a pynet trajectory or sweep (it has "
+                         "no node and time dimensions; a mesh file: pynet.read_mesh; `pynet info` tells what it is)")
     # the node numbers (the file's trajectory ids, 0-based) as int64, their CF attributes kept
     node_attrs = dict(dataset["node"].attrs) if "node" in dataset.variables else {}
     coords = {"spatial": ["x", "y", "z"],
@@ -50,6 +55,19 @@ def open_dataset(path: str | os.PathLike, **kwargs) -> xr.Dataset:
     if "element" in dataset.sizes:  # a net without elements has no element dimension
         coords["element"] = np.arange(dataset.sizes["element"])
     return dataset.assign_coords(coords)
+
+
+def _opened(path: str, kwargs: dict) -> xr.Dataset:
+    """xarray's Dataset of ``path``; a missing file is an OutputError, a file
+    that is not NetCDF an InputError naming it (netCDF-C says only "HDF error")."""
+    from .exceptions import InputError, OutputError
+
+    if not os.path.exists(path):
+        raise OutputError(f"open_dataset: file '{path}' does not exist")
+    try:
+        return xr.open_dataset(path, **kwargs)
+    except (OSError, ValueError) as error:
+        raise InputError(f"open_dataset: '{path}' is not a NetCDF file ({error})") from None
 
 
 def energy_budget(dataset: xr.Dataset) -> xr.Dataset:

@@ -148,6 +148,40 @@ def test_node_count_in_closed_form_is_that_of_the_built_net(corners, diameter, g
     assert pynet.nets.node_count(corners, pynet.nets.cells_per_side(corners, diameter, grid)) == net.n_node
 
 
+# ------------------------------------------ defect 20: paths as str, PathLike or bytes
+
+@pytest.mark.parametrize("kind", ["str", "pathlib", "bytes"])
+def test_run_takes_any_path_type(tmp_path, kind, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    case = pynet.Case(pynet.Mesh(**two_nodes(velocity=[[0, 0, 0], [1.0, 0, 0]], rest_length=[2.0])),
+                      output=pynet.Output(t_end=0.01, interval=0.01))
+    path = {"str": "out.nc", "pathlib": tmp_path / "out.nc", "bytes": b"out.nc"}[kind]
+    with case.run(path) as ds:
+        assert ds.attrs["status"] == "completed" and ds.sizes["time"] == 2
+    assert (tmp_path / "out.nc").is_file()
+    with pynet.open_dataset(path) as ds:
+        assert float(ds.position[-1, 1, 0]) == pytest.approx(1.01, rel=1e-9)
+
+
+def test_run_refuses_a_path_of_another_type(tmp_path):
+    case = pynet.Case(pynet.Mesh(**two_nodes()), output=pynet.Output(t_end=0.01, interval=0.01))
+    refused(lambda: case.run(3), "path", "int")
+
+
+# ------------------------------- defect 19: open_dataset of a file that is not a trajectory
+
+def test_open_dataset_of_a_file_that_is_not_netcdf(tmp_path):
+    path = tmp_path / "notes.nc"
+    path.write_bytes(b"these are notes, not a NetCDF file\n" * 10)
+    refused(lambda: pynet.open_dataset(path), "open_dataset", str(path), "is not a NetCDF file")
+
+
+def test_open_dataset_of_a_netcdf_file_that_is_not_a_trajectory(tmp_path):
+    path = tmp_path / "mesh.nc"
+    pynet.write_mesh(pynet.Mesh(**two_nodes()), path)
+    refused(lambda: pynet.open_dataset(path), "open_dataset", str(path), "not a pynet trajectory", "pynet info")
+
+
 # ---------------------------------- defect 23: the net carries the material it was sized for
 
 def test_net_of_another_material_runs_that_material(tmp_path):
