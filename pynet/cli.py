@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -26,13 +27,10 @@ def default_case():
 
 def summarise(dataset, wall_time=None) -> str:
     """A few lines about a run: size, solver effort, tension, energy budget."""
-    from .dataset import energy_budget
-
-    budget = energy_budget(dataset)
-    scale = float(np.abs(budget.mechanical).max()) or 1.0
     corners = np.flatnonzero(dataset.node_point_mass.values > 0)
+    # a net without elements is valid: its file has no element dimension
     lines = [
-        f"nodes {dataset.sizes['node']}, elements {dataset.sizes['element']}, "
+        f"nodes {dataset.sizes['node']}, elements {dataset.sizes.get('element', 0)}, "
         f"records {dataset.sizes['time']} to t = {float(dataset.time[-1]):.4g} s ({dataset.attrs.get('status')})",
         f"steps accepted {dataset.attrs.get('steps_accepted')}, rejected {dataset.attrs.get('steps_rejected')}, "
         f"rhs evaluations {dataset.attrs.get('rhs_evaluations')}, wall time "
@@ -45,9 +43,115 @@ def summarise(dataset, wall_time=None) -> str:
         spans = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1).max(axis=(1, 2))
         lines.append(f"largest distance between point masses (plan view): max {spans.max():.4g} m "
                      f"at t = {float(dataset.time[spans.argmax()]):.4g} s, final {spans[-1]:.4g} m")
-    lines.append(f"energy: initial mechanical {float(budget.mechanical[0]):.6g} J, dissipated by damping "
-                 f"{float(dataset.energy_damping[-1]):.6g} J, work by air {float(dataset.energy_air[-1]):.6g} J, "
-                 f"budget closure {float(np.abs(budget.closure).max()) / scale:.2e} (relative)")
+    lines.extend(energy_lines(dataset))
+    return "\n".join(lines)
+
+
+def energy_lines(dataset) -> list[str]:
+    """The energy budget from t = 0 to the last record, as terms that add up:
+    what was there and what was supplied (launch input, gravity's work, air's
+    work, the orbit frame's work) equals what is left plus what damping took,
+    up to the integration error; then the run's energy closure (the one
+    measure, docs/output.md)."""
+    from .dataset import energy_budget
+
+    def change(name):
+        return float(dataset[name][-1] - dataset[name][0]) if name in dataset else 0.0
+
+    start = float(dataset.energy_kinetic[0] + dataset.energy_elastic[0])
+    end = float(dataset.energy_kinetic[-1] + dataset.energy_elastic[-1])
+    supplied = [("kinetic + elastic at t = 0", start), ("launch input", change("energy_input")),
+                ("work by gravity", 0.0 - change("energy_gravity")), ("work by air", change("energy_air"))]
+    if dataset.attrs.get("scene") == "orbit" or change("energy_frame") != 0.0:
+        supplied.append(("work by the orbit frame", change("energy_frame")))
+    total = sum(value for _, value in supplied)
+    damped = change("energy_damping")
+    unaccounted = total - end - damped
+    budget = energy_budget(dataset)
+    width = 36
+
+    def row(sign, name, value, digits=".6g"):
+        return f"  {sign} {name:<{width}s} {value:>12{digits}}"
+
+    rows = [f"energy budget [J] from t = 0 to {float(dataset.time[-1]):.4g} s:",
+            row(" ", supplied[0][0], supplied[0][1])]
+    rows += [row("+", name, value) for name, value in supplied[1:]]
+    rows += [row("=", "supplied", total), row(" ", "kinetic + elastic at the end", end),
+             row("+", "dissipated by damping", damped), row("+", "unaccounted (integration error)", unaccounted, ".3g"),
+             f"energy closure {float(budget.energy_closure):.3g} (largest budget drift over the records / largest "
+             "kinetic + elastic energy; the file's energy_closure)"]
+    return rows
+
+
+def describe(path) -> str:
+    """What ``pynet info`` prints: a trajectory's summary, or what another
+    pynet file is (a mesh file, a sweep's or an ensemble's sweep.nc) and its gist."""
+    import xarray as xr
+
+    from .dataset import open_dataset
+    from .exceptions import InputError, OutputError
+
+    path = Path(os.fsdecode(path))
+    if not path.exists():
+        raise OutputError(f"info: file '{path}' does not exist")
+    try:
+        raw = xr.open_dataset(path, engine="netcdf4", decode_times=False, decode_timedelta=False)
+    except (OSError, ValueError) as error:
+        raise InputError(f"info: '{path}' is not a NetCDF file ({error})") from None
+    with raw:
+        if "position" in raw and "node" in raw.sizes and "time" in raw.sizes:
+            kind = "trajectory"
+        elif "status" in raw and "member" in raw.status.dims:
+            return f"{path}: a pynet ensemble (sweep.nc of pynet.ensemble)\n" + _describe_runs(raw, "member")
+        elif "status" in raw and "node" not in raw.sizes:
+            return f"{path}: a pynet parameter sweep (sweep.nc of pynet.sweep)\n" + _describe_runs(raw, "run")
+        elif "node_position" in raw:
+            return f"{path}: a pynet mesh file (the input of a case, not a trajectory)\n" + _describe_mesh(raw)
+        else:
+            raise InputError(f"info: '{path}' is NetCDF but not a pynet file (trajectory, mesh, sweep or "
+                             f"ensemble): its variables are {', '.join(map(str, raw.data_vars)) or 'none'}")
+    with open_dataset(path) as dataset:
+        return f"{path}: a pynet trajectory\n" + summarise(dataset)
+
+
+def _describe_runs(result, unit: str) -> str:
+    """A sweep's or an ensemble's parameters and how many of its runs completed."""
+    status = result.status.values.ravel().astype(str)
+    completed = int((status == "completed").sum())
+    lines = [f"{status.size} {unit}s: {completed} completed, {status.size - completed} failed"]
+    if unit == "member" and "ensemble_seed" in result.attrs:
+        lines.append(f"seed {result.attrs['ensemble_seed']}, position sd {result.attrs.get('ensemble_position_sd_m')} "
+                     f"m, launch perturbed: {result.attrs.get('ensemble_launch_perturbed', 'none')}")
+    for dim in result.status.dims:
+        for name, coord in result.coords.items():
+            if coord.dims == (dim,) and not (unit == "member" and name == "member"):
+                values = ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in coord.values.tolist())
+                lines.append(f"parameter {name}: {values}")
+    indexes = [name for name, value in result.data_vars.items() if value.dims == result.status.dims
+               and np.issubdtype(value.dtype, np.floating) and name != "wall_time_s"]
+    if indexes:
+        lines.append(f"indexes per {unit}: {', '.join(indexes)}")
+    return "\n".join(lines)
+
+
+def _describe_mesh(mesh) -> str:
+    """A mesh file's node and element counts, masses and what its attributes say of the net."""
+    n_node = mesh.sizes.get("node", 0)
+    n_element = mesh.sizes.get("element", 0)
+    lines = [f"nodes {n_node}, elements {n_element}"]
+    if "element_rest_length" in mesh and n_element:
+        lines.append(f"total tether length {float(mesh.element_rest_length.sum()):.6g} m")
+    if "node_point_mass" in mesh:
+        lines.append(f"point masses {int((mesh.node_point_mass > 0).sum())}, "
+                     f"{float(mesh.node_point_mass.sum()):.6g} kg in all")
+    if "node_hold_group" in mesh:
+        hold = mesh.node_hold_group.values
+        lines.append(f"nodes free {int((hold == 0).sum())}, stowed {int((hold == -2).sum())}, "
+                     f"held until a trigger {int((hold > 0).sum())}, fixed {int((hold == -1).sum())}")
+    described = [f"{key} {mesh.attrs[key]}" for key in ("outline", "design_diameter", "grid", "net_mass",
+                                                        "launch_scheme") if key in mesh.attrs]
+    if described:
+        lines.append(", ".join(described))
     return "\n".join(lines)
 
 
@@ -82,12 +186,26 @@ def _run(args) -> int:
     from ._core import run_namelist
     from .dataset import open_dataset
 
-    stats = run_namelist(args.case, args.output or "", overwrite=args.overwrite, progress=not args.quiet)
+    output = args.output or _namelist_output(args.case)
     if not args.quiet:
-        print(stats)
-    if args.output:
-        print(summarise(open_dataset(args.output)))
+        print(f"pynet run: {args.case} -> {output or '(the namelist file names none)'}")
+    run_namelist(args.case, args.output or "", overwrite=args.overwrite, progress=not args.quiet)
+    # as pynet-run: what happened and to which file, then the run's summary
+    if not args.quiet and output:
+        with open_dataset(output) as dataset:
+            print(f"pynet run: {dataset.attrs.get('status')}: {output}")
+            print(summarise(dataset))
     return 0
+
+
+def _namelist_output(path) -> str:
+    """The &output file of a case file ("" if it cannot be read: the run says why)."""
+    import f90nml
+
+    try:
+        return str(f90nml.read(path).get("output", {}).get("file", "") or "").strip()
+    except Exception:  # a namelist f90nml cannot read: the core's error names the problem
+        return ""
 
 
 def _figures(args) -> int:
@@ -106,9 +224,7 @@ def _figures(args) -> int:
 
 
 def _info(args) -> int:
-    from .dataset import open_dataset
-
-    print(summarise(open_dataset(args.file)))
+    print(describe(args.file))
     return 0
 
 
@@ -306,7 +422,7 @@ def main(argv=None) -> int:
     run.add_argument("case", help="namelist file")
     run.add_argument("-o", "--output", help="output file (default: the namelist's &output file)")
     run.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary (as pynet-run)")
     run.set_defaults(func=_run)
     figures = commands.add_parser("figures", help="the paper's figures (9-11, 14-21) from a set of runs")
     figures.add_argument("files", nargs="+", help="trajectory files")
@@ -315,7 +431,7 @@ def main(argv=None) -> int:
     figures.add_argument("--fraction", type=float, default=None,
                          help="effective-deployment threshold, fraction of the design area (default 0.5)")
     figures.set_defaults(func=_figures)
-    info = commands.add_parser("info", help="summarise a trajectory file")
+    info = commands.add_parser("info", help="summarise a trajectory file (or say what a mesh file or sweep.nc holds)")
     info.add_argument("file")
     info.set_defaults(func=_info)
     sweeper = commands.add_parser("sweep", help="run a case over a grid of parameters on Dask (docs/sweeps.md)")

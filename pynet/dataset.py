@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 import xarray as xr
 
-__all__ = ["open_dataset", "energy_budget", "momentum", "TIME_UNITS", "TIME_CALENDAR", "time_attributes"]
+__all__ = ["open_dataset", "energy_budget", "relative_closure", "momentum", "TIME_UNITS", "TIME_CALENDAR", "time_attributes"]
 
 #: CF units of every ``time`` pynet writes: seconds since the launch, said as
 #: CF must, seconds since a date. The date is nominal (a simulated deployment
@@ -71,12 +72,16 @@ def _opened(path: str, kwargs: dict) -> xr.Dataset:
 
 
 def energy_budget(dataset: xr.Dataset) -> xr.Dataset:
-    """Energy terms and the budget's closure over time [J].
+    """Energy terms and the budget's closure over time [J], and the run's energy closure [-].
 
     ``mechanical`` = kinetic + elastic + gravity; ``total`` = mechanical +
     dissipated by damping - work by air - energy given by launch triggers -
     work by the orbit frame's tidal field;
-    ``closure`` = total - its value at t = 0, zero for an exact solution.
+    ``closure`` = total - its value at t = 0 [J], zero for an exact solution;
+    ``energy_closure`` = the largest |closure| over the records relative to
+    the largest kinetic + elastic energy [-]: one number per run, the
+    definition of the file's ``energy_closure`` attribute (the core's watch,
+    fortran/core/pynet_budget.f90) and of ``pynet info``'s.
     """
     mechanical = dataset.energy_kinetic + dataset.energy_elastic + dataset.energy_gravity
     total = mechanical + dataset.energy_damping - dataset.energy_air
@@ -88,10 +93,23 @@ def energy_budget(dataset: xr.Dataset) -> xr.Dataset:
     out = xr.Dataset({"mechanical": mechanical, "total": total, "closure": closure})
     for name in out:
         out[name].attrs = {"units": "J"}
+    out["energy_closure"] = xr.DataArray(relative_closure(closure, dataset.energy_kinetic + dataset.energy_elastic),
+                                         attrs={"units": "1", "long_name": "largest |closure| relative to the "
+                                                "largest kinetic + elastic energy"})
     out.mechanical.attrs["long_name"] = "kinetic + elastic + gravitational energy"
     out.total.attrs["long_name"] = "mechanical energy + dissipated by damping - work by air - launch input"
     out.closure.attrs["long_name"] = "change of the total since t = 0 (zero if the budget closes)"
     return out
+
+
+def relative_closure(closure: xr.DataArray, in_play: xr.DataArray) -> float:
+    """Largest |closure| / largest kinetic + elastic energy; 0 while nothing moves, NaN if either is NaN
+    (as the core's budget watch computes it)."""
+    drift = float(np.abs(closure).max())
+    scale = float(in_play.max())
+    if math.isnan(drift) or math.isnan(scale):
+        return math.nan
+    return drift / scale if scale > 0 else 0.0
 
 
 def momentum(dataset: xr.Dataset) -> xr.DataArray:
