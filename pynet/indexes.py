@@ -279,19 +279,48 @@ def energy_attenuation(ds: xr.Dataset) -> xr.DataArray:
 
 
 def summary(ds: xr.Dataset, fraction: float = DEFAULT_EFFECTIVE_FRACTION) -> xr.Dataset:
-    """Every scalar index of a run in one Dataset (for tables and sweeps)."""
+    """Every scalar index of a run in one Dataset (for tables and sweeps).
+
+    A net of the user's own (a ``pynet.Mesh``, not ``rhombic_net``) has no
+    design diameter: the indexes that need the design area (effective time
+    and distance, the design area) are NaN, and the attribute ``note`` says
+    why; likewise the bullet indexes of a net with fewer than two bullets.
+    Every other index is computed."""
+    notes = []
     area = projected_area(ds)
     force = internal_force(ds) if "tension" in ds else None
-    out = xr.merge([opening(ds, area), effective_deployment(ds, fraction, area)])
-    out["max_D_h"] = _attrs(horizontal_distance(ds).max(), "m", "largest D_h")
-    out["max_internal_diameter"] = _attrs(internal_diameter(ds).max(), "m", "largest internal diameter")
-    out["max_external_diameter"] = _attrs(external_diameter(ds).max(), "m", "largest external diameter")
-    out["max_deployment_radius"] = _attrs(deployment_radius(ds).max(), "m", "largest deployment radius")
+    parts = [opening(ds, area)]
+    if "design_diameter" in ds.attrs:
+        parts.append(effective_deployment(ds, fraction, area))
+    else:
+        notes.append("no design_diameter attribute (a net not made by pynet.rhombic_net): effective_time, "
+                     "effective_distance and design_area need the design area and are NaN")
+    out = xr.merge(parts)
+    if "design_diameter" not in ds.attrs:
+        out["effective_time"] = _attrs(xr.DataArray(math.nan), "s", "time with the projected area above the "
+                                       "threshold (needs the design diameter)", threshold_fraction=fraction)
+        out["effective_distance"] = _attrs(xr.DataArray(math.nan), "m", "distance travelled by the net centre "
+                                           "along the axis meanwhile (needs the design diameter)",
+                                           threshold_fraction=fraction)
+    bullet_indexes = {"max_D_h": (horizontal_distance, "m", "largest D_h"),
+                      "max_internal_diameter": (internal_diameter, "m", "largest internal diameter"),
+                      "max_external_diameter": (external_diameter, "m", "largest external diameter"),
+                      "max_deployment_radius": (deployment_radius, "m", "largest deployment radius")}
+    enough_bullets = len(bullet_nodes(ds)) >= 2
+    if not enough_bullets:
+        notes.append("fewer than two bullets (nodes with a point mass, or corner_nodes): the D_h, diameter and "
+                     "deployment radius indexes are NaN")
+    for name, (index, units, long_name) in bullet_indexes.items():
+        value = index(ds).max() if enough_bullets else xr.DataArray(math.nan)
+        out[name] = _attrs(value, units, long_name)
     if force is not None:
         for name in ("overall_max", "overall_mean", "overall_variance"):
             out[f"force_{name}"] = force[name]
     out["final_energy_attenuation"] = energy_attenuation(ds).isel(time=-1, drop=True)
-    out["design_area"] = _attrs(xr.DataArray(design_area(ds)), "m2", "area of the design outline")
+    design = design_area(ds) if "design_diameter" in ds.attrs else math.nan
+    out["design_area"] = _attrs(xr.DataArray(design), "m2", "area of the design outline")
+    if notes:
+        out.attrs["note"] = "; ".join(notes)
     return out
 
 

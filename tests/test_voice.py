@@ -218,3 +218,22 @@ def test_info_on_a_netcdf_file_of_another_kind_says_so(tmp_path):
     assert result.returncode == 1 and "Traceback" not in result.stderr
     assert result.stderr.startswith("error: info: 'other.nc' is NetCDF but not a pynet file")
     assert "temperature" in result.stderr
+
+
+# ------------------------------ sweeps and ensembles: dashboard, names, failed members
+
+
+def test_summary_of_a_users_own_net_without_design_diameter():
+    """Defect 4: ds.pynet.summary() of a case built from a user's pynet.Mesh
+    raised KeyError: 'design_diameter'. The indexes that need the design area
+    are NaN, with a note; every other index is computed."""
+    ds = own_net().run()
+    summary = ds.pynet.summary()
+    for name in ("effective_time", "effective_distance", "design_area"):
+        assert np.isnan(float(summary[name])), name
+    assert "design_diameter" in summary.attrs["note"]
+    for name in ("max_projected_area", "opening_time", "max_D_h", "max_internal_diameter", "max_external_diameter",
+                 "max_deployment_radius", "force_overall_max", "final_energy_attenuation"):
+        assert np.isfinite(float(summary[name])), name
+    # the bullets' polygon is the compacted square moving out at 5 m/s: D_h grows from 0.6 x the diagonal
+    assert float(summary.max_D_h) > 0.6 * 2.0
