@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core, _validate
 from .dataset import open_dataset
-from .exceptions import InputError, SolverError
+from .exceptions import InputError, PynetError, SolverError
 from .mesh import KEVLAR_49, Material, Mesh, read_mesh, write_mesh
 
 __all__ = ["Scene", "Trigger", "Solver", "Output", "Case", "STANDARD_GRAVITY", "EARTH_MU"]
@@ -181,6 +181,18 @@ def _group(obj, exclude=()) -> list[tuple[str, object]]:
             value = value.item()
         pairs.append((f.name, value))
     return pairs
+
+
+def _without_temporary_files(message: str, folder: str) -> str:
+    """A core message about the case files Case.run wrote into ``folder`` (gone
+    once the run is over), naming what they hold instead."""
+    folder = os.fspath(folder)
+    for name, meaning in (("case.nml", "the case's namelist (Case.to_namelist)"),
+                          ("case_mesh.nc", "the case's mesh file (Case.mesh, written by write_mesh)")):
+        path = os.path.join(folder, name)
+        message = message.replace(f"namelist file '{path}'", meaning).replace(f"'{path}'", meaning)
+        message = message.replace(path, meaning)
+    return message.replace(folder, "the case's temporary folder")
 
 
 def _file_name(method: str, path) -> str:
@@ -369,8 +381,11 @@ class Case:
             namelist = self.write(folder)
             try:
                 _core.run_namelist(namelist, path, overwrite=overwrite, progress=progress)
-            except SolverError as error:
-                error.path = path
+            except PynetError as error:
+                # the message must not send the user to files deleted with the folder
+                error.args = (_without_temporary_files(str(error), folder),)
+                if isinstance(error, SolverError):
+                    error.path = path
                 raise
         dataset = open_dataset(path)
         if not keep:

@@ -305,9 +305,22 @@ def _sweep(args) -> int:
                                  "force_overall_max") if name in result]
     table = result[["status", *columns]].to_dataframe()
     print(table.to_string(float_format=lambda v: f"{v:.4g}"))
-    for error in np.unique(result.error.values[result.status.values != "completed"]):
-        print(f"failed: {error}")
+    for line in failures(result):
+        print(line)
     return 0
+
+
+def failures(result) -> list[str]:
+    """One line per failed run of a sweep or ensemble: its parameters, then its error."""
+    lines = []
+    dims = result.status.dims
+    for index in np.ndindex(result.status.shape):
+        point = result[["status", "error"]].isel(dict(zip(dims, index)))
+        if str(point.status.item()) == "completed":
+            continue
+        parameters = ", ".join(f"{name}={point[name].item()!r}" for name in point.coords if point[name].ndim == 0)
+        lines.append(f"failed: {parameters}: {point.error.item()}")
+    return lines
 
 
 def _distribution(text: str):

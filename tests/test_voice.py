@@ -237,3 +237,43 @@ def test_summary_of_a_users_own_net_without_design_diameter():
         assert np.isfinite(float(summary[name])), name
     # the bullets' polygon is the compacted square moving out at 5 m/s: D_h grows from 0.6 x the diagonal
     assert float(summary.max_D_h) > 0.6 * 2.0
+
+
+@pytest.fixture(scope="module")
+def own_sweep(tmp_path_factory):
+    """A sweep of a user's own net over max_steps: 1.5 is not an integer (the
+    core refuses the namelist), 10**6 runs; on its LocalCluster of one worker,
+    with the progress bar (so the dashboard line)."""
+    folder = tmp_path_factory.mktemp("own_sweep")
+    capture = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(f"""
+            import sys
+            sys.path.insert(0, {str(Path(__file__).parent)!r})
+            import pynet, test_voice
+            result = pynet.sweep(test_voice.own_net(), {{"solver.max_steps": [1.5, 1000000]}},
+                                 folder={str(folder)!r}, n_workers=1, progress=True)
+            import pynet.cli
+            print("\\n".join(pynet.cli.failures(result)))
+            """)], capture_output=True, text=True, timeout=300, cwd=folder)
+    assert capture.returncode == 0, capture.stderr
+    return folder, capture
+
+
+def test_sweep_of_a_users_own_net_completes(own_sweep):
+    folder, _ = own_sweep
+    with xr.open_dataset(folder / "sweep.nc") as result:
+        status = dict(zip(result["solver.max_steps"].values.tolist(), result.status.values.tolist()))
+        assert status == {1.5: "failed", 1000000.0: "completed"}
+        completed = result.sel({"solver.max_steps": 1000000.0})
+        assert np.isfinite(float(completed.max_projected_area)) and np.isnan(float(completed.effective_time))
+
+
+def test_failed_member_message_names_the_member_not_a_temporary_file(own_sweep):
+    """Defect 21: the error named /tmp/pynet-case-.../case.nml, gone with the run."""
+    folder, capture = own_sweep
+    with xr.open_dataset(folder / "sweep.nc") as result:
+        error = str(result.error.sel({"solver.max_steps": 1.5}).values)
+    assert error.startswith("InputError: the case's namelist") and "max_steps" in error, error
+    assert "pynet-case-" not in error and "/tmp" not in error
+    failed = [line for line in capture.stdout.splitlines() if line.startswith("failed: ")]
+    assert failed == [f"failed: solver.max_steps=1.5: {error}"]
