@@ -170,7 +170,7 @@ def ensemble(case: Case, n: int, perturb: Perturbation | None = None, *, seed: i
     indexes (e.g. for a case that is not a net). The members' files and
     ``sweep.nc`` are in ``folder``; an interrupted ensemble continues.
     """
-    from .sweep import sweep
+    from .sweep import _sweep
 
     if not isinstance(case, Case) and callable(case):  # `pynet ensemble file.py:function`
         case = case()
@@ -189,8 +189,8 @@ def ensemble(case: Case, n: int, perturb: Perturbation | None = None, *, seed: i
                 raise InputError(f"ensemble: solvers[{name!r}] must be a pynet.Solver, got {type(solver).__name__}")
         grid["solver"] = list(solvers)
     base = _Members(case, perturb, int(seed), dict(solvers) if solvers else None)
-    result = sweep(base, grid, folder=folder, scheduler=scheduler, n_workers=n_workers, time_series=True,
-                   indexes=indexes, units={"member": "1"}, progress=progress)
+    result = _sweep("ensemble", base, grid, folder=folder, scheduler=scheduler, n_workers=n_workers,
+                    time_series=True, indexes=indexes, units={"member": "1"}, progress=progress)
     result.attrs.update(ensemble_members=int(n), ensemble_seed=int(seed),
                         ensemble_position_sd_m=float(perturb.position),
                         ensemble_launch_perturbed=", ".join(sorted(perturb.launch)) or "none")

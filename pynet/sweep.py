@@ -311,6 +311,16 @@ def _client(scheduler, n_workers):
                 os.environ[name] = value
 
 
+def _announce_dashboard(kind: str, client) -> None:
+    """Where to watch the tasks: the Dask dashboard (served with bokeh, a
+    dependency of pynet), on stderr beside the progress bar."""
+    import sys
+
+    link = getattr(client, "dashboard_link", None)
+    if link:
+        print(f"pynet {kind}: Dask dashboard at {link}", file=sys.stderr, flush=True)
+
+
 def _combinations(grid, changes):
     """(dims, coords, list of change dicts in C order)."""
     if (grid is None) == (changes is None):
@@ -369,8 +379,22 @@ def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
     ``steps_rejected_total``) is always kept. ``units``: parameter name ->
     its units (UDUNITS text: ``{"launch.angle": "degree"}``), recorded on the
     parameter's coordinate (pynet cannot know the units of a function's
-    argument; a parameter without them has no ``units`` attribute).
+    argument; a parameter without them has no ``units`` attribute). With
+    ``progress`` a bar counts the runs and the Dask dashboard's address is printed.
     """
+    return _sweep("sweep", base, grid, changes=changes, folder=folder, scheduler=scheduler, n_workers=n_workers,
+                  time_series=time_series, trajectories=trajectories, fraction=fraction, indexes=indexes,
+                  units=units, progress=progress)
+
+
+#: what a sweep's runs are called, by what the sweep is for
+_RUN_NAMES = {"sweep": "run", "ensemble": "member"}
+
+
+def _sweep(kind, base, grid=None, *, changes=None, folder, scheduler=None, n_workers=None, time_series=False,
+           trajectories=False, fraction=None, indexes=None, units=None, progress=False) -> xr.Dataset:
+    """:func:`sweep`, for a parameter sweep or an ensemble (``kind``): the
+    progress bar and the dashboard line say which."""
     from distributed import as_completed
 
     from .indexes import DEFAULT_EFFECTIVE_FRACTION
@@ -384,11 +408,12 @@ def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
     paths = [str(folder / run_file(r)) for r in runs]
     records = [None] * len(runs)
     bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(runs), desc="pynet sweep", unit="run")
     with _client(scheduler, n_workers) as client:
+        if progress:
+            from tqdm.auto import tqdm
+
+            _announce_dashboard(kind, client)
+            bar = tqdm(total=len(runs), desc=f"pynet {kind}", unit=_RUN_NAMES[kind])
         # the base and the index function travel as cloudpickle bytes: functions of a script
         # (__main__) or of a module registered with cloudpickle.register_pickle_by_value go by
         # value, so workers need not import the module that defined them
@@ -418,6 +443,8 @@ def sweep(base, grid: dict | None = None, *, changes: list[dict] | None = None,
                 bar.close()
             client.cancel(list(futures))
     result = _assemble(records, dims, coords, folder, units)
+    if kind == "ensemble":
+        result.attrs["title"] = "pynet ensemble: indexes of each member"
     # written aside and renamed: an older sweep.nc may be open in a notebook
     # (xarray keeps files open), and a Ctrl-C must not leave it truncated
     partial = folder / (RESULT_FILE + ".partial")

@@ -277,3 +277,53 @@ def test_failed_member_message_names_the_member_not_a_temporary_file(own_sweep):
     assert "pynet-case-" not in error and "/tmp" not in error
     failed = [line for line in capture.stdout.splitlines() if line.startswith("failed: ")]
     assert failed == [f"failed: solver.max_steps=1.5: {error}"]
+
+
+def test_sweep_prints_the_dask_dashboard_link(own_sweep):
+    _, capture = own_sweep
+    line = next(line for line in capture.stderr.splitlines() if "dashboard" in line)
+    assert re.fullmatch(r"pynet sweep: Dask dashboard at http://\S+:\d+/status", line), line
+    assert "pynet sweep" in capture.stderr and "pynet ensemble" not in capture.stderr
+
+
+def test_dashboard_dependency_is_declared():
+    """distributed serves its dashboard only with bokeh: a declared dependency."""
+    import importlib.metadata
+
+    requirements = importlib.metadata.requires("pynet")
+    assert any(re.match(r"bokeh\b", requirement) for requirement in requirements), requirements
+    import bokeh  # noqa: F401
+
+
+def test_info_on_a_sweep_says_what_it_is(own_sweep):
+    folder, _ = own_sweep
+    result = run_module("info", "sweep.nc", cwd=folder)
+    assert result.returncode == 0, result.stderr
+    assert "a pynet parameter sweep" in result.stdout
+    assert "2 runs: 1 completed, 1 failed" in result.stdout
+    assert "parameter solver.max_steps: 1.5, 1e+06" in result.stdout
+
+
+def test_ensemble_says_ensemble(tmp_path):
+    """The ensemble's progress bar, dashboard line, title and `pynet info` say
+    "ensemble", not "parameter sweep"."""
+    folder = tmp_path / "e"
+    capture = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(f"""
+            import sys
+            sys.path.insert(0, {str(Path(__file__).parent)!r})
+            import pynet, test_voice
+            case = test_voice.own_net(output=pynet.Output(t_end=0.02, interval=0.01))
+            result = pynet.ensemble(case, 2, folder={str(folder)!r}, n_workers=1, progress=True)
+            print(result.attrs["title"])
+            """)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert capture.returncode == 0, capture.stderr
+    assert capture.stdout.strip() == "pynet ensemble: indexes of each member"
+    assert "pynet ensemble: Dask dashboard at http" in capture.stderr
+    assert "pynet ensemble:" in capture.stderr and "member" in capture.stderr
+    assert "sweep" not in capture.stderr
+    info = run_module("info", folder / "sweep.nc", cwd=tmp_path)
+    assert info.returncode == 0, info.stderr
+    assert "a pynet ensemble" in info.stdout and "2 members: 2 completed, 0 failed" in info.stdout
+    with xr.open_dataset(folder / "sweep.nc") as kept:
+        assert kept.attrs["title"] == "pynet ensemble: indexes of each member"
