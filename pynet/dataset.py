@@ -97,7 +97,8 @@ def energy_budget(dataset: xr.Dataset) -> xr.Dataset:
                                          attrs={"units": "1", "long_name": "largest |closure| relative to the "
                                                 "largest kinetic + elastic energy"})
     out.mechanical.attrs["long_name"] = "kinetic + elastic + gravitational energy"
-    out.total.attrs["long_name"] = "mechanical energy + dissipated by damping - work by air - launch input"
+    out.total.attrs["long_name"] = ("mechanical energy + dissipated by damping - work by air - launch input "
+                                    "- work by the orbit frame")
     out.closure.attrs["long_name"] = "change of the total since t = 0 (zero if the budget closes)"
     return out
 
