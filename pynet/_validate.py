@@ -28,6 +28,13 @@ def interval_text(low: float, high: float, open_low: bool, open_high: bool) -> s
            f"{')' if open_high or high == math.inf else ']'}"
 
 
+def _within(low: float, high: float, open_low: bool = False, open_high: bool = False) -> str:
+    """' in [0, 90)' for a bounded range, '' for the whole real line."""
+    if low == -math.inf and high == math.inf:
+        return ""
+    return f" in {interval_text(low, high, open_low, open_high)}"
+
+
 def _unit(unit: str) -> str:
     return f" [{unit}]" if unit else ""
 
@@ -47,24 +54,24 @@ def real(owner: str, name: str, value, low: float = -math.inf, high: float = mat
          open_low: bool = False, open_high: bool = False, unit: str = "") -> float:
     """A finite real number in the interval, as float."""
     number = _scalar(value)
-    allowed = interval_text(low, high, open_low, open_high)
+    within = _within(low, high, open_low, open_high)
     if number is None or isinstance(number, complex) or not math.isfinite(number):
-        raise InputError(f"{owner}: {name} must be a finite real number in {allowed}{_unit(unit)}, got {value!r}")
+        raise InputError(f"{owner}: {name} must be a finite real number{within}{_unit(unit)}, got {value!r}")
     number = float(number)
     if number < low or number > high or (open_low and number == low) or (open_high and number == high):
-        raise InputError(f"{owner}: {name} must be in {allowed}{_unit(unit)}, got {value!r}")
+        raise InputError(f"{owner}: {name} must be{within}{_unit(unit)}, got {value!r}")
     return number
 
 
 def integer(owner: str, name: str, value, low: float = -math.inf, high: float = math.inf) -> int:
     """An integer in [low, high]; a real of integral value (2.0) counts, 1.5 does not."""
     number = _scalar(value)
-    allowed = interval_text(low, high, False, False)
+    within = _within(low, high)
     if number is None or isinstance(number, complex) or not math.isfinite(number) or number != int(number):
-        raise InputError(f"{owner}: {name} must be an integer in {allowed}, got {value!r}")
+        raise InputError(f"{owner}: {name} must be an integer{within}, got {value!r}")
     number = int(number)
     if not low <= number <= high:
-        raise InputError(f"{owner}: {name} must be in {allowed}, got {value!r}")
+        raise InputError(f"{owner}: {name} must be{within}, got {value!r}")
     return number
 
 
@@ -101,7 +108,7 @@ def integer_array(owner: str, name: str, value, shape=None) -> np.ndarray:
         bad = ~np.isfinite(array) | (array != np.round(array))
         if np.any(bad):
             flat = int(np.flatnonzero(bad.ravel())[0])
-            raise InputError(f"{owner}: {name} must hold integers, got {array.ravel()[flat]!r} "
+            raise InputError(f"{owner}: {name} must hold integers, got {float(array.ravel()[flat])!r} "
                              f"(flat entry {flat})")
     return array.astype(np.int64)
 
