@@ -98,6 +98,10 @@ def describe(path) -> str:
         raw = xr.open_dataset(path, engine="netcdf4", decode_times=False, decode_timedelta=False)
     except (OSError, ValueError) as error:
         raise InputError(f"info: '{path}' is not a NetCDF file ({error})") from None
+    if "sweep_dimensions" in raw.attrs:  # the parameters under their own names (launch.angle)
+        from .sweep import from_file
+
+        raw = from_file(raw)
     with raw:
         if "position" in raw and "node" in raw.sizes and "time" in raw.sizes:
             kind = "trajectory"

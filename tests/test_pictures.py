@@ -21,6 +21,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pytest
+import xarray as xr
 
 import pynet
 from pynet import animation
@@ -290,9 +291,11 @@ def test_what_is_not_a_trajectory_is_refused_clearly(tmp_path):
     for function, name in ((pynet.animate, "animate"), (pynet.export_paraview, "export")):
         with pytest.raises(pynet.InputError, match=f"{name}: '.*quick.nml' is not a pynet trajectory"):
             function(CASES / "quick.nml")
-        with pytest.raises(pynet.InputError, match=f"{name}: .*quick_mesh.nc is not a pynet trajectory: it has no "
-                                                   r"position\(time, node, spatial\)"):
+        with pytest.raises(pynet.InputError, match=f"{name}: '.*quick_mesh.nc' is not a pynet trajectory"):
             function(CASES / "quick_mesh.nc")
+        with pytest.raises(pynet.InputError, match=f"{name}: the dataset is not a pynet trajectory: it has no "
+                                                   r"position\(time, node, spatial\)"):
+            function(xr.Dataset({"status": ("run", np.array(["completed"]))}))
         with pytest.raises(pynet.OutputError, match=f"{name}: no file"):
             function(tmp_path / "missing.nc")
         with pytest.raises(pynet.InputError, match=f"{name}: dataset must be an xarray.Dataset"):

@@ -261,7 +261,7 @@ def own_sweep(tmp_path_factory):
 
 def test_sweep_of_a_users_own_net_completes(own_sweep):
     folder, _ = own_sweep
-    with xr.open_dataset(folder / "sweep.nc") as result:
+    with pynet.open_dataset(folder / "sweep.nc") as result:
         status = dict(zip(result["solver.max_steps"].values.tolist(), result.status.values.tolist()))
         assert status == {1.5: "failed", 1000000.0: "completed"}
         completed = result.sel({"solver.max_steps": 1000000.0})
@@ -271,7 +271,7 @@ def test_sweep_of_a_users_own_net_completes(own_sweep):
 def test_failed_member_message_names_the_member_not_a_temporary_file(own_sweep):
     """Defect 21: the error named /tmp/pynet-case-.../case.nml, gone with the run."""
     folder, capture = own_sweep
-    with xr.open_dataset(folder / "sweep.nc") as result:
+    with pynet.open_dataset(folder / "sweep.nc") as result:
         error = str(result.error.sel({"solver.max_steps": 1.5}).values)
     assert error.startswith("InputError: the case's namelist") and "max_steps" in error, error
     assert "pynet-case-" not in error and "/tmp" not in error
