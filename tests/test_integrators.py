@@ -11,8 +11,10 @@ in vacuum fires the two-step trigger at L_s/v1 exactly.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -252,3 +254,46 @@ def test_verlet_and_dopri5_agree_on_a_launch():
     assert gap < 1e-3, gap
     closure = float(np.abs(pynet.energy_budget(b).closure).max()) / float(b.energy_input[-1])
     assert closure < 1e-2, closure
+
+
+# ----------------------------------------------- the PI step-size controller
+
+CASES = Path(__file__).resolve().parents[1] / "cases"
+
+
+def quick_steps(tmp_path, method, beta):
+    """Accepted + rejected steps of cases/quick.nml with this method and beta,
+    capped at 200 000 steps (the case takes about 21 000 with DOPRI5 at the
+    default beta) so that a collapsing step fails fast."""
+    case = pynet.Case.from_namelist(CASES / "quick.nml")
+    case.solver = dataclasses.replace(case.solver, method=method, beta=beta, max_steps=200_000)
+    ds = case.run(tmp_path / f"{method}_{beta}.nc")
+    return int(ds.attrs["steps_accepted"]) + int(ds.attrs["steps_rejected"])
+
+
+@pytest.mark.parametrize("method, bound", [("dopri5", 0.1), ("dop853", 0.0625)])
+def test_pi_controller_at_its_largest_beta_costs_what_the_default_does(tmp_path, method, bound):
+    """Hairer's PI rule h' = h safety err^-alpha err_old^beta, alpha = 1/k -
+    0.75 beta, is a linear recurrence in log h whose roots leave the unit
+    circle at k beta = 4/7: beyond it (DOPRI5 at beta 0.2, k = 5) a small error
+    shrinks the step, and quick.nml ran 10 million steps of 5e-17 s. The bound
+    keeps k beta <= 1/2; at the bound the run costs at most twice the default."""
+    default = quick_steps(tmp_path, method, 0.04)
+    at_bound = quick_steps(tmp_path, method, bound)
+    print(f"{method}: {default} steps at beta 0.04, {at_bound} at beta {bound}")
+    assert at_bound <= 2 * default
+
+
+@pytest.mark.parametrize("method, beta, bound", [("dopri5", 0.2, "0.1"), ("dopri5", 0.12, "0.1"),
+                                                 ("dop853", 0.1, "0.0625"), ("rosenbrock", 0.3, "0.25")])
+def test_beta_past_the_stable_bound_is_refused_by_both_doors(tmp_path, method, beta, bound):
+    case = pynet.Case.from_namelist(CASES / "quick.nml")
+    case.solver = dataclasses.replace(case.solver, method=method, beta=beta)
+    with pytest.raises(pynet.InputError) as info:
+        case.run(tmp_path / "python.nc")
+    assert "beta" in str(info.value) and f"[0, {bound}]" in str(info.value) and method in str(info.value)
+    nml = case.write(tmp_path, "case")
+    result = subprocess.run([pynet._core.executable(), "-q", "-o", "exe.nc", str(nml)], capture_output=True,
+                            text=True, cwd=tmp_path, timeout=60)
+    assert result.returncode == 1 and result.stderr.startswith("error: solver: beta must be in [0, " + bound)
+    assert not (tmp_path / "exe.nc").exists() and not (tmp_path / "python.nc").exists()

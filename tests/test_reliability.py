@@ -898,11 +898,13 @@ file_name = st.text(FILE_CHARACTERS, min_size=1, max_size=30).filter(
 scenes = st.builds(pynet.Scene, kind=st.sampled_from(["vacuum", "ground", "orbit"]), gravity=vector,
                    air_density=st.floats(min_value=0.0, max_value=1e4, exclude_max=True), wind=vector,
                    mu=positive, orbit_radius=positive)
-solvers = st.builds(pynet.Solver, method=st.sampled_from(pynet.case.METHODS), rtol=open_unit, atol=positive,
-                    safety=open_unit, fac_min=open_unit,
-                    fac_max=st.floats(min_value=1.0, max_value=HUGE, exclude_min=True),
-                    beta=st.floats(min_value=0.0, max_value=0.2), h_init=non_negative, h_max=non_negative,
-                    max_steps=st.integers(min_value=1, max_value=2**31 - 1), energy_atol=non_negative)
+#: the largest beta each method's step-size control is stable with (docs/namelist.md)
+BETA_LIMIT = {"dopri5": 0.1, "dop853": 0.0625, "rosenbrock": 0.25, "verlet": 0.2}
+solvers = st.sampled_from(pynet.case.METHODS).flatmap(lambda method: st.builds(
+    pynet.Solver, method=st.just(method), rtol=open_unit, atol=positive, safety=open_unit, fac_min=open_unit,
+    fac_max=st.floats(min_value=1.0, max_value=HUGE, exclude_min=True),
+    beta=st.floats(min_value=0.0, max_value=BETA_LIMIT[method]), h_init=non_negative, h_max=non_negative,
+    max_steps=st.integers(min_value=1, max_value=2**31 - 1), energy_atol=non_negative))
 materials = st.builds(pynet.Material, density=positive, modulus=positive, damping_ratio=non_negative,
                       stress_coefficients=st.none() | st.tuples(finite, finite, finite, finite))
 

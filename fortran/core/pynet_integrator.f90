@@ -10,7 +10,7 @@ module pynet_integrator
    public :: controller_type, integrator_stats, validate_controller, integrator_type, starting_step
    public :: start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step
    public :: hermite_dense, swap
-   public :: method_names, is_method
+   public :: method_names, is_method, beta_limit
 
    !> every value the &solver key `method` accepts, for validation messages
    character(len=*), parameter :: method_names = "'dopri5', 'dop853', 'rosenbrock' or 'verlet'"
@@ -31,7 +31,7 @@ module pynet_integrator
       real(dp) :: fac_min = 0.2_dp
       !> largest step-change factor [-], > 1
       real(dp) :: fac_max = 10.0_dp
-      !> PI-control exponent on the previous error [-], in [0, 0.2]; 0 = plain I control
+      !> PI-control exponent on the previous error [-], in [0, beta_limit(method)]; 0 = plain I control
       real(dp) :: beta = 0.04_dp
       !> first step [s]; 0 = chosen automatically
       real(dp) :: h_init = 0.0_dp
@@ -148,6 +148,45 @@ contains
       is_method = method == "dopri5" .or. method == "dop853" .or. method == "rosenbrock" &
          & .or. method == "verlet"
    end function is_method
+
+   !> largest PI exponent beta for which `method`'s step-size loop is stable.
+   !> With alpha = 1/k - 0.75 beta (k = q + 1, q the order of the error
+   !> estimate) and err ~ C h^k, log h obeys x' = (1 - k alpha) x + k beta x_old:
+   !> its roots z^2 - 0.75 u z - u = 0 (u = k beta) leave the unit circle at
+   !> u = 4/7, past which a small error shrinks the step (dopri5 at beta 0.2
+   !> fell to 5e-17 s). The limit keeps u <= 1/2 (dopri5 0.1, Hairer's own
+   !> advice); Verlet has no controller and keeps the widest bound.
+   pure real(dp) function beta_limit(method)
+      character(len=*), intent(in) :: method
+
+      select case (method)
+      case ("dopri5")
+         beta_limit = 0.5_dp/5.0_dp
+      case ("dop853")
+         beta_limit = 0.5_dp/8.0_dp
+      case ("rosenbrock")
+         beta_limit = 0.5_dp/2.0_dp
+      case default
+         beta_limit = 0.2_dp
+      end select
+   end function beta_limit
+
+   !> beta_limit as the short decimal the docs print
+   pure function limit_text(method) result(text)
+      character(len=*), intent(in) :: method
+      character(len=:), allocatable :: text
+
+      select case (method)
+      case ("dopri5")
+         text = "0.1"
+      case ("dop853")
+         text = "0.0625"
+      case ("rosenbrock")
+         text = "0.25"
+      case default
+         text = "0.2"
+      end select
+   end function limit_text
 
    !> nothing to do: the interpolant is complete when the step is
    subroutine prepare_dense(self, system)
@@ -380,9 +419,11 @@ contains
    end function starting_step
 
    !> check every knob against its allowed range
-   subroutine validate_controller(controller, error)
+   subroutine validate_controller(controller, method, error)
       !> the knobs to check
       type(controller_type), intent(in) :: controller
+      !> the integrator they drive (the bound on beta depends on it)
+      character(len=*), intent(in) :: method
       !> allocated when a knob is out of range
       type(error_type), allocatable, intent(out) :: error
 
@@ -402,8 +443,9 @@ contains
          if (.not. (c%fac_max > 1.0_dp .and. c%fac_max <= huge(1.0_dp))) then
             call fatal_error(error, "solver: fac_max must be > 1 and finite, got "//real_text(c%fac_max)); return
          end if
-         if (.not. (c%beta >= 0.0_dp .and. c%beta <= 0.2_dp)) then
-            call fatal_error(error, "solver: beta must be in [0, 0.2], got "//real_text(c%beta)); return
+         if (.not. (c%beta >= 0.0_dp .and. c%beta <= beta_limit(method))) then
+            call fatal_error(error, "solver: beta must be in [0, "//limit_text(method)//"] for '"// &
+               & method//"' (a larger beta makes its step-size control unstable), got "//real_text(c%beta)); return
          end if
          if (.not. (c%h_init >= 0.0_dp .and. c%h_init <= huge(1.0_dp))) then
             call fatal_error(error, "solver: h_init must be >= 0 (0 = automatic) and finite, got "// &

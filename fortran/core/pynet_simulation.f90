@@ -69,7 +69,7 @@ contains
       !> invalid knobs or end time
       type(error_type), allocatable, intent(out) :: error
 
-      call validate_controller(controller, error); if (allocated(error)) return
+      call validate_controller(controller, method, error); if (allocated(error)) return
       if (.not. (t_end > 0.0_dp .and. ieee_is_finite(t_end))) then
          call fatal_error(error, "output: t_end must be > 0 and finite, got "//real_text(t_end)); return
       end if
