@@ -29,7 +29,79 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 from . import _pynet  # noqa: E402
 from .exceptions import AccuracyWarning, InputError, SolverError, from_status
 
-__all__ = ["run_namelist", "Session", "version", "threads", "executable"]
+__all__ = ["run_namelist", "Session", "version", "threads", "executable", "NETCDF_LOCK"]
+
+# netCDF-C and HDF5 are not thread-safe, and a process holds two copies of
+# them: the system's, linked by the Fortran core, and the ones netCDF4-python
+# bundles (write_mesh, read_mesh, xarray's netcdf4 engine). netCDF4-python
+# releases the GIL inside its library calls and api_advance releases it too,
+# so two threads could be inside one copy at once: Case.run in two threads
+# crashed in write_mesh (SIGSEGV/SIGBUS). Every pynet use of netCDF4-python
+# and every extension call therefore takes this one lock. It is xarray's own
+# HDF5 lock, so that xarray's lazy reads in another thread queue behind it.
+# Not reentrant: take it around leaf calls only.
+try:
+    from xarray.backends.locks import HDF5_LOCK as NETCDF_LOCK
+except ImportError:  # pragma: no cover - xarray is a dependency
+    NETCDF_LOCK = threading.Lock()
+
+
+class _CoreThread:
+    """One thread of its own that makes every call into the extension.
+
+    HDF5 keeps its error-printing switch per thread; netCDF-C turns printing
+    off only in the thread that first opens a netCDF-4 file. A run opened from
+    any other thread printed an HDF5-DIAG block for every optional attribute
+    netCDF-C probes (36 per run in a mesh file). With every call made here,
+    the core's netCDF-C only ever sees this thread. Re-created after fork."""
+
+    def __init__(self):
+        self.thread = None
+        self.calls = None
+
+    def call(self, function, *args):
+        if threading.current_thread() is self.thread:
+            return function(*args)
+        if self.thread is None or not self.thread.is_alive():
+            import queue
+
+            self.calls = queue.SimpleQueue()
+            self.thread = threading.Thread(target=self._serve, args=(self.calls,), name="pynet-core",
+                                           daemon=True)
+            self.thread.start()
+        done = threading.Event()
+        box = []
+        self.calls.put((function, args, box, done))
+        # an Event's wait is interruptible: Ctrl-C raises here while the call
+        # finishes in the core thread, and the next call (the close) waits for it
+        done.wait()
+        result, error = box
+        if error is not None:
+            raise error
+        return result
+
+    @staticmethod
+    def _serve(calls):
+        while True:
+            function, args, box, done = calls.get()
+            try:
+                box[:] = [function(*args), None]
+            except BaseException as error:  # handed to the caller
+                box[:] = [None, error]
+            done.set()
+
+    def forget(self):
+        self.thread = None
+
+
+_CORE_THREAD = _CoreThread()
+os.register_at_fork(after_in_child=_CORE_THREAD.forget)
+
+
+def _api(name: str, *args):
+    """Call the extension's ``name`` in the core thread, under the netCDF lock."""
+    with NETCDF_LOCK:
+        return _CORE_THREAD.call(getattr(_pynet.pynet_api, name), *args)
 
 
 def _text(raw) -> str:
@@ -47,7 +119,7 @@ def _check(stat: int, errmsg) -> None:
 
 def version() -> str:
     """The version compiled into the Fortran core."""
-    return _text(_pynet.pynet_api.api_version())
+    return _text(_api("api_version"))
 
 
 def threads(count: int = 0) -> dict:
@@ -64,7 +136,7 @@ def threads(count: int = 0) -> dict:
     """
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 0:
         raise InputError(f"threads: count must be an integer >= 0 (0 = keep the current count), got {count!r}")
-    used, openmp, bind = _pynet.pynet_api.api_threads(int(count))
+    used, openmp, bind = _api("api_threads", int(count))
     return {"openmp": bool(openmp), "threads": int(used), "proc_bind": _text(bind)}
 
 
@@ -86,7 +158,8 @@ class Session:
         # would never be closed: hold the signal until the handle is safe
         with _sigint_held() as held:
             # bytes, so that any path the file system takes (non-ASCII too) crosses f2py
-            handle, n_records, stat, errmsg = _pynet.pynet_api.api_open(
+            handle, n_records, stat, errmsg = _api(
+                "api_open",
                 os.fsencode(namelist_path), os.fsencode(output_path), int(bool(overwrite)))
             if stat == 0:
                 self.handle = int(handle)
@@ -100,7 +173,7 @@ class Session:
 
     def advance(self, max_records: int = 1) -> bool:
         """Compute up to ``max_records`` records; True when the run has ended."""
-        done, stat, errmsg = _pynet.pynet_api.api_advance(self.handle, int(max_records))
+        done, stat, errmsg = _api("api_advance", self.handle, int(max_records))
         if stat != 0:
             self.done = True
             error = from_status(int(stat), _text(errmsg))
@@ -112,13 +185,13 @@ class Session:
 
     def progress(self) -> tuple[int, int, float]:
         """(records written, records in all, integrator time [s])."""
-        done, total, t, stat, errmsg = _pynet.pynet_api.api_progress(self.handle)
+        done, total, t, stat, errmsg = _api("api_progress", self.handle)
         _check(stat, errmsg)
         return int(done), int(total), float(t)
 
     def statistics(self) -> dict[str, int]:
         """Accepted and rejected steps and right-hand-side evaluations so far."""
-        accepted, rejected, rhs, stat, errmsg = _pynet.pynet_api.api_statistics(self.handle)
+        accepted, rejected, rhs, stat, errmsg = _api("api_statistics", self.handle)
         _check(stat, errmsg)
         return {"steps_accepted": int(accepted), "steps_rejected": int(rejected),
                 "rhs_evaluations": int(rhs)}
@@ -126,33 +199,33 @@ class Session:
     def energy_closure(self) -> tuple[float, str]:
         """The energy budget's worst drift over the records written, relative
         to the largest kinetic + elastic energy, and its warning ("" if none)."""
-        closure, warning, stat, errmsg = _pynet.pynet_api.api_energy_closure(self.handle)
+        closure, warning, stat, errmsg = _api("api_energy_closure", self.handle)
         _check(stat, errmsg)
         return float(closure), _text(warning)
 
     def state_size(self) -> int:
-        n, stat, errmsg = _pynet.pynet_api.api_state_size(self.handle)
+        n, stat, errmsg = _api("api_state_size", self.handle)
         _check(stat, errmsg)
         return int(n)
 
     def rhs(self, t: float, y: np.ndarray, repeat: int = 1) -> np.ndarray:
         """The model's right-hand side at (t, y) (state layout: see docs/architecture.md)."""
         y = np.ascontiguousarray(y, dtype=np.float64)
-        dydt, stat, errmsg = _pynet.pynet_api.api_evaluate_rhs(self.handle, float(t), y, int(repeat))
+        dydt, stat, errmsg = _api("api_evaluate_rhs", self.handle, float(t), y, int(repeat))
         _check(stat, errmsg)
         return dydt
 
     def set_quadratures(self, on: bool) -> None:
         """Compute (True, the default) or skip the energy quadratures' powers in
         the right-hand side; skipping only serves to measure their cost."""
-        stat, errmsg = _pynet.pynet_api.api_set_quadratures(self.handle, int(bool(on)))
+        stat, errmsg = _api("api_set_quadratures", self.handle, int(bool(on)))
         _check(stat, errmsg)
 
     def close(self) -> None:
         if self.handle:
             with _sigint_held() as held:  # a Ctrl-C here must neither skip the close nor repeat it
                 handle, self.handle = self.handle, 0
-                stat, errmsg = _pynet.pynet_api.api_close(handle)
+                stat, errmsg = _api("api_close", handle)
             held.deliver()
             _check(stat, errmsg)
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _validate
+from . import _core, _validate
 from .exceptions import InputError, OutputError
 
 __all__ = ["Mesh", "Material", "KEVLAR_49", "write_mesh", "read_mesh",
@@ -232,7 +232,7 @@ def write_mesh(mesh: Mesh, path: str | os.PathLike) -> None:
     import netCDF4
 
     path = os.fspath(path)
-    with netCDF4.Dataset(path, "w", format="NETCDF4") as nc:
+    with _core.NETCDF_LOCK, netCDF4.Dataset(path, "w", format="NETCDF4") as nc:  # netCDF is not thread-safe
         nc.Conventions = "CF-1.8"
         nc.title = "pynet mesh"
         nc.node_index_base = "0"
@@ -261,10 +261,16 @@ def read_mesh(path: str | os.PathLike) -> Mesh:
     path = os.fspath(path)
     if not os.path.exists(path):
         raise OutputError(f"mesh: file '{path}' does not exist")
-    try:
-        nc = netCDF4.Dataset(path, "r")
-    except OSError as exc:
-        raise OutputError(f"mesh: cannot read '{path}' as NetCDF: {exc}") from None
+    with _core.NETCDF_LOCK:  # netCDF is not thread-safe
+        try:
+            nc = netCDF4.Dataset(path, "r")
+        except OSError as exc:
+            raise OutputError(f"mesh: cannot read '{path}' as NetCDF: {exc}") from None
+        values, attributes = _read_mesh_variables(nc, path)
+    return Mesh(attributes=attributes, **values)
+
+
+def _read_mesh_variables(nc, path):
     with nc:
         values = {}
         for name, (attribute, _, _, _) in _NODE_VARIABLES.items():
@@ -276,5 +282,5 @@ def read_mesh(path: str | os.PathLike) -> Mesh:
             raise OutputError(f"mesh: file '{path}' has no variable '{missing[0]}'")
         attributes = {k: nc.getncattr(k) for k in nc.ncattrs()
                       if k not in ("Conventions", "title", "node_index_base")}
-    return Mesh(attributes=attributes, **values)
+    return values, attributes
 

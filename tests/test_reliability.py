@@ -1272,3 +1272,53 @@ if __name__ == "__main__":
         _measure_memory()
     else:
         sys.exit("usage: python3 -P tests/test_reliability.py kills [N] | write-kills [N] | memory")
+
+
+# ------------------------------------------------------ runs in Python threads
+
+THREADS_CHILD = r"""
+import sys, threading
+import numpy as np
+import pynet
+def case():
+    mesh = pynet.square_net(diameter=2.0, grid=0.25, mass=0.01, corner_mass=0.1)
+    centre = mesh.position[mesh.attributes["centre_node"]]
+    velocity = np.zeros_like(mesh.position)
+    for corner in mesh.attributes["corner_nodes"]:
+        radial = mesh.position[corner] - centre
+        velocity[corner] = 5.0 * radial / np.linalg.norm(radial)
+    mesh.velocity = velocity
+    return pynet.Case(mesh, output=pynet.Output(t_end=0.05, interval=0.002))
+n, folder = int(sys.argv[1]), sys.argv[2]
+results, errors = [None] * n, []
+def work(k):
+    try:
+        ds = case().run(f"{folder}/thread{k}.nc")
+        results[k] = ds.position.values.copy()
+        ds.close()
+    except BaseException as error:
+        errors.append(repr(error))
+threads = [threading.Thread(target=work, args=(k,)) for k in range(n)]
+for thread in threads:
+    thread.start()
+for thread in threads:
+    thread.join()
+serial = case().run().position.values
+print("errors:", errors)
+print("equal:", sum(r is not None and np.array_equal(r, serial) for r in results), "of", n)
+"""
+
+
+@pytest.mark.parametrize("attempt", range(3))
+def test_case_runs_in_threads(tmp_path, attempt):
+    """Four threads each running Case.run() (in a child, so that a crash fails
+    the test): netCDF-C and HDF5 are not thread-safe, and both the extension
+    and netCDF4-python release the GIL inside them. Before: SIGSEGV/SIGBUS in
+    write_mesh in 5 of 6 tries, and 108 HDF5-DIAG blocks on stderr (netCDF-C
+    silences HDF5 only in the thread that first opened a netCDF-4 file). Each
+    run's positions must equal a serial run's, to the bit."""
+    result = subprocess.run([sys.executable, "-P", "-X", "faulthandler", "-c", THREADS_CHILD, "4", str(tmp_path)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, (result.returncode, result.stderr[-3000:])
+    assert "errors: []" in result.stdout and "equal: 4 of 4" in result.stdout, result.stdout
+    assert "HDF5-DIAG" not in result.stderr, result.stderr[:2000]
