@@ -674,3 +674,23 @@ def test_energy_dissipated_by_a_snap_matches_the_closed_form():
     # should be as good as the state, so 1e-5
     assert float(ds.energy_damping[-1]) == pytest.approx(dissipated, rel=1e-5)
     assert abs(float(pynet.energy_budget(ds).closure[-1])) < 1e-5 * dissipated
+
+
+def test_per_element_modulus_sets_the_linear_stiffness(tmp_path):
+    """A mesh's own modulus with no stress polynomial of its own is the linear
+    law's c1: 1 GPa at 0.1 % strain on d = 1 mm is sigma A = 1e9 x 1e-3 x
+    pi (1e-3)^2 / 4 = 0.785 N. Before, the spring kept the &tether modulus
+    (200 GPa: 157.08 N) and only the damping took the element's."""
+    mesh = pynet.Mesh(position=[[0, 0, 0], [1.001, 0, 0]], element_nodes=[[0, 1]], rest_length=[1.0],
+                      diameter=[1e-3], modulus=[1e9], point_mass=[0, 1], hold_group=[-1, 0])
+    ds = pynet.Case(mesh, output=pynet.Output(t_end=1e-4, interval=1e-4)).run()
+    expected = 1e9 * 1e-3 * np.pi * (1e-3) ** 2 / 4
+    print(f"tension {float(ds.tension[0, 0]):.6g} N, closed form {expected:.6g} N")
+    # at t = 0 the node is at rest: no damping force, the spring alone
+    assert float(ds.tension[0, 0]) == pytest.approx(expected, rel=1e-12)
+    # an explicit polynomial still wins over the element's modulus
+    explicit = pynet.Mesh(position=[[0, 0, 0], [1.001, 0, 0]], element_nodes=[[0, 1]], rest_length=[1.0],
+                          diameter=[1e-3], modulus=[1e9], stress_coefficients=[[2e9, 0, 0, 0]], point_mass=[0, 1],
+                          hold_group=[-1, 0])
+    ds = pynet.Case(explicit, output=pynet.Output(t_end=1e-4, interval=1e-4)).run()
+    assert float(ds.tension[0, 0]) == pytest.approx(2 * expected, rel=1e-12)

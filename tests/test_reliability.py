@@ -1137,6 +1137,9 @@ def test_fortran_reads_the_namelist_as_python_wrote_it(case, name):
         np.testing.assert_array_equal(static[key].reshape(-1), expected, err_msg=key)
     coefficients = (np.tile(effective_coefficients(material), (m, 1)) if mesh.stress_coefficients is None
                     else mesh.stress_coefficients)
+    if mesh.stress_coefficients is None and mesh.modulus is not None and np.array_equal(
+            effective_coefficients(material), [material.modulus, 0, 0, 0]):
+        coefficients[:, 0] = mesh.modulus  # the linear law of each element's own modulus
     got = static["element_stress_coefficients"].reshape(-1, 4)
     np.testing.assert_array_equal(got, coefficients, err_msg="element_stress_coefficients")
 

@@ -223,7 +223,11 @@ contains
       material%modulus = modulus
       material%damping_ratio = damping_ratio
       material%stress_coefficients = stress_coefficients
-      if (all(stress_coefficients == 0.0_dp)) material%stress_coefficients = [modulus, 0.0_dp, 0.0_dp, 0.0_dp]
+      ! all zero, or written out as the same law (Case.write does): linear in the
+      ! modulus, so an element's own modulus in the mesh file is its own c1
+      material%linear_from_modulus = all(stress_coefficients == 0.0_dp) .or. &
+         & (stress_coefficients(1) == modulus .and. all(stress_coefficients(2:) == 0.0_dp))
+      if (material%linear_from_modulus) material%stress_coefficients = [modulus, 0.0_dp, 0.0_dp, 0.0_dp]
       if (.not. (density > 0.0_dp .and. ieee_is_finite(density))) then
          call fatal_error(error, "tether: density must be > 0 and finite [kg/m^3], got "//real_text(density))
          return

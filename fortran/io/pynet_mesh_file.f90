@@ -27,6 +27,9 @@ module pynet_mesh_file
       real(dp) :: damping_ratio = 0.1_dp
       !> stress polynomial [Pa]
       real(dp) :: stress_coefficients(4) = [200.0e9_dp, 0.0_dp, 0.0_dp, 0.0_dp]
+      !> the polynomial is the linear law c1 = modulus (&tether gave none): an
+      !> element's own modulus is then its own c1 too
+      logical :: linear_from_modulus = .true.
    end type material_type
 
 contains
@@ -83,6 +86,9 @@ contains
       call get_real2("node_release_velocity", mesh%release_velocity, .false.); if (allocated(error)) goto 90
       call get_real1("element_density", mesh%density, .false.); if (allocated(error)) goto 90
       call get_real1("element_modulus", mesh%modulus, .false.); if (allocated(error)) goto 90
+      ! the linear law's c1 is the modulus: an element with its own modulus and
+      ! no polynomial of its own is that stiff (before, only its damping was)
+      if (material%linear_from_modulus) mesh%stress_coefficients(1, :) = mesh%modulus
       call get_real2("element_stress_coefficients", mesh%stress_coefficients, .false.)
       if (allocated(error)) goto 90
       call get_real1("element_damping_ratio", mesh%damping_ratio, .false.); if (allocated(error)) goto 90
