@@ -228,7 +228,9 @@ def test_executable_and_python_agree(tmp_path, method, tolerance):
     python = case.run(path=tmp_path / "b.nc")
     with pynet.open_dataset(tmp_path / "a.nc") as exe:
         assert exe.attrs["integrator"] == python.attrs["integrator"] == method
-        assert float(exe.trigger_time[0]) > 0 and float(exe.tension.max()) > 0  # the case exercises both
+        # the case exercises both: a trigger, and tethers that went taut (damping
+        # dissipated; tension at the record times alone may all fall on slack moments)
+        assert float(exe.trigger_time[0]) > 0 and float(exe.energy_damping[-1]) > 0
         for key in ("steps_accepted", "steps_rejected", "rhs_evaluations", "linear_iterations"):
             assert exe.attrs[key] == python.attrs[key], key
         for name in ("position", "velocity", "tension", "energy_damping", "energy_air", "trigger_time"):
@@ -297,3 +299,53 @@ def test_beta_past_the_stable_bound_is_refused_by_both_doors(tmp_path, method, b
                             text=True, cwd=tmp_path, timeout=60)
     assert result.returncode == 1 and result.stderr.startswith("error: solver: beta must be in [0, " + bound)
     assert not (tmp_path / "exe.nc").exists() and not (tmp_path / "python.nc").exists()
+
+
+# ----------------------------- a tether at rest length, at tight tolerances
+
+N_LINKS, HANGING_MASS = 30, 1.0
+
+
+def hanging_tether():
+    """30 Kevlar elements (1 m, d = 1 mm) straight down from a held node, at
+    rest length, 1 kg at the lower end, in gravity, no air. Each element's
+    strain starts as round-off, so its tension law switches on and off."""
+    position = np.zeros((N_LINKS + 1, 3))
+    position[:, 2] = -np.linspace(0.0, L0, N_LINKS + 1)
+    return pynet.Mesh(position=position, element_nodes=[[i, i + 1] for i in range(N_LINKS)],
+                      rest_length=[L0 / N_LINKS] * N_LINKS, diameter=[D] * N_LINKS,
+                      point_mass=[0.0] * N_LINKS + [HANGING_MASS], hold_group=[-1] + [0] * N_LINKS)
+
+
+#: the tightest tolerance each method is meant for: ROS2's order-1 estimate
+#: needs h ~ sqrt(rtol): 130 000 steps at 1e-10 (with damping) for accuracy alone
+TIGHT = {"dopri5": 1e-12, "dop853": 1e-12, "rosenbrock": 1e-7, "verlet": 1e-12}
+
+
+@pytest.mark.parametrize("method", list(TIGHT))
+def test_tether_at_rest_length_at_tight_tolerance(method):
+    """The commonest starting state. Before, DOP853 at rtol 1e-12 shrank its
+    step to 1.3e-8 s and ran out of 200 000 steps at t = 1.2e-3 s (DOPRI5: 6200
+    steps): the stage states' rounding (eps |x|) makes tension noise k eps |x|,
+    which its order-8 estimate amplifies; the step fell as 1/E. The adaptive
+    methods no longer ask their estimate to resolve what that noise alone makes.
+    The answer: the spring-mass of k = EA/L and M + m/3, released from rest,
+    z = -L - delta (1 - cos w t) with delta = (M + m/2) g / k."""
+    rtol = TIGHT[method]
+    case = pynet.Case(hanging_tether(), scene=pynet.Scene("ground", air_density=0.0),
+                      material=pynet.Material(damping_ratio=0.0),
+                      solver=pynet.Solver(method=method, rtol=rtol, atol=rtol, max_steps=30_000),
+                      output=pynet.Output(t_end=0.01, interval=0.0005))
+    ds = case.run()
+    steps = int(ds.attrs["steps_accepted"]) + int(ds.attrs["steps_rejected"])
+    area = math.pi * D**2 / 4
+    k = pynet.KEVLAR_49.modulus * area / L0
+    tether_mass = pynet.KEVLAR_49.density * area * L0
+    omega = math.sqrt(k / (HANGING_MASS + tether_mass / 3))
+    delta = (HANGING_MASS + tether_mass / 2) * G / k
+    t = ds.time.values
+    exact = -L0 - delta * (1 - np.cos(omega * t))
+    error = np.abs(ds.position.values[:, -1, 2] - exact).max()
+    print(f"{method} rtol {rtol:g}: {steps} steps, max error {error:.3g} m of delta {delta:.3g} m")
+    assert ds.attrs["status"] == "completed"
+    assert error < 1e-5 * delta

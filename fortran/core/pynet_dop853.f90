@@ -145,6 +145,8 @@ module pynet_dop853
       & 1.8915178993145003_dp, -5.801203960010585_dp, -0.4226823213237919_dp, &
       & -0.1521609496625161_dp, 0.20136540080403034_dp, 0.02265179219836082_dp, &
       & 0.0_dp]
+   !> what rounding of size 1 in every stage can put into each estimate
+   real(dp), parameter :: noise_5 = sum(abs(error_5)), noise_3 = sum(abs(error_3))
 
    !> dense-output coefficients of the order-7 continuous extension
    real(dp), parameter :: dense_d(4, 16) = reshape([ &
@@ -254,6 +256,7 @@ contains
          ! FSAL: the last step's f(t, y)
          self%k(:, 1) = self%k(:, n_stage + 1)
       end if
+      call system%derivative_noise(self%y, self%noise)
       self%dense_ready = .false.
       do
          call trial_step(self, h, error)
@@ -341,6 +344,9 @@ contains
             return
          end if
          if (i <= self%n_error) then
+            ! what the right-hand side's own rounding makes is not asked of the step
+            e5 = max(0.0_dp, abs(e5) - noise_5*self%noise(i))
+            e3 = max(0.0_dp, abs(e3) - noise_3*self%noise(i))
             scale = atol + rtol*max(abs(self%y(i)), abs(self%y_stage(i)))
             sum5 = sum5 + (e5/scale)**2
             sum3 = sum3 + (e3/scale)**2

@@ -30,6 +30,8 @@ module pynet_dopri5
    ! difference between the 5th- and 4th-order weights
    real(dp), parameter :: e1 = 71.0_dp/57600, e3 = -71.0_dp/16695, e4 = 71.0_dp/1920, &
       & e5 = -17253.0_dp/339200, e6 = 22.0_dp/525, e7 = -1.0_dp/40
+   ! what rounding of size 1 in every stage can put into the estimate
+   real(dp), parameter :: noise_weight = abs(e1) + abs(e3) + abs(e4) + abs(e5) + abs(e6) + abs(e7)
    ! continuous extension
    real(dp), parameter :: d1 = -12715105075.0_dp/11282082432.0_dp, &
       & d3 = 87487479700.0_dp/32700410799.0_dp, d4 = -10690763975.0_dp/1880347072.0_dp, &
@@ -120,6 +122,7 @@ contains
          if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%k1, estimate_order, self%y_stage, self%k2)
          self%need_k1 = .false.
       end if
+      call system%derivative_noise(self%y, self%noise)
       do
          call trial_step(self, h, error)
          if (allocated(error)) return
@@ -225,6 +228,8 @@ contains
             partial = 0.0_dp
             do i = (b - 1)*norm_block + 1, min(b*norm_block, self%n_error)
                local = h*(e1*k1(i) + e3*k3(i) + e4*k4(i) + e5*k5(i) + e6*k6(i) + e7*k7(i))
+               ! what the right-hand side's own rounding makes is not asked of the step
+               local = max(0.0_dp, abs(local) - h*noise_weight*self%noise(i))
                scale = atol + rtol*max(abs(y(i)), abs(ys(i)))
                partial = partial + (local/scale)**2
             end do

@@ -85,6 +85,10 @@ module pynet_integrator
       !> whether the last trial was rejected (no growth right after one)
       real(dp) :: err_old = 1.0e-4_dp
       logical :: last_rejected = .false.
+      !> round-off bound of each component of f at the step's start (the
+      !> system's derivative_noise): error estimates below what it alone
+      !> produces are not asked of the step
+      real(dp), allocatable :: noise(:)
    contains
       !> allocate workspace and set the initial state
       procedure(init_interface), deferred :: init
@@ -214,6 +218,9 @@ contains
       self%atol_tail = atol_tail
       self%y = y0
       self%y_old = y0
+      if (allocated(self%noise)) deallocate(self%noise)
+      allocate(self%noise(size(y0)))
+      self%noise = 0.0_dp
       self%t = t0
       self%t_old = t0
       self%h_done = 0.0_dp

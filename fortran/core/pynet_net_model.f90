@@ -73,6 +73,11 @@ module pynet_net_model
       real(dp), allocatable :: air_factor(:)
       !> lumped node mass: half of each element's mass plus the point mass [kg]
       real(dp), allocatable :: node_mass(:)
+      !> Gershgorin bound sum_j 2 k_ij / m_i of each node's axial stiffness per
+      !> mass (0 for nodes held for the whole run) [1/s^2]
+      real(dp), allocatable :: stiffness_per_mass(:)
+      !> longest rest length [m]
+      real(dp) :: longest_rest_length = 0.0_dp
       !> 1/mass for free nodes, 0 for held ones [1/kg]
       real(dp), allocatable :: inverse_mass_free(:)
       !> 0 free, k held until trigger k, -1 held for the whole run, -2 stowed
@@ -137,6 +142,7 @@ module pynet_net_model
       procedure :: fire_trigger
       procedure :: release_pulled
       procedure :: stable_step
+      procedure :: derivative_noise => net_derivative_noise
       procedure :: reference_orbit
       procedure :: enable_contact
       procedure :: watch_crossings
@@ -241,6 +247,10 @@ contains
       model%block_air_power = 0.0_dp
       model%block_frame_power = 0.0_dp
       model%drag_power = 0.0_dp
+
+      model%stiffness_per_mass = node_stiffness_per_mass(model)
+      model%longest_rest_length = 0.0_dp
+      if (m > 0) model%longest_rest_length = maxval(mesh%rest_length)
 
       model%trigger = triggers
       allocate(model%trigger_origin(3, size(triggers)))
@@ -937,13 +947,44 @@ contains
       class(net_model), intent(in) :: self
       !> safety factor in (0, 1)
       real(dp), intent(in) :: safety
-      real(dp), allocatable :: stiffness(:), damping(:)
-      real(dp) :: tangent, strain, c(4), k, omega, gamma
+      real(dp), allocatable :: damping(:), stiffness(:)
+      real(dp) :: omega, gamma
       integer :: e, s, node
 
-      allocate(stiffness(self%n_node), damping(self%n_node))
-      stiffness = 0.0_dp
+      allocate(damping(self%n_node))
       damping = 0.0_dp
+      do e = 1, self%n_element
+         do s = 1, 2
+            node = self%element_node(s, e)
+            damping(node) = damping(node) + 2.0_dp*self%damping_coefficient(e)
+         end do
+      end do
+      where (self%hold_group == -1) damping = 0.0_dp
+      stiffness = node_stiffness_per_mass(self)
+      ! contact: a node in up to two contacts at full weight (an end, or
+      ! where two chords cross it); more at once is left to the safety factor
+      if (self%has_contact) then
+         where (self%hold_group /= -1)
+            stiffness = stiffness + 2.0_dp*self%contact%law%stiffness/self%node_mass
+            damping = damping + 2.0_dp*self%contact%law%damping
+         end where
+      end if
+      omega = sqrt(max(0.0_dp, maxval(stiffness)))
+      gamma = max(0.0_dp, maxval(damping/self%node_mass))
+      h = 0.0_dp
+      if (omega + gamma > 0.0_dp) h = safety*2.0_dp/(sqrt(omega**2 + gamma**2) + gamma)
+   end function stable_step
+
+   !> sum_j 2 k_ij / m_i for each node (k the tangent stiffness A sigma'(e)/l0,
+   !> its largest over strains 0 to 5 %), 0 for nodes held for the whole run
+   pure function node_stiffness_per_mass(self) result(stiffness)
+      class(net_model), intent(in) :: self
+      real(dp), allocatable :: stiffness(:)
+      real(dp) :: tangent, strain, c(4), k
+      integer :: e, s, node
+
+      allocate(stiffness(self%n_node))
+      stiffness = 0.0_dp
       do e = 1, self%n_element
          c = self%stress_coefficients(:, e)
          tangent = c(1)
@@ -955,24 +996,37 @@ contains
          do s = 1, 2
             node = self%element_node(s, e)
             stiffness(node) = stiffness(node) + 2.0_dp*k
-            damping(node) = damping(node) + 2.0_dp*self%damping_coefficient(e)
          end do
       end do
-      ! contact: a node in up to two contacts at full weight (an end, or
-      ! where two chords cross it); more at once is left to the safety factor
-      if (self%has_contact) then
-         stiffness = stiffness + 2.0_dp*self%contact%law%stiffness
-         damping = damping + 2.0_dp*self%contact%law%damping
-      end if
-      where (self%hold_group == -1)
-         stiffness = 0.0_dp
-         damping = 0.0_dp
-      end where
-      omega = sqrt(max(0.0_dp, maxval(stiffness/self%node_mass)))
-      gamma = max(0.0_dp, maxval(damping/self%node_mass))
-      h = 0.0_dp
-      if (omega + gamma > 0.0_dp) h = safety*2.0_dp/(sqrt(omega**2 + gamma**2) + gamma)
-   end function stable_step
+      where (self%hold_group == -1) stiffness = 0.0_dp
+      stiffness = stiffness/self%node_mass
+   end function node_stiffness_per_mass
+
+   !> round-off bound of the accelerations: a stage state's positions are
+   !> rounded to eps |x| / 2, so an element's length, and its tension k dl,
+   !> carry that much noise from stage to stage: eps (|x_i| + l_max) sum_j k_ij / m_i
+   !> on node i (half the Gershgorin sum; measured on a hanging tether with
+   !> half-ulp position changes: 0.6 to 1.2 times this). A straight tether at rest length under gravity switches its
+   !> tension law on and off with such strains; an order-8 estimate amplifies
+   !> the noise enough that DOP853 at rtol 1e-12 shrank its step to 1e-8 s
+   !> (it falls as 1/E) to resolve it. Positions and quadratures: 0.
+   subroutine net_derivative_noise(self, y, noise)
+      class(net_model), intent(inout) :: self
+      !> state
+      real(dp), contiguous, intent(in) :: y(:)
+      !> the bound, of the state's length
+      real(dp), contiguous, intent(out) :: noise(:)
+      integer :: i, n
+      real(dp) :: level
+
+      n = self%n_node
+      noise = 0.0_dp
+      do i = 1, n
+         level = 0.5_dp*epsilon(1.0_dp)*(maxval(abs(y(3*i - 2:3*i))) + self%longest_rest_length) &
+            & *self%stiffness_per_mass(i)
+         noise(3*n + 3*i - 2:3*n + 3*i) = level
+      end do
+   end subroutine net_derivative_noise
 
    !> the stiff part J of df/dy for linearly implicit methods: the tethers'
    !> tangent stiffness and damping at (t, y) (pynet_tether_jacobian), for

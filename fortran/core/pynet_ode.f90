@@ -18,6 +18,8 @@ module pynet_ode
       procedure :: linearise
       !> k = (I - g J)^-1 r with the last linearisation
       procedure :: solve_linearised
+      !> the round-off level of each component of f at y
+      procedure :: derivative_noise
    end type ode_system
 
    abstract interface
@@ -47,6 +49,20 @@ contains
       !> g = gamma h [s]
       real(dp), intent(in) :: shift
    end subroutine linearise
+
+   !> an absolute bound on the rounding error of each component of f(t, y)
+   !> (what the stage states' own rounding puts into f); the adaptive methods
+   !> do not ask their error estimate to resolve below it. A system that
+   !> knows nothing of it says 0: the estimate is taken as it is.
+   subroutine derivative_noise(self, y, noise)
+      class(ode_system), intent(inout) :: self
+      !> state
+      real(dp), contiguous, intent(in) :: y(:)
+      !> the bound, of the state's length
+      real(dp), contiguous, intent(out) :: noise(:)
+
+      noise = 0.0_dp
+   end subroutine derivative_noise
 
    !> no stiff part: J = 0, k = r
    subroutine solve_linearised(self, r, k, tolerance, iterations, converged)

@@ -114,6 +114,7 @@ contains
          if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%f, estimate_order, self%y_stage, self%k1)
          self%need_f = .false.
       end if
+      call system%derivative_noise(self%y, self%noise)
       do
          call trial_step(self, h, error, cause=", or its linear systems do not converge")
          if (allocated(error)) return
@@ -179,6 +180,8 @@ contains
       err = 0.0_dp
       do i = 1, self%n_error
          local = 0.5_dp*h*(self%k1(i) + self%k2(i))
+         ! what the right-hand side's own rounding makes is not asked of the step
+         local = max(0.0_dp, abs(local) - h*self%noise(i))
          scale = self%controller%atol + self%controller%rtol*max(abs(self%y(i)), abs(self%y_stage(i)))
          err = err + (local/scale)**2
       end do
