@@ -351,6 +351,21 @@ def _held_with_velocity(folder):
     return nml
 
 
+def _binary_namelist(kind):
+    """The case's namelist as random bytes, as UTF-16, or as text with no group."""
+    def build(folder):
+        nml = base_case().write(folder, "case")
+        text = nml.read_text()
+        if kind == "binary":
+            nml.write_bytes(np.random.default_rng(3).bytes(2048))
+        elif kind == "utf-16":
+            nml.write_bytes(text.encode("utf-16"))
+        else:
+            nml.write_text("this is a note, not a case\nrtol = 1e-3\n")
+        return nml
+    return build
+
+
 FAULTS = {
     "negative node_point_mass": (pynet.InputError, ("node_point_mass", ">= 0", "entry 3"),
                                  _edit_mesh_file("node_point_mass", 3, -1.0)),
@@ -410,6 +425,31 @@ FAULTS = {
                            _edit_namelist("kind = 'vacuum'", "kind = 'moon'")),
     "unknown method": (pynet.InputError, ("method", "'rk4'", *(repr(name) for name in pynet.case.METHODS)),
                        _edit_namelist("method = 'dopri5'", "method = 'rk4'")),
+    # short vectors were padded from the defaults: gravity (1, 0, -9.81)
+    "gravity with one value": (pynet.InputError, ("gravity", "3 values", "got 1"),
+                               _edit_namelist("gravity = 0.0, 0.0, -9.80665", "gravity = 1.0")),
+    "wind with two values": (pynet.InputError, ("wind", "3 values", "got 2"),
+                             _edit_namelist("wind = 0.0, 0.0, 0.0", "wind = 1.0, 2.0")),
+    "three stress coefficients": (pynet.InputError, ("stress_coefficients", "4 values", "got 3"),
+                                  _edit_namelist("stress_coefficients = 200000000000.0, 0.0, 0.0, 0.0",
+                                                 "stress_coefficients = 200000000000.0, 0.0, 0.0")),
+    "trigger_axis with two values": (pynet.InputError, ("trigger_axis", "trigger 1", "3 values", "got 2"),
+                                     _edit_namelist("trigger_axis = 0.0, 0.0, 1.0", "trigger_axis = 1.0, 0.0")),
+    # strings were cut at 16 characters
+    "scene kind with trailing junk": (pynet.InputError, ("kind", "'vacuum', 'ground' or 'orbit'", "junk"),
+                                      _edit_namelist("kind = 'vacuum'", "kind = 'orbit           junk'")),
+    "method with trailing junk": (pynet.InputError, ("method", "'dopri5'", "junk"),
+                                  _edit_namelist("method = 'dopri5'", "method = 'verlet          junk'")),
+    # a repeated group in $group ... $end syntax was ignored
+    "group given twice, $ syntax": (pynet.InputError, ("&solver", "twice"),
+                                    _edit_namelist("", "", "\n$solver\n    rtol = 1e-3\n$end\n")),
+    # trigger_node -5 was taken as unset
+    "trigger node -5": (pynet.InputError, ("trigger_node(1)", "-5", "-1 (unset)"),
+                        _edit_namelist("trigger_node = 4", "trigger_node = -5")),
+    # a binary or UTF-16 file was read as a namelist without &mesh
+    "binary namelist": (pynet.InputError, ("is not a namelist", "binary"), _binary_namelist("binary")),
+    "UTF-16 namelist": (pynet.InputError, ("is not a namelist", "binary"), _binary_namelist("utf-16")),
+    "namelist with no group": (pynet.InputError, ("is not a namelist", "no &group"), _binary_namelist("text")),
 }
 
 #: namelist faults that Case.from_namelist (the Python reader) must refuse too

@@ -20,6 +20,8 @@ module pynet_case
    !> most triggers a namelist can define
    integer, parameter :: max_triggers = 16
    integer, parameter :: path_length = 4096
+   !> a vector element the namelist did not set (no one writes -huge as a value)
+   real(dp), parameter :: unset = -huge(1.0_dp)
 
    !> what is written and when
    type :: output_options
@@ -63,8 +65,9 @@ contains
       !> unreadable file, unknown key, bad value, bad mesh
       type(error_type), allocatable, intent(out) :: error
 
-      ! &scene
-      character(len=16) :: kind
+      ! &scene (strings in buffers as long as a path: a value is checked whole,
+      ! where a 16-character buffer cut 'orbit           junk' to 'orbit')
+      character(len=path_length) :: kind
       real(dp) :: gravity(3), air_density, wind(3), mu, orbit_radius
       ! &mesh
       character(len=path_length) :: file
@@ -74,7 +77,7 @@ contains
       integer :: trigger_node(max_triggers)
       real(dp) :: trigger_axis(3, max_triggers), trigger_distance(max_triggers)
       ! &solver
-      character(len=16) :: method
+      character(len=path_length) :: method
       real(dp) :: rtol, atol, safety, fac_min, fac_max, beta, h_init, h_max, energy_atol
       integer :: max_steps
       ! &output
@@ -94,19 +97,20 @@ contains
       character(len=512) :: message
       integer :: unit, stat, k, n_trigger
 
+      ! vectors start as `unset` so that one given with too few values is
+      ! caught (the namelist read pads it silently); unset ones take their defaults
       kind = "vacuum"
-      gravity = [0.0_dp, 0.0_dp, -standard_gravity]
+      gravity = unset
       air_density = 1.225_dp
-      wind = 0.0_dp
+      wind = unset
       mu = earth_mu
       orbit_radius = default_orbit_radius
       density = 1440.0_dp
       modulus = 200.0e9_dp
       damping_ratio = 0.1_dp
-      stress_coefficients = 0.0_dp
+      stress_coefficients = unset
       trigger_node = -1
-      trigger_axis = 0.0_dp
-      trigger_axis(3, :) = 1.0_dp
+      trigger_axis = unset
       trigger_distance = 0.0_dp
       method = "dopri5"
       rtol = defaults%rtol
@@ -151,6 +155,18 @@ contains
       if (failed("output")) return
       close(unit)
 
+      call whole_vector("scene", "gravity", gravity, [0.0_dp, 0.0_dp, -standard_gravity])
+      if (allocated(error)) return
+      call whole_vector("scene", "wind", wind, [0.0_dp, 0.0_dp, 0.0_dp]); if (allocated(error)) return
+      call whole_vector("tether", "stress_coefficients", stress_coefficients, [0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp])
+      if (allocated(error)) return
+      do k = 1, max_triggers
+         call whole_vector("launch", "trigger_axis", trigger_axis(:, k), [0.0_dp, 0.0_dp, 1.0_dp], k)
+         if (allocated(error)) return
+      end do
+      if (too_long(kind, "scene", "kind") .or. too_long(method, "solver", "method")) return
+      if (too_long(mesh_file, "mesh", "file") .or. too_long(file, "output", "file")) return
+
       ! scene
       case%scene%kind = scene_kind_id(kind)
       if (case%scene%kind < 0) then
@@ -163,7 +179,14 @@ contains
       case%scene%mu = mu
       case%scene%orbit_radius = orbit_radius
 
-      ! triggers: the leading entries with trigger_node >= 0
+      ! triggers: the leading entries with trigger_node >= 0; -1 is unset
+      do k = 1, max_triggers
+         if (trigger_node(k) < -1) then
+            call fatal_error(error, "launch: trigger_node("//int_text(k)//") must be a node index >= 0 or -1 "// &
+               & "(unset), got "//int_text(trigger_node(k)))
+            return
+         end if
+      end do
       n_trigger = 0
       do k = 1, max_triggers
          if (trigger_node(k) < 0) exit
@@ -256,6 +279,36 @@ contains
 
    contains
 
+      !> a vector key given whole (the namelist read fills only what is
+      !> written), or not at all (its default); `trigger`: the column's trigger
+      subroutine whole_vector(group, key, values, default, trigger)
+         character(len=*), intent(in) :: group, key
+         real(dp), intent(inout) :: values(:)
+         real(dp), intent(in) :: default(:)
+         integer, intent(in), optional :: trigger
+         integer :: given
+         character(len=:), allocatable :: which
+
+         given = count(values /= unset)
+         if (given == 0) then
+            values = default
+         else if (given < size(values)) then
+            which = ""
+            if (present(trigger)) which = " of trigger "//int_text(trigger)
+            call fatal_error(error, group//": "//key//which//" needs "//int_text(size(values))//" values, got "// &
+               & int_text(given))
+         end if
+      end subroutine whole_vector
+
+      !> a string value that filled its whole buffer may have been cut
+      logical function too_long(value, group, key)
+         character(len=*), intent(in) :: value, group, key
+
+         too_long = value(len(value):len(value)) /= " "
+         if (too_long) call fatal_error(error, group//": "//key//" is longer than "//int_text(len(value))// &
+            & " characters")
+      end function too_long
+
       !> turn a namelist read status into an error naming the group
       logical function failed(group)
          character(len=*), intent(in) :: group
@@ -335,13 +388,22 @@ contains
          character(len=*), parameter :: known = " scene mesh tether launch solver output "
          character(len=512) :: seen
          integer :: ios, start, finish
+         logical :: any_group
 
          seen = " "
+         any_group = .false.
          do
             read(unit, '(a)', iostat=ios) line
             if (ios /= 0) exit
+            ! a NUL byte is no text: a binary or UTF-16 file (every other byte
+            ! 0) would otherwise read as a namelist without groups
+            if (index(line, achar(0)) > 0) then
+               call fatal_error(error, "'"//path//"' is not a namelist (binary content)"); return
+            end if
             line = adjustl(line)
-            if (line(1:1) /= "&") cycle
+            ! `$group ... $end` is the older spelling of `&group ... /`: a group
+            ! repeated that way must be counted too
+            if (line(1:1) /= "&" .and. line(1:1) /= "$") cycle
             start = 2
             finish = scan(line(start:), " ,/!") + start - 2
             if (finish < start) finish = len_trim(line)
@@ -357,7 +419,9 @@ contains
                return
             end if
             seen = trim(seen)//" "//trim(name)//" "
+            any_group = .true.
          end do
+         if (.not. any_group) call fatal_error(error, "'"//path//"' is not a namelist (no &group found)")
       end subroutine check_groups
 
    end subroutine read_case
