@@ -29,7 +29,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 from . import _pynet  # noqa: E402
 from .exceptions import AccuracyWarning, InputError, SolverError, from_status
 
-__all__ = ["run_namelist", "Session", "version", "threads", "executable", "NETCDF_LOCK"]
+__all__ = ["run_namelist", "Session", "version", "threads", "executable", "NETCDF_LOCK", "Terminated"]
 
 # netCDF-C and HDF5 are not thread-safe, and a process holds two copies of
 # them: the system's, linked by the Fortran core, and the ones netCDF4-python
@@ -243,52 +243,87 @@ class Session:
             pass
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM during a run, taken as Ctrl-C is: the file is closed as
+    ``interrupted``. ``signum`` says which (the CLI exits with 128 + it)."""
+
+    signum = signal.SIGTERM
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """For the block, SIGTERM raises Terminated (where Python's default would
+    kill the process at once and leave the file ``running``); a second one
+    kills. Only in the main thread, and only over the default disposition."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGTERM) != signal.SIG_DFL):
+        yield
+        return
+
+    def terminate(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise Terminated()
+
+    signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+_HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
 class _HeldSigint:
-    """SIGINTs received while held, and their delivery to the previous handler."""
+    """SIGINTs and SIGTERMs received while held, and their delivery to the previous handlers."""
 
     def __init__(self):
-        self.previous = None
-        self.received = False
+        self.previous = {}
+        self.received = []
 
     def hold(self, signum, frame):
-        self.received = True
+        if signum not in self.received:
+            self.received.append(signum)
 
     def deliver(self) -> None:
-        if not self.received:
-            return
-        self.received = False
-        if callable(self.previous):
-            self.previous(signal.SIGINT, None)  # Python's default handler raises KeyboardInterrupt
-        elif self.previous == signal.SIG_DFL:
-            signal.raise_signal(signal.SIGINT)
+        received, self.received = self.received, []
+        for signum in received:
+            previous = self.previous.get(signum)
+            if callable(previous):
+                previous(signum, None)  # Python's default SIGINT handler raises KeyboardInterrupt
+            elif previous == signal.SIG_DFL:
+                signal.raise_signal(signum)
 
 
 @contextlib.contextmanager
 def _sigint_held():
-    """Hold SIGINT for the block; call ``deliver()`` after it. Only the main
-    thread receives signals (and may set handlers): elsewhere nothing is held."""
+    """Hold SIGINT and SIGTERM for the block; call ``deliver()`` after it. Only
+    the main thread receives signals (and may set handlers): elsewhere nothing
+    is held."""
     held = _HeldSigint()
     if threading.current_thread() is not threading.main_thread():
         yield held
         return
-    held.previous = signal.getsignal(signal.SIGINT)
-    if held.previous is None:  # a handler installed outside Python: leave it alone
-        yield held
-        return
-    signal.signal(signal.SIGINT, held.hold)
+    for signum in _HELD_SIGNALS:
+        previous = signal.getsignal(signum)
+        if previous is not None:  # a handler installed outside Python: leave it alone
+            held.previous[signum] = previous
+            signal.signal(signum, held.hold)
     try:
         yield held
     finally:
-        signal.signal(signal.SIGINT, held.previous)
+        for signum, previous in held.previous.items():
+            signal.signal(signum, previous)
 
 
 def run_namelist(namelist_path, output_path="", overwrite=False, progress=True) -> dict[str, int]:
     """Run a case file to its end, writing the NetCDF output.
 
     Returns the solver statistics. A failure raises (SolverError keeps the
-    partial file); Ctrl-C closes the file as ``interrupted`` and re-raises.
+    partial file); Ctrl-C closes the file as ``interrupted`` and re-raises,
+    and so does SIGTERM (as Terminated, a KeyboardInterrupt).
     """
-    with Session(namelist_path, output_path, overwrite) as session:
+    with _sigterm_as_interrupt(), Session(namelist_path, output_path, overwrite) as session:
         bar = _progress_bar(session.n_records, progress)
         try:
             done = False

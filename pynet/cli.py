@@ -483,6 +483,6 @@ def main(argv=None) -> int:
     except (PynetError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         print("interrupted: the output file was closed with every record written so far", file=sys.stderr)
-        return 130
+        return 128 + int(getattr(error, "signum", 2))  # 130 for Ctrl-C, 143 for SIGTERM, as a shell reports

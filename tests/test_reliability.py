@@ -1325,3 +1325,22 @@ def test_case_runs_in_threads(tmp_path, attempt):
     assert result.returncode == 0, (result.returncode, result.stderr[-3000:])
     assert "errors: []" in result.stdout and "equal: 4 of 4" in result.stdout, result.stdout
     assert "HDF5-DIAG" not in result.stderr, result.stderr[:2000]
+
+
+def test_sigterm_in_pynet_run_command(deployment, tmp_path):
+    """SIGTERM to ``pynet run`` (in-process): as Ctrl-C, the record in progress
+    is finished and the file closed as 'interrupted'; exit code 143 (128 + 15,
+    what a shell reports for a death by SIGTERM; pynet-run exits with the same).
+    Before: Python's default SIGTERM killed it at once, status 'running'."""
+    _, nml, _, _, reference = deployment
+    out = tmp_path / "term.nc"
+    command = [sys.executable, "-P", "-c", "import sys, pynet.cli, pynet._core; print('ready', flush=True); "
+               "sys.exit(pynet.cli.main(sys.argv[1:]))", "run", str(nml), "-o", str(out), "-q"]
+    process = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process.stdout.readline()
+    time.sleep(0.6)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 143, (process.returncode, stderr[-2000:], _status(out))
+    assert "interrupted: the output file was closed with every record written so far" in stderr
+    check_interrupted_file(out, reference)
