@@ -1344,3 +1344,74 @@ def test_sigterm_in_pynet_run_command(deployment, tmp_path):
     assert process.returncode == 143, (process.returncode, stderr[-2000:], _status(out))
     assert "interrupted: the output file was closed with every record written so far" in stderr
     check_interrupted_file(out, reference)
+
+
+# ------------------------------------------------ a write that fails midway
+
+FSIZE_CHILD = r"""
+import resource, signal, subprocess, sys
+limit, command = int(sys.argv[1]), sys.argv[2:]
+def limited():
+    # what a full disk does to write(2), without root: EFBIG past the limit
+    # (SIGXFSZ ignored, as Python ignores it; pynet-run ignores it too)
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+result = subprocess.run(command, preexec_fn=limited, capture_output=True, text=True)
+sys.stderr.write(result.stderr)
+sys.exit(result.returncode)
+"""
+
+
+@pytest.mark.parametrize("door", ["pynet-run", "pynet run"])
+def test_write_failure_closes_the_file_as_failed(deployment, tmp_path, door):
+    """A file-size limit of half the finished file (a full disk): exit code 1,
+    the message says why, and the file keeps its records with status 'failed'
+    and the diagnosis. Before: the status stayed 'running' (netCDF-C could not
+    flush the page of the failed record, and the header went down with it)."""
+    _, nml, reference_path, _, reference = deployment
+    out = tmp_path / "full.nc"
+    limit = os.path.getsize(reference_path) // 2
+    command = ([EXE, "-q"] if door == "pynet-run" else
+               [sys.executable, "-P", "-c", "import sys, pynet.cli; sys.exit(pynet.cli.main(sys.argv[1:]))",
+                "run", "-q"]) + [str(nml), "-o", str(out)]
+    result = subprocess.run([sys.executable, "-P", "-c", FSIZE_CHILD, str(limit), *command], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1, (result.returncode, result.stderr[-2000:])
+    assert "error: output: writing record failed: File too large" in result.stderr, result.stderr[-2000:]
+    with netCDF4.Dataset(out) as nc:
+        assert nc.status == "failed", nc.status
+        assert nc.status_message == "output: writing record failed: File too large"
+        synced = len(nc.dimensions["time"])
+    assert 1 < synced < len(reference[0]["time"])
+    check_partial_file(out, reference, synced, "failed")
+
+
+# -------------------------------------------- two runs claiming one new name
+
+def test_two_runs_on_one_new_name_one_wins(tmp_path):
+    """Two different cases started together on one new output name, without
+    overwrite: exactly one writes it, the other fails with 'exists' and leaves
+    it alone. Before: both exited 0 in 4 of 5 tries (check, then rename), and
+    the file held whichever finished last."""
+    a = small_case().write(tmp_path, "a")
+    b = small_case(solver=pynet.Solver(rtol=1e-7, atol=1e-7)).write(tmp_path, "b")
+    outcomes = []
+    for attempt in range(5):
+        out = tmp_path / f"shared{attempt}.nc"
+        runs = [subprocess.Popen([EXE, "-q", "-o", str(out), str(nml)], cwd=tmp_path, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True) for nml in (a, b)]
+        results = [(run.wait(timeout=120), run.stderr.read()) for run in runs]
+        for run in runs:
+            run.stdout.close()
+            run.stderr.close()
+        codes = sorted(code for code, _ in results)
+        outcomes.append(codes)
+        assert codes == [0, 1], (attempt, results)
+        winner = [nml for nml, (code, _) in zip((a, b), results) if code == 0][0]
+        loser_message = [message for code, message in results if code == 1][0]
+        assert "exists" in loser_message and "overwrite" in loser_message, loser_message
+        with netCDF4.Dataset(out) as nc:
+            assert nc.status == "completed"
+            assert nc.mesh_file == f"{winner.stem}_mesh.nc", (nc.mesh_file, winner)  # the winner's own result
+        assert not list(tmp_path.glob(f"shared{attempt}.nc.partial-*"))
+    print("exit codes per try:", outcomes)

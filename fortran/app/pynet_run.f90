@@ -8,15 +8,17 @@
 !> the file is closed with status 'interrupted' and the exit code is 130 or
 !> 143, as a shell reports a death by that signal. A second signal kills at
 !> once (the file then keeps every record written, with status 'running').
+!> A write that fails (disk full, a file-size limit) ends the run with
+!> status 'failed' and the diagnosis in the file, and exit code 1.
 
 !> the executable's signal handling: a flag that the run loop polls
 module pynet_run_signals
-   use, intrinsic :: iso_c_binding, only : c_int, c_funptr, c_funloc, c_null_funptr
+   use, intrinsic :: iso_c_binding, only : c_int, c_funptr, c_funloc, c_null_funptr, c_intptr_t
    implicit none
    private
    public :: catch_stop_signals, stop_signal
 
-   integer(c_int), parameter :: sigint = 2, sigterm = 15
+   integer(c_int), parameter :: sigint = 2, sigterm = 15, sigxfsz = 25
 
    !> the signal received, 0 while none
    integer(c_int), volatile :: received = 0
@@ -38,6 +40,11 @@ contains
 
       previous = c_signal(sigint, c_funloc(on_stop_signal))
       previous = c_signal(sigterm, c_funloc(on_stop_signal))
+      ! a file-size limit (ulimit -f) must fail the write with EFBIG, as a
+      ! full disk fails it with ENOSPC, so the file is closed as 'failed':
+      ! SIGXFSZ (gfortran's runtime turns it into a backtrace) killed the run
+      ! and left it 'running'. SIG_IGN is the handler (void (*)(int)) 1.
+      previous = c_signal(sigxfsz, transfer(1_c_intptr_t, c_null_funptr))
    end subroutine catch_stop_signals
 
    !> the signal received so far (0: none)

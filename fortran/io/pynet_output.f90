@@ -39,6 +39,11 @@ module pynet_output
       integer(c_int) function c_getpid() bind(c, name="getpid")
          import :: c_int
       end function c_getpid
+      !> POSIX link(2): a second name for a file, refused if that name exists
+      integer(c_int) function c_link(old_path, new_path) bind(c, name="link")
+         import :: c_int, c_char
+         character(kind=c_char), intent(in) :: old_path(*), new_path(*)
+      end function c_link
       !> C's remove(3)
       integer(c_int) function c_remove(file_path) bind(c, name="remove")
          import :: c_int, c_char
@@ -77,6 +82,8 @@ module pynet_output
    type :: output_file_type
       integer :: ncid = -1
       integer :: record = 0
+      !> the file's final name, once it has it
+      character(len=:), allocatable :: path
       logical :: with_velocity = .true., with_tension = .true.
       integer, private :: time_id, position_id, velocity_id, tension_id
       integer, private :: kinetic_id, elastic_id, gravity_id, damping_id, air_id, input_id, frame_id
@@ -251,10 +258,8 @@ contains
             & [(-1.0_dp, varid = 1, size(model%trigger))]))
          call check(nf90_sync(ncid))
       end associate
-      if (.not. allocated(error)) then
-         if (c_rename(partial//c_null_char, path//c_null_char) /= 0) &
-            & call fatal_error(error, "output: cannot rename '"//partial//"' to '"//path//"'", code_io)
-      end if
+      if (.not. allocated(error)) call claim(error)
+      if (.not. allocated(error)) self%path = path
       if (allocated(error)) then
          ! a file that never got its final name holds nothing of value
          stat = nf90_close(self%ncid)
@@ -263,6 +268,33 @@ contains
       end if
 
    contains
+
+      !> give the complete file its final name. Replacing: rename, atomic. Not
+      !> replacing: link, which refuses an existing name, then drop the partial
+      !> name: the existence check above and a rename raced, and two runs
+      !> started together on one new name both 'won', one replacing the other.
+      subroutine claim(error)
+         type(error_type), allocatable, intent(out) :: error
+         logical :: taken
+
+         if (overwrite) then
+            if (c_rename(partial//c_null_char, path//c_null_char) /= 0) &
+               & call fatal_error(error, "output: cannot rename '"//partial//"' to '"//path//"'", code_io)
+            return
+         end if
+         if (c_link(partial//c_null_char, path//c_null_char) == 0) then
+            stat = c_remove(partial//c_null_char)
+            return
+         end if
+         inquire(file=path, exist=taken)
+         if (taken) then
+            call fatal_error(error, "output: file '"//path//"' exists; set overwrite = .true. in &output "// &
+               & "(or pass --overwrite / overwrite=True) to replace it", code_io)
+         else if (c_rename(partial//c_null_char, path//c_null_char) /= 0) then
+            ! a file system without hard links: the rename, as before
+            call fatal_error(error, "output: cannot rename '"//partial//"' to '"//path//"'", code_io)
+         end if
+      end subroutine claim
 
       !> the mesh file's own global attributes (net construction, launch
       !> parameters) travel into the trajectory file, except the generic ones
@@ -389,7 +421,8 @@ contains
       real(dp), intent(in) :: energy_closure
       !> what the reader should know about a completed run, or ""
       character(len=*), intent(in) :: warning
-      integer :: stat
+      integer :: stat, ncid
+      logical :: failed
 
       if (self%ncid < 0) return
       stat = nf90_redef(self%ncid)
@@ -404,8 +437,22 @@ contains
       stat = nf90_put_att(self%ncid, nf90_global, "t_reached_s", t_reached)
       stat = nf90_put_att(self%ncid, nf90_global, "energy_closure", energy_closure)
       if (len(warning) > 0) stat = nf90_put_att(self%ncid, nf90_global, "warning", warning)
-      stat = nf90_enddef(self%ncid)
-      stat = nf90_close(self%ncid)
+      failed = nf90_enddef(self%ncid) /= nf90_noerr
+      failed = nf90_close(self%ncid) /= nf90_noerr .or. failed
       self%ncid = -1
+      ! A write that failed (disk full, file-size limit) leaves a dirty page
+      ! netCDF-C cannot flush, and the header with the status went down with
+      ! it: the file said 'running'. The header as last synced is valid and
+      ! has room (header_reserve_bytes), so open the file again and rewrite it
+      ! in place: that needs no new blocks.
+      if (failed .and. allocated(self%path)) then
+         if (nf90_open(self%path, nf90_write, ncid) /= nf90_noerr) return
+         stat = nf90_redef(ncid)
+         stat = nf90_put_att(ncid, nf90_global, "status", status)
+         stat = nf90_put_att(ncid, nf90_global, "status_message", message)
+         stat = nf90_put_att(ncid, nf90_global, "t_reached_s", t_reached)
+         stat = nf90_enddef(ncid)
+         stat = nf90_close(ncid)
+      end if
    end subroutine finish
 end module pynet_output
