@@ -745,3 +745,15 @@ def test_risky_inputs_do_not_crash_the_interpreter(fault_files, tmp_path):
         entry = reported[name]
         assert entry["type"] == error_class.__name__, f"{name}: {entry}"
         assert entry["message"].strip(), f"{name}: empty message"
+
+
+def test_long_path_message_keeps_its_reason(tmp_path):
+    """An output path of three 300-character components (1.2 KB with the
+    message): the reason 'File name too long' must reach Python whole. Before,
+    messages through the Python door were cut at 1024 characters."""
+    out = tmp_path / ("a" * 300) / ("b" * 300) / ("c" * 300) / "out.nc"
+    with pytest.raises(pynet.OutputError) as info:
+        base_case().run(out)
+    message = str(info.value)
+    assert len(message) > 1024 and message.endswith("File name too long"), message[-200:]
+    assert str(out) in message

@@ -22,6 +22,10 @@ module pynet_api
 
    type(slot_type), allocatable, target, save :: slots(:)
 
+   ! every errmsg is 16384 characters, written as a literal for f2py: room for
+   ! any message, which may quote three paths of 4096 characters (1024 cut
+   ! 'File name too long' off the message about a long output path)
+
 contains
 
    !> open a run; handle > 0 on success
@@ -39,7 +43,7 @@ contains
       !> 0 or an error code
       integer(c_int), intent(out) :: stat
       !> the error message
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
       type(error_type), allocatable :: error
       type(slot_type), allocatable :: grown(:)
       integer :: k
@@ -76,7 +80,7 @@ contains
       !f2py threadsafe
       integer(c_int), intent(in) :: handle, max_records
       integer(c_int), intent(out) :: done, stat
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
       type(error_type), allocatable :: error
 
       done = 1
@@ -94,7 +98,7 @@ contains
    subroutine api_close(handle, stat, errmsg)
       integer(c_int), intent(in) :: handle
       integer(c_int), intent(out) :: stat
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
 
       if (.not. valid(handle, stat, errmsg)) return
       call close_session(slots(handle)%session, "")
@@ -107,7 +111,7 @@ contains
       integer(c_int), intent(out) :: records_done, n_records
       real(c_double), intent(out) :: t
       integer(c_int), intent(out) :: stat
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
 
       records_done = 0
       n_records = 0
@@ -123,7 +127,7 @@ contains
       integer(c_int), intent(in) :: handle
       integer(c_int), intent(out) :: n_accepted, n_rejected, n_rhs
       integer(c_int), intent(out) :: stat
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
 
       n_accepted = 0
       n_rejected = 0
@@ -143,7 +147,7 @@ contains
       real(c_double), intent(out) :: closure
       character(len=1024), intent(out) :: warning
       integer(c_int), intent(out) :: stat
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
 
       closure = 0.0_c_double
       warning = ""
@@ -156,7 +160,7 @@ contains
    subroutine api_state_size(handle, n_state, stat, errmsg)
       integer(c_int), intent(in) :: handle
       integer(c_int), intent(out) :: n_state, stat
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
 
       n_state = 0
       if (.not. valid(handle, stat, errmsg)) return
@@ -175,7 +179,7 @@ contains
       integer(c_int), intent(in) :: repeat
       real(c_double), intent(out) :: dydt(n)
       integer(c_int), intent(out) :: stat
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
       integer :: k
 
       dydt = 0.0_c_double
@@ -219,7 +223,7 @@ contains
    subroutine api_set_quadratures(handle, on, stat, errmsg)
       integer(c_int), intent(in) :: handle, on
       integer(c_int), intent(out) :: stat
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
 
       if (.not. valid(handle, stat, errmsg)) return
       slots(handle)%session%simulation%model%quadratures = on /= 0
@@ -229,7 +233,7 @@ contains
    logical function valid(handle, stat, errmsg)
       integer(c_int), intent(in) :: handle
       integer(c_int), intent(out) :: stat
-      character(len=1024), intent(out) :: errmsg
+      character(len=16384), intent(out) :: errmsg
 
       stat = 0
       errmsg = ""
