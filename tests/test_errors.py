@@ -351,6 +351,28 @@ def _held_with_velocity(folder):
     return nml
 
 
+def _unwritten_position(path):
+    mesh = small_net()
+    write_raw_mesh(path, mesh.position, mesh.element_nodes, mesh.rest_length, mesh.diameter,
+                   omit={"node_position"}, node_point_mass=(("node",), mesh.point_mass))
+    with netCDF4.Dataset(path, "a") as nc:
+        nc.createVariable("node_position", "f8", ("node", "spatial"))  # defined, never written
+
+
+def _real_element_nodes(path):
+    mesh = small_net()
+    write_raw_mesh(path, mesh.position, mesh.element_nodes, mesh.rest_length, mesh.diameter,
+                   element_node=(("element", "end"), mesh.element_nodes + 0.7),
+                   node_point_mass=(("node",), mesh.point_mass))
+
+
+def _half_hold_group(path):
+    mesh = small_net()
+    write_raw_mesh(path, mesh.position, mesh.element_nodes, mesh.rest_length, mesh.diameter,
+                   node_point_mass=(("node",), mesh.point_mass),
+                   node_hold_group=(("node",), np.r_[0.5, np.zeros(mesh.n_node - 1)]))
+
+
 def _binary_namelist(kind):
     """The case's namelist as random bytes, as UTF-16, or as text with no group."""
     def build(folder):
@@ -443,6 +465,16 @@ FAULTS = {
     # a repeated group in $group ... $end syntax was ignored
     "group given twice, $ syntax": (pynet.InputError, ("&solver", "twice"),
                                     _edit_namelist("", "", "\n$solver\n    rtol = 1e-3\n$end\n")),
+    # fill values: a variable never written ran as 9.97e36 m
+    "node_position never written": (pynet.InputError, ("node_position", "fill value", "entry (0, 0)",
+                                                       "never written"), _replace_mesh_file(_unwritten_position)),
+    "one node_velocity at the fill value": (pynet.InputError, ("node_velocity", "fill value", "entry (2, 1)"),
+                                            _edit_mesh_file("node_velocity", (2, 1), 9.969209968386869e36)),
+    # reals in integer variables were truncated
+    "element_node as reals": (pynet.InputError, ("element_node", "must hold integers", "7.000000E-01",
+                                                 "entry (0, 0)"), _replace_mesh_file(_real_element_nodes)),
+    "node_hold_group 0.5": (pynet.InputError, ("node_hold_group", "must hold integers", "5.000000E-01"),
+                            _replace_mesh_file(_half_hold_group)),
     # trigger_node -5 was taken as unset
     "trigger node -5": (pynet.InputError, ("trigger_node(1)", "-5", "-1 (unset)"),
                         _edit_namelist("trigger_node = 4", "trigger_node = -5")),

@@ -12,7 +12,7 @@ module pynet_mesh_file
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_io
    use pynet_mesh, only : mesh_type
-   use pynet_text, only : int_text
+   use pynet_text, only : int_text, real_text
    implicit none
    private
    public :: read_mesh_file, material_type
@@ -139,6 +139,64 @@ contains
          end do
       end function find
 
+      !> file-order (row-major, 0-based) index of flat entry k of an array whose
+      !> Fortran shape is `shape_`, as text: "3" or "(3, 1)"
+      function entry_text(k, shape_) result(text)
+         integer, intent(in) :: k, shape_(:)
+         character(len=:), allocatable :: text
+
+         if (size(shape_) == 1) then
+            text = int_text(k - 1)
+         else
+            text = "("//int_text((k - 1)/shape_(1))//", "//int_text(mod(k - 1, shape_(1)))//")"
+         end if
+      end function entry_text
+
+      !> a value equal to the variable's fill value (its _FillValue, or
+      !> netCDF's default for its type) was never written: a mesh whose
+      !> node_position was never written ran with every node at 9.97e36 m
+      subroutine refuse_fill(name, varid, values, shape_)
+         character(len=*), intent(in) :: name
+         integer, intent(in) :: varid
+         real(dp), intent(in) :: values(:)
+         integer, intent(in) :: shape_(:)
+         integer :: xtype, k
+         real(dp) :: fill
+
+         stat = nf90_inquire_variable(ncid, varid, xtype=xtype)
+         if (nf90_get_att(ncid, varid, "_FillValue", fill) /= nf90_noerr) then
+            select case (xtype)
+            case (nf90_double)
+               fill = nf90_fill_double
+            case (nf90_float)
+               fill = real(nf90_fill_real, dp)
+            case (nf90_int)
+               fill = real(nf90_fill_int, dp)
+            case (nf90_short)
+               fill = real(nf90_fill_short, dp)
+            case (nf90_byte)
+               fill = real(nf90_fill_byte, dp)
+            case default
+               return
+            end select
+         end if
+         k = findloc(values == fill, .true., dim=1)
+         if (k > 0) call fatal_error(error, "mesh: variable '"//name//"' holds its fill value ("// &
+            & real_text(fill)//") at entry "//entry_text(k, shape_)//": that part was never written")
+      end subroutine refuse_fill
+
+      !> an integer variable must hold integers (in the int range)
+      subroutine refuse_fraction(name, values, shape_)
+         character(len=*), intent(in) :: name
+         real(dp), intent(in) :: values(:)
+         integer, intent(in) :: shape_(:)
+         integer :: k
+
+         k = findloc(values /= aint(values) .or. abs(values) > real(huge(1), dp), .true., dim=1)
+         if (k > 0) call fatal_error(error, "mesh: variable '"//name//"' must hold integers, got "// &
+            & real_text(values(k))//" at entry "//entry_text(k, shape_))
+      end subroutine refuse_fraction
+
       subroutine report(name)
          character(len=*), intent(in) :: name
 
@@ -156,6 +214,8 @@ contains
          if (varid < 0 .or. allocated(error)) return
          stat = nf90_get_var(ncid, varid, values)
          call report(name)
+         if (.not. allocated(error)) call refuse_fill(name, varid, reshape(values, [size(values)]), &
+            & [size(values)])
       end subroutine get_real1
 
       subroutine get_real2(name, values, required)
@@ -168,6 +228,8 @@ contains
          if (varid < 0 .or. allocated(error)) return
          stat = nf90_get_var(ncid, varid, values)
          call report(name)
+         if (.not. allocated(error)) call refuse_fill(name, varid, reshape(values, [size(values)]), &
+            & shape(values))
       end subroutine get_real2
 
       subroutine get_int1(name, values, required)
@@ -175,11 +237,21 @@ contains
          integer, intent(inout) :: values(:)
          logical, intent(in) :: required
          integer :: varid
+         real(dp), allocatable :: exact(:)
 
          varid = find(name, [size(values)], required)
          if (varid < 0 .or. allocated(error)) return
-         stat = nf90_get_var(ncid, varid, values)
+         ! read as doubles: netCDF converts reals to integers by truncation
+         ! (element_node 1.7 became 1, hold_group 0.5 became 0)
+         allocate(exact(size(values)))
+         stat = nf90_get_var(ncid, varid, exact, start=spread(1, 1, size([size(values)])), count=[size(values)])
          call report(name)
+         if (allocated(error)) return
+         call refuse_fill(name, varid, exact, [size(values)])
+         if (allocated(error)) return
+         call refuse_fraction(name, exact, [size(values)])
+         if (allocated(error)) return
+         values = reshape(nint(exact), shape(values))
       end subroutine get_int1
 
       subroutine get_int2(name, values, required)
@@ -187,11 +259,21 @@ contains
          integer, intent(inout) :: values(:, :)
          logical, intent(in) :: required
          integer :: varid
+         real(dp), allocatable :: exact(:)
 
          varid = find(name, shape(values), required)
          if (varid < 0 .or. allocated(error)) return
-         stat = nf90_get_var(ncid, varid, values)
+         ! read as doubles: netCDF converts reals to integers by truncation
+         ! (element_node 1.7 became 1, hold_group 0.5 became 0)
+         allocate(exact(size(values)))
+         stat = nf90_get_var(ncid, varid, exact, start=spread(1, 1, size(shape(values))), count=shape(values))
          call report(name)
+         if (allocated(error)) return
+         call refuse_fill(name, varid, exact, shape(values))
+         if (allocated(error)) return
+         call refuse_fraction(name, exact, shape(values))
+         if (allocated(error)) return
+         values = reshape(nint(exact), shape(values))
       end subroutine get_int2
    end subroutine read_mesh_file
 end module pynet_mesh_file
