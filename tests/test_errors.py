@@ -351,6 +351,30 @@ def _held_with_velocity(folder):
     return nml
 
 
+def _classic_mesh(file_format, cut):
+    """The case's mesh file rewritten in a classic format with node_velocity
+    last, then cut: ``cut`` bytes off the end, or (a fraction) to that share."""
+    def build(folder):
+        nml = base_case().write(folder, "case")
+        path = folder / "case_mesh.nc"
+        with netCDF4.Dataset(path) as nc:
+            dims = {name: len(dim) for name, dim in nc.dimensions.items()}
+            variables = {name: (var.dimensions, var[...]) for name, var in nc.variables.items()}
+        path.unlink()
+        order = [name for name in variables if name != "node_velocity"] + ["node_velocity"]
+        with netCDF4.Dataset(path, "w", format=file_format) as nc:
+            for name, length in dims.items():
+                nc.createDimension(name, length)
+            for name in order:
+                dims_, values = variables[name]
+                nc.createVariable(name, np.asarray(values).dtype, dims_)[...] = values
+        size = path.stat().st_size
+        with open(path, "r+b") as file:
+            file.truncate(size - cut if isinstance(cut, int) else int(size * cut))
+        return nml
+    return build
+
+
 def _unwritten_position(path):
     mesh = small_net()
     write_raw_mesh(path, mesh.position, mesh.element_nodes, mesh.rest_length, mesh.diameter,
@@ -470,6 +494,11 @@ FAULTS = {
                                                        "never written"), _replace_mesh_file(_unwritten_position)),
     "one node_velocity at the fill value": (pynet.InputError, ("node_velocity", "fill value", "entry (2, 1)"),
                                             _edit_mesh_file("node_velocity", (2, 1), 9.969209968386869e36)),
+    # a truncated classic file read the missing bytes as zeros
+    "classic mesh cut in node_velocity": (pynet.OutputError, ("case_mesh.nc", "truncated", "bytes, found"),
+                                          _classic_mesh("NETCDF3_CLASSIC", cut=40)),
+    "CDF-5 mesh cut in half": (pynet.OutputError, ("case_mesh.nc", "truncated", "bytes, found"),
+                               _classic_mesh("NETCDF3_64BIT_DATA", cut=0.5)),
     # reals in integer variables were truncated
     "element_node as reals": (pynet.InputError, ("element_node", "must hold integers", "7.000000E-01",
                                                  "entry (0, 0)"), _replace_mesh_file(_real_element_nodes)),
@@ -789,3 +818,15 @@ def test_long_path_message_keeps_its_reason(tmp_path):
     message = str(info.value)
     assert len(message) > 1024 and message.endswith("File name too long"), message[-200:]
     assert str(out) in message
+
+
+@pytest.mark.parametrize("file_format", ["NETCDF3_CLASSIC", "NETCDF3_64BIT_OFFSET", "NETCDF3_64BIT_DATA"])
+def test_intact_classic_mesh_files_run(tmp_path, file_format):
+    """The truncation check reads the classic header itself: a whole file of
+    each classic format must pass it and run as the netCDF-4 original does."""
+    nml = _classic_mesh(file_format, cut=0)(tmp_path)
+    result = run_executable("-q", "-o", "out.nc", nml, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    reference = base_case().run(tmp_path / "reference.nc")
+    with pynet.open_dataset(tmp_path / "out.nc") as ds:
+        np.testing.assert_array_equal(ds.position.values, reference.position.values)

@@ -51,6 +51,7 @@ contains
       if (.not. exists) then
          call fatal_error(error, "mesh: file '"//path//"' does not exist", code_io); return
       end if
+      call check_classic_size(path, error); if (allocated(error)) return
       stat = nf90_open(path, nf90_nowrite, ncid)
       if (stat /= nf90_noerr) then
          call fatal_error(error, "mesh: cannot read '"//path//"' as NetCDF: "//trim(nf90_strerror(stat)), code_io)
@@ -276,4 +277,166 @@ contains
          values = reshape(nint(exact), shape(values))
       end subroutine get_int2
    end subroutine read_mesh_file
+
+   !> A classic (CDF-1, -2, -5) file whose data was cut short reads the missing
+   !> bytes as zeros: a mesh cut in node_velocity ran with those nodes at rest
+   !> (0.107 m off at the end), and elsewhere the message blamed a value
+   !> ("element_rest_length ... got 0"). The header says where each variable
+   !> begins and how long it is; the file must reach the end of the last one.
+   !> Other formats (netCDF-4/HDF5) check themselves; so does a cut header.
+   subroutine check_classic_size(path, error)
+      character(len=*), intent(in) :: path
+      type(error_type), allocatable, intent(out) :: error
+      integer, parameter :: i8 = selected_int_kind(18)
+      integer :: unit, ios, version, k, n_dims, n_vars, d, rank, xtype, record_dim
+      integer(i8) :: pos, file_size, numrecs, expected, begin, values, record_size, n_items
+      integer(i8), allocatable :: dim_length(:), var_begin(:), var_vsize(:), var_values(:)
+      logical, allocatable :: is_record(:)
+      character(len=4) :: magic
+
+      open(newunit=unit, file=path, access="stream", form="unformatted", action="read", status="old", &
+         & iostat=ios)
+      if (ios /= 0) return
+      inquire(unit=unit, size=file_size)
+      read(unit, pos=1, iostat=ios) magic
+      if (ios /= 0 .or. magic(1:3) /= "CDF") then
+         close(unit); return
+      end if
+      version = ichar(magic(4:4))
+      if (version /= 1 .and. version /= 2 .and. version /= 5) then
+         close(unit); return
+      end if
+      pos = 5
+      numrecs = word()
+      ! dimensions
+      k = int(tag())
+      n_items = word()
+      allocate(dim_length(max(n_items, 0_i8)))
+      record_dim = -1
+      do d = 1, int(n_items)
+         call skip_name()
+         dim_length(d) = word()
+         if (dim_length(d) == 0) record_dim = d - 1
+      end do
+      call skip_attributes()
+      ! variables
+      k = int(tag())
+      n_vars = int(word())
+      allocate(var_begin(n_vars), var_vsize(n_vars), var_values(n_vars), is_record(n_vars))
+      n_dims = size(dim_length)
+      do k = 1, n_vars
+         call skip_name()
+         rank = int(word())
+         values = 1
+         is_record(k) = .false.
+         do d = 1, rank
+            begin = word()
+            if (begin < 0 .or. begin >= n_dims) goto 90
+            if (d == 1 .and. int(begin) == record_dim) then
+               is_record(k) = .true.
+            else
+               values = values*dim_length(begin + 1)
+            end if
+         end do
+         call skip_attributes()
+         xtype = int(tag())
+         var_vsize(k) = word()
+         if (version == 1) then
+            var_begin(k) = tag()
+         else
+            var_begin(k) = u64()
+         end if
+         var_values(k) = values*type_size(xtype)
+      end do
+      if (ios /= 0) goto 90
+      record_size = sum(var_vsize, mask=is_record)
+      if (count(is_record) == 1) record_size = sum(var_values, mask=is_record)
+      expected = 0
+      do k = 1, n_vars
+         if (is_record(k)) then
+            if (numrecs > 0) expected = max(expected, var_begin(k) + (numrecs - 1)*record_size + var_values(k))
+         else
+            expected = max(expected, var_begin(k) + var_values(k))
+         end if
+      end do
+      if (file_size < expected) call fatal_error(error, "mesh: file '"//path//"' is truncated: its header "// &
+         & "implies "//i8_text(expected)//" bytes, found "//i8_text(file_size), code_io)
+90    close(unit)
+
+   contains
+
+      !> a big-endian 4-byte unsigned integer at pos
+      integer(i8) function tag() result(value)
+         character(len=4) :: bytes
+         integer :: b
+
+         value = 0
+         read(unit, pos=pos, iostat=ios) bytes
+         pos = pos + 4
+         if (ios /= 0) return
+         do b = 1, 4
+            value = value*256 + ichar(bytes(b:b))
+         end do
+      end function tag
+
+      !> a big-endian 8-byte integer at pos
+      integer(i8) function u64() result(value)
+         value = tag()
+         value = value*4294967296_i8 + tag()
+      end function u64
+
+      !> a count or length: 4 bytes, 8 in CDF-5
+      integer(i8) function word() result(value)
+         if (version == 5) then
+            value = u64()
+         else
+            value = tag()
+         end if
+      end function word
+
+      subroutine skip_name()
+         integer(i8) :: length
+
+         length = word()
+         pos = pos + 4*((length + 3)/4)
+      end subroutine skip_name
+
+      subroutine skip_attributes()
+         integer(i8) :: n, a, length
+         integer :: kind_of_value
+
+         kind_of_value = int(tag())
+         n = word()
+         do a = 1, n
+            call skip_name()
+            kind_of_value = int(tag())
+            length = word()*type_size(kind_of_value)
+            pos = pos + 4*((length + 3)/4)
+         end do
+      end subroutine skip_attributes
+
+      integer(i8) function type_size(kind_of_value)
+         integer, intent(in) :: kind_of_value
+
+         select case (kind_of_value)
+         case (1, 2, 7)
+            type_size = 1
+         case (3, 8)
+            type_size = 2
+         case (4, 5, 9)
+            type_size = 4
+         case default
+            type_size = 8
+         end select
+      end function type_size
+
+      function i8_text(value) result(text)
+         integer(i8), intent(in) :: value
+         character(len=:), allocatable :: text
+         character(len=24) :: buffer
+
+         write(buffer, '(i0)') value
+         text = trim(buffer)
+      end function i8_text
+   end subroutine check_classic_size
 end module pynet_mesh_file
