@@ -453,6 +453,43 @@ contains
          stat = nf90_put_att(ncid, nf90_global, "t_reached_s", t_reached)
          stat = nf90_enddef(ncid)
          stat = nf90_close(ncid)
+         ! the record being written when the write failed counts in the
+         ! header's record count (its first variable raised it, and the header
+         ! at the file's start could still be written) but its data is lost:
+         ! count only the records that were complete
+         call set_record_count(self%path, self%record)
       end if
    end subroutine finish
+
+   !> rewrite the record count of a closed classic-format file in place: the
+   !> big-endian integer after the 4-byte magic, 8 bytes in CDF-5 (64-bit
+   !> data) and 4 in CDF-1/2. netCDF has no call that lowers it.
+   subroutine set_record_count(path, records)
+      use, intrinsic :: iso_fortran_env, only : int8, int64
+      !> the file, closed
+      character(len=*), intent(in) :: path
+      !> complete records
+      integer, intent(in) :: records
+      integer(int8) :: magic(4), bytes(8)
+      integer :: unit, stat, width, k
+      integer(int64) :: value, byte
+
+      open(newunit=unit, file=path, access="stream", form="unformatted", status="old", action="readwrite", &
+         & iostat=stat)
+      if (stat /= 0) return
+      read(unit, pos=1, iostat=stat) magic
+      if (stat == 0 .and. magic(1) == ichar("C", int8) .and. magic(2) == ichar("D", int8) &
+         & .and. magic(3) == ichar("F", int8)) then
+         width = merge(8, 4, magic(4) == 5_int8)
+         value = int(records, int64)
+         do k = width, 1, -1
+            byte = iand(value, 255_int64)
+            if (byte > 127) byte = byte - 256  ! the byte's bits in a signed int8
+            bytes(k) = int(byte, int8)
+            value = ishft(value, -8)
+         end do
+         write(unit, pos=5, iostat=stat) bytes(1:width)
+      end if
+      close(unit, iostat=stat)
+   end subroutine set_record_count
 end module pynet_output
