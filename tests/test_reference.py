@@ -289,7 +289,7 @@ def test_orbit_gravity_matches_naive_formula_at_100_km():
 
 
 def test_orbit_gravity_is_accurate_where_the_naive_formula_loses_digits():
-    mp = pytest.importorskip("mpmath")
+    import mpmath as mp  # a declared test dependency: a missing one fails, not skips
     mp.mp.dps = 50
     rng = np.random.default_rng(7)
     t = 777.0
