@@ -20,10 +20,33 @@ fortran_args = fc.get_supported_arguments('-fno-range-check', '-Wno-compare-real
 if netcdf_moddir != ''
   fortran_args += '-I' + netcdf_moddir
 endif
+# The target CPU (meson.options): it decides which machines can run the build
+# at all, so it applies to every build type. auto is x86-64-v3 on x86-64: as
+# fast as native where measured, and it runs on every x86-64 CPU since 2013-15
+# (README "Target CPU", docs/performance.md §1c).
+cpu = get_option('cpu')
+if cpu == 'auto'
+  cpu = host_machine.cpu_family() == 'x86_64' ? 'x86-64-v3' : 'generic'
+endif
+message('target CPU: ' + cpu)
+if cpu.startswith('x86-64-')
+  if host_machine.cpu_family() != 'x86_64'
+    error('-Dcpu=' + cpu + ' is an x86-64 level; this machine is ' + host_machine.cpu_family()
+          + ': use -Dcpu=native or -Dcpu=generic')
+  endif
+  fortran_args += '-march=' + cpu
+elif cpu == 'native'
+  fortran_args += fc.get_supported_arguments('-march=native')
+endif
 if get_option('buildtype') == 'release'
-  # 256-bit vectors even where -march=native prefers 128 (znver1 here):
-  # the kernel's element pass runs 6-7 % faster (docs/performance.md §1)
-  fortran_args += fc.get_supported_arguments('-march=native', '-funroll-loops', '-mprefer-vector-width=256')
+  fortran_args += fc.get_supported_arguments('-funroll-loops')
+  # 256-bit vectors where the target has wider or narrower ones to choose
+  # from: -march=native takes 128 on znver1 and 512 on AVX-512 CPUs, v4 takes
+  # 512; 256 made the element pass 6-7 % faster on znver1 (docs/performance.md
+  # §1). v3 uses 256 already, v2 and generic have no 256-bit vectors.
+  if cpu in ['native', 'x86-64-v4']
+    fortran_args += fc.get_supported_arguments('-mprefer-vector-width=256')
+  endif
 endif
 
 version_source = configure_file(
