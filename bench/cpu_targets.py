@@ -5,7 +5,7 @@ same workloads timed interleaved across them.
 Run from the repository root, with the interpreter of an environment that has
 pynet's dependencies (a venv made by ``.ci/install`` will do)::
 
-    .venv/bin/python -P bench/cpu_targets.py            # 5 builds, 7 rounds: ~6 min here
+    .venv/bin/python -P bench/cpu_targets.py            # 5 builds, 9 rounds: ~15 min here under load
     .venv/bin/python -P bench/cpu_targets.py --quick    # 625-node net, 3 rounds: ~4 min
     .venv/bin/python -P bench/cpu_targets.py --targets native,x86-64-v2 --reuse-wheels
 
@@ -243,7 +243,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="cost of each -Dcpu target: one wheel per target, "
                                                  "the same workloads timed interleaved")
     parser.add_argument("--targets", default=",".join(TARGETS), help="comma-separated (default: all five)")
-    parser.add_argument("--rounds", type=int, default=None, help="rounds of every target (default 7, quick 3)")
+    parser.add_argument("--rounds", type=int, default=None, help="rounds of every target (default 9, quick 3)")
     parser.add_argument("--quick", action="store_true", help="bench_core's 625-node net")
     parser.add_argument("--out", default=str(HERE / "results"), help="results folder (default bench/results/)")
     parser.add_argument("--jobs", type=int, default=2, help="compile jobs of each build (default 2)")
@@ -258,7 +258,7 @@ def main(argv=None) -> int:
         return 0
 
     mode = "quick" if args.quick else "full"
-    rounds = args.rounds or (3 if args.quick else 7)
+    rounds = args.rounds or (3 if args.quick else 9)
     facts = cpu_facts()
     asked = [t.strip() for t in args.targets.split(",") if t.strip()]
     unknown = [t for t in asked if t not in TARGETS]

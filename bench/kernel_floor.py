@@ -8,7 +8,7 @@ Run from the repository root::
 
 The issue's kernel target is 1e8 node-steps/s per core at 10^4 nodes, i.e.
 10 ns per node-step. ``bench/kernel_floor.f90`` (compiled here with the
-release flags of meson.build) times kernels that leave out more and more of
+release flags of meson.build for -Dcpu=native) times kernels that leave out more and more of
 what pynet's general kernel must do, on a square net of the same size:
 
 - ``divide``: 1/sqrt(l^2) per element, the divider alone;
@@ -54,8 +54,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import bench_core  # noqa: E402
 
-#: meson.build's release flags for the core (plus the free-form line length
-#: this one file needs); kept in step by hand
+#: meson.build's release flags for the core with -Dcpu=native (plus the
+#: free-form line length this one file needs); kept in step by hand
 FLAGS = ["-O3", "-march=native", "-funroll-loops", "-mprefer-vector-width=256", "-fno-range-check",
          "-fno-trapping-math", "-ffp-contract=off", "-ffree-line-length-none"]
 TARGET_NODE_STEPS_PER_S = 1e8
