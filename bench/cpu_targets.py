@@ -13,8 +13,8 @@ pynet's dependencies (a venv made by ``.ci/install`` will do)::
    (build isolation, as a user's pip does) and installs each wheel into its
    own folder with ``pip install --no-deps --target``. Targets this CPU cannot
    run (x86-64-v4 without AVX-512, ...) are left out: they would die with SIGILL.
-   The widest vector register in each extension's machine code (objdump) shows
-   that the option took effect.
+   The instructions naming ymm and zmm registers in each extension's machine
+   code (objdump) show that the option took effect.
 2. Times, in a fresh subprocess per (round, target) whose ``sys.path`` starts
    with that target's folder, bench_core.py's workloads through the public
    API on bench_core's net (9,801 nodes; ``--quick`` 625): ``Session.rhs`` in
@@ -22,15 +22,15 @@ pynet's dependencies (a venv made by ``.ci/install`` will do)::
    window) and the same deployment with DOPRI5, all on one core thread.
    Each workload's time is the subprocess's own process CPU time
    (``time.process_time``) around that call alone, so import and set-up do
-   not count and another job on the machine does not inflate it.
+   not count, nor does time spent waiting for a core; other jobs still
+   inflate it through the caches and the memory bus.
 3. Rounds rotate the order of the targets; a target's figure is its minimum
-   over rounds (other jobs only add time) and its ratio to the first target's
-   (native) minimum, with the median of the per-round ratios beside it; the
-   same statistics for every build. Results are
-   compared across builds too: the same source need not give the same bits
-   on another target (vector width changes nothing in pynet's arithmetic, the
-   instruction set may change libm), which is why no test compares bits
-   across builds.
+   over rounds (other jobs only add time) and its ratio to the first
+   target's (native) minimum, with the median of the per-round ratios beside
+   it; the same statistics for every build. Results are compared across
+   builds too: the same source need not give the same bits on another target
+   (the instruction set may change what libm or the compiler's contractions
+   do), which is why no test compares bits across builds.
 
 Writes ``<out>/cpu_targets_<mode>_<UTC>.json`` (machine, builds, every raw
 timing, the table) and ``.csv`` (one value a row); wheels stay in
