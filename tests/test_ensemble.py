@@ -17,9 +17,10 @@ import pynet
 from pynet.cli import main as cli_main
 from pynet.ensemble import Perturbation, error_against_spread, member_case
 
-distributed = pytest.importorskip("distributed")
-scipy_stats = pytest.importorskip("scipy.stats")
+# declared dependencies: a missing one fails here rather than skipping the file
 import cloudpickle  # noqa: E402
+import distributed  # noqa: E402
+import scipy.stats as scipy_stats  # noqa: E402
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import this module
 

@@ -27,10 +27,11 @@ import pynet
 from pynet.cli import main as cli_main
 from pynet.sweep import apply_changes, case_fingerprint, run_file
 
-distributed = pytest.importorskip("distributed")
-# the workers cannot import this test module: ship its functions (the base worker_case) by value
+# declared dependencies: a missing one fails here rather than skipping the file
 import cloudpickle  # noqa: E402
+import distributed  # noqa: E402
 
+# the workers cannot import this test module: ship its functions (the base worker_case) by value
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
 CASES = Path(__file__).resolve().parent.parent / "cases"
 
