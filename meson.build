@@ -116,7 +116,9 @@ executable('pynet-run', 'fortran/app/pynet_run.f90',
 numpy_dep = dependency('numpy')
 incdir_f2py = run_command(py,
   ['-c', 'import numpy.f2py; print(numpy.f2py.get_include())'], check : true).stdout().strip()
-f2py_inc = include_directories(incdir_f2py)
+# a plain -I: include_directories() refuses an absolute path inside the source
+# tree, which this is when the environment lives there (.venv, .ci/install)
+f2py_c_args = ['-I' + incdir_f2py]
 f2py_source = custom_target('_pynetmodule.c',
   input : 'fortran/api/pynet_api.f90',
   output : ['_pynetmodule.c', '_pynet-f2pywrappers2.f90'],
@@ -125,7 +127,7 @@ f2py_source = custom_target('_pynetmodule.c',
 py.extension_module('_pynet',
   'fortran/api/pynet_api.f90', f2py_source, incdir_f2py / 'fortranobject.c',
   fortran_args : fortran_args,
-  include_directories : f2py_inc,
+  c_args : f2py_c_args,
   dependencies : [pynet_dep, numpy_dep, py.dependency()],
   link_language : 'fortran',
   subdir : 'pynet',
