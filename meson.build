@@ -79,6 +79,14 @@ core_sources = files(
   'fortran/core/pynet_contact.f90',
   'fortran/core/pynet_crossings.f90',
 )
+# the case schema's keys as Fortran (types at their defaults, namelist reads,
+# range checks, effective-namelist text), generated from the one table that
+# the Python package and docs/namelist.md read too (pynet/schema.py)
+case_keys_source = custom_target('pynet_case_keys.f90',
+  input : ['fortran/io/generate_case_keys.py', 'pynet/schema.py'],
+  output : 'pynet_case_keys.f90',
+  command : [py, '@INPUT0@', '@INPUT1@', '@OUTPUT@'],
+)
 # reading cases and writing trajectories with netcdf-fortran (fortran/io)
 io_sources = files(
   'fortran/io/pynet_mesh_file.f90',
@@ -96,7 +104,7 @@ pynet_core_lib = static_library('pynet_core',
 )
 pynet_core_dep = declare_dependency(link_with : pynet_core_lib, dependencies : openmp)
 pynet_io_lib = static_library('pynet_io',
-  io_sources,
+  io_sources, case_keys_source,
   fortran_args : fortran_args,
   dependencies : [pynet_core_dep, netcdf_fortran],
   pic : true,
@@ -143,6 +151,7 @@ py.install_sources(
   'pynet/mesh.py',
   'pynet/nets.py',
   'pynet/case.py',
+  'pynet/schema.py',
   'pynet/launch.py',
   'pynet/dataset.py',
   'pynet/indexes.py',

@@ -1,27 +1,21 @@
 !> A case: everything a run needs, read from a namelist file and the mesh
-!> file it names. The namelist groups and their keys are documented in
-!> docs/namelist.md; the defaults are those of the declarations below.
+!> file it names. The groups and keys, their defaults and their own ranges
+!> are the case schema's (pynet/schema.py, turned into pynet_case_keys at
+!> build time); this module reads them, checks what depends on several keys
+!> or on the mesh, and builds the case.
 module pynet_case
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_io
    use pynet_text, only : real_text, int_text
-   use pynet_scene, only : scene_type, trigger_type, scene_kind_id, standard_gravity, earth_mu, &
-      & default_orbit_radius
-   use pynet_integrator, only : controller_type, is_method, method_names
+   use pynet_scene, only : scene_type, trigger_type, scene_kind_id
+   use pynet_integrator, only : controller_type
    use pynet_mesh, only : mesh_type
    use pynet_mesh_file, only : read_mesh_file, material_type
-   use pynet_namelist_text, only : group_start, group_end, key_real, key_reals, key_int, key_ints, &
-      & key_logical, key_string
-   use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
+   use pynet_case_keys, only : case_keys, max_triggers, group_names, group_list, known_keys, read_group, &
+      & check_keys, keys_text
    implicit none
    private
    public :: case_type, output_options, read_case, case_namelist_text, max_triggers
-
-   !> most triggers a namelist can define
-   integer, parameter :: max_triggers = 16
-   integer, parameter :: path_length = 4096
-   !> a vector element the namelist did not set (no one writes -huge as a value)
-   real(dp), parameter :: unset = -huge(1.0_dp)
 
    !> what is written and when
    type :: output_options
@@ -52,82 +46,25 @@ module pynet_case
       character(len=:), allocatable :: mesh_file, mesh_path
       !> the &tether material (elements the mesh file leaves unset)
       type(material_type) :: material
+      !> every key in effect, as read and checked (the groups the case has no
+      !> field for, such as &contact, are used from here)
+      type(case_keys) :: keys
    end type case_type
 
 contains
 
    !> read a namelist file and its mesh file into a validated case
-   subroutine read_case(path, case, error)
+   subroutine read_case(path, case, error, mesh)
       !> namelist file
       character(len=*), intent(in) :: path
       !> the case
       type(case_type), intent(out) :: case
       !> unreadable file, unknown key, bad value, bad mesh
       type(error_type), allocatable, intent(out) :: error
-
-      ! &scene (strings in buffers as long as a path: a value is checked whole,
-      ! where a 16-character buffer cut 'orbit           junk' to 'orbit')
-      character(len=path_length) :: kind
-      real(dp) :: gravity(3), air_density, wind(3), mu, orbit_radius
-      ! &mesh
-      character(len=path_length) :: file
-      ! &tether
-      real(dp) :: density, modulus, damping_ratio, stress_coefficients(4)
-      ! &launch
-      integer :: trigger_node(max_triggers)
-      real(dp) :: trigger_axis(3, max_triggers), trigger_distance(max_triggers)
-      ! &solver
-      character(len=path_length) :: method
-      real(dp) :: rtol, atol, safety, fac_min, fac_max, beta, h_init, h_max, energy_atol
-      integer :: max_steps
-      ! &output
-      real(dp) :: t_end, interval
-      logical :: write_velocity, write_tension, overwrite
-
-      namelist /scene/ kind, gravity, air_density, wind, mu, orbit_radius
-      namelist /mesh/ file
-      namelist /tether/ density, modulus, damping_ratio, stress_coefficients
-      namelist /launch/ trigger_node, trigger_axis, trigger_distance
-      namelist /solver/ method, rtol, atol, safety, fac_min, fac_max, beta, h_init, h_max, max_steps, energy_atol
-      namelist /output/ file, t_end, interval, write_velocity, write_tension, overwrite
-
-      type(material_type) :: material
-      type(controller_type) :: defaults
-      character(len=path_length) :: mesh_file
+      !> read the mesh file too (default); .false.: the namelist alone
+      logical, intent(in), optional :: mesh
       character(len=512) :: message
       integer :: unit, stat, k, n_trigger
-
-      ! vectors start as `unset` so that one given with too few values is
-      ! caught (the namelist read pads it silently); unset ones take their defaults
-      kind = "vacuum"
-      gravity = unset
-      air_density = 1.225_dp
-      wind = unset
-      mu = earth_mu
-      orbit_radius = default_orbit_radius
-      density = 1440.0_dp
-      modulus = 200.0e9_dp
-      damping_ratio = 0.1_dp
-      stress_coefficients = unset
-      trigger_node = -1
-      trigger_axis = unset
-      trigger_distance = 0.0_dp
-      method = "dopri5"
-      rtol = defaults%rtol
-      atol = defaults%atol
-      safety = defaults%safety
-      fac_min = defaults%fac_min
-      fac_max = defaults%fac_max
-      beta = defaults%beta
-      h_init = defaults%h_init
-      h_max = defaults%h_max
-      max_steps = defaults%max_steps
-      energy_atol = defaults%energy_atol
-      t_end = 1.0_dp
-      interval = 0.01_dp
-      write_velocity = .true.
-      write_tension = .true.
-      overwrite = .false.
 
       open(newunit=unit, file=path, status="old", action="read", iostat=stat, iomsg=message)
       if (stat /= 0) then
@@ -138,176 +75,108 @@ contains
          close(unit); return
       end if
       ! a missing group keeps its defaults; each read starts from the top
-      rewind(unit); read(unit, nml=scene, iostat=stat, iomsg=message)
-      if (failed("scene")) return
-      file = ""
-      rewind(unit); read(unit, nml=mesh, iostat=stat, iomsg=message)
-      if (failed("mesh")) return
-      mesh_file = file
-      rewind(unit); read(unit, nml=tether, iostat=stat, iomsg=message)
-      if (failed("tether")) return
-      rewind(unit); read(unit, nml=launch, iostat=stat, iomsg=message)
-      if (failed("launch")) return
-      rewind(unit); read(unit, nml=solver, iostat=stat, iomsg=message)
-      if (failed("solver")) return
-      file = "pynet.nc"
-      rewind(unit); read(unit, nml=output, iostat=stat, iomsg=message)
-      if (failed("output")) return
-      close(unit)
-
-      call whole_vector("scene", "gravity", gravity, [0.0_dp, 0.0_dp, -standard_gravity])
-      if (allocated(error)) return
-      call whole_vector("scene", "wind", wind, [0.0_dp, 0.0_dp, 0.0_dp]); if (allocated(error)) return
-      call whole_vector("tether", "stress_coefficients", stress_coefficients, [0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp])
-      if (allocated(error)) return
-      do k = 1, max_triggers
-         call whole_vector("launch", "trigger_axis", trigger_axis(:, k), [0.0_dp, 0.0_dp, 1.0_dp], k)
-         if (allocated(error)) return
+      do k = 1, size(group_names)
+         rewind(unit)
+         call read_group(case%keys, trim(group_names(k)), stat, message, unit=unit)
+         if (failed(trim(group_names(k)))) return
       end do
-      if (too_long(kind, "scene", "kind") .or. too_long(method, "solver", "method")) return
-      if (too_long(mesh_file, "mesh", "file") .or. too_long(file, "output", "file")) return
+      close(unit)
+      call check_keys(case%keys, error); if (allocated(error)) return
 
-      ! scene
-      case%scene%kind = scene_kind_id(kind)
-      if (case%scene%kind < 0) then
-         call fatal_error(error, "scene: kind must be 'vacuum', 'ground' or 'orbit', got '"//trim(kind)//"'")
-         return
-      end if
-      case%scene%gravity = gravity
-      case%scene%air_density = air_density
-      case%scene%wind = wind
-      case%scene%mu = mu
-      case%scene%orbit_radius = orbit_radius
+      associate (scene => case%keys%scene, launch => case%keys%launch, solver => case%keys%solver, &
+         & output => case%keys%output, tether => case%keys%tether)
+         ! scene (the schema checked the kind's name)
+         case%scene%kind = scene_kind_id(scene%kind)
+         case%scene%gravity = scene%gravity
+         case%scene%air_density = scene%air_density
+         case%scene%wind = scene%wind
+         case%scene%mu = scene%mu
+         case%scene%orbit_radius = scene%orbit_radius
 
-      ! triggers: the leading entries with trigger_node >= 0; -1 is unset
-      do k = 1, max_triggers
-         if (trigger_node(k) < -1) then
-            call fatal_error(error, "launch: trigger_node("//int_text(k)//") must be a node index >= 0 or -1 "// &
-               & "(unset), got "//int_text(trigger_node(k)))
+         ! triggers: the leading entries with trigger_node >= 0; -1 is unset
+         do k = 1, max_triggers
+            if (launch%trigger_node(k) < -1) then
+               call fatal_error(error, "launch: trigger_node("//int_text(k)//") must be a node index >= 0 or -1 "// &
+                  & "(unset), got "//int_text(launch%trigger_node(k)))
+               return
+            end if
+         end do
+         n_trigger = 0
+         do k = 1, max_triggers
+            if (launch%trigger_node(k) < 0) exit
+            n_trigger = k
+         end do
+         if (any(launch%trigger_node(n_trigger + 1:) >= 0)) then
+            call fatal_error(error, "launch: triggers must be numbered 1, 2, ... without gaps: trigger_node("// &
+               & int_text(n_trigger + 1)//") is unset but a later one is set")
             return
          end if
-      end do
-      n_trigger = 0
-      do k = 1, max_triggers
-         if (trigger_node(k) < 0) exit
-         n_trigger = k
-      end do
-      if (any(trigger_node(n_trigger + 1:) >= 0)) then
-         call fatal_error(error, "launch: triggers must be numbered 1, 2, ... without gaps: trigger_node("// &
-            & int_text(n_trigger + 1)//") is unset but a later one is set")
-         return
-      end if
-      allocate(case%trigger(n_trigger))
-      do k = 1, n_trigger
-         case%trigger(k)%node = trigger_node(k) + 1
-         case%trigger(k)%axis = trigger_axis(:, k)
-         case%trigger(k)%distance = trigger_distance(k)
-      end do
+         allocate(case%trigger(n_trigger))
+         do k = 1, n_trigger
+            case%trigger(k)%node = launch%trigger_node(k) + 1
+            case%trigger(k)%axis = launch%trigger_axis(:, k)
+            case%trigger(k)%distance = launch%trigger_distance(k)
+         end do
 
-      ! solver
-      case%method = trim(method)
-      if (.not. is_method(case%method)) then
-         call fatal_error(error, "solver: method must be "//method_names//", got '"//case%method//"'"); return
-      end if
-      case%controller%rtol = rtol
-      case%controller%atol = atol
-      case%controller%safety = safety
-      case%controller%fac_min = fac_min
-      case%controller%fac_max = fac_max
-      case%controller%beta = beta
-      case%controller%h_init = h_init
-      case%controller%h_max = h_max
-      case%controller%max_steps = max_steps
-      case%controller%energy_atol = energy_atol
+         ! solver (the schema checked the method's name and the knobs' own ranges;
+         ! the core checks beta, whose bound depends on the method)
+         case%method = trim(solver%method)
+         case%controller%rtol = solver%rtol
+         case%controller%atol = solver%atol
+         case%controller%safety = solver%safety
+         case%controller%fac_min = solver%fac_min
+         case%controller%fac_max = solver%fac_max
+         case%controller%beta = solver%beta
+         case%controller%h_init = solver%h_init
+         case%controller%h_max = solver%h_max
+         case%controller%max_steps = solver%max_steps
+         case%controller%energy_atol = solver%energy_atol
 
-      ! output
-      case%output%file = trim(file)
-      case%output%t_end = t_end
-      case%output%interval = interval
-      case%output%write_velocity = write_velocity
-      case%output%write_tension = write_tension
-      case%output%overwrite = overwrite
-      if (len(case%output%file) == 0) then
-         call fatal_error(error, "output: file must not be empty"); return
-      end if
-      if (.not. (t_end > 0.0_dp .and. ieee_is_finite(t_end))) then
-         call fatal_error(error, "output: t_end must be > 0 and finite, got "//real_text(t_end)); return
-      end if
-      if (.not. (interval > 0.0_dp .and. interval <= t_end)) then
-         call fatal_error(error, "output: interval must be in (0, t_end], got "//real_text(interval)); return
-      end if
-      if (t_end/interval > 1.0e7_dp) then
-         call fatal_error(error, "output: t_end/interval must be at most 1e7 records, got "// &
-            & real_text(t_end/interval)); return
-      end if
+         ! output
+         case%output%file = trim(output%file)
+         case%output%t_end = output%t_end
+         case%output%interval = output%interval
+         case%output%write_velocity = output%write_velocity
+         case%output%write_tension = output%write_tension
+         case%output%overwrite = output%overwrite
+         if (len(case%output%file) == 0) then
+            call fatal_error(error, "output: file must not be empty"); return
+         end if
+         if (.not. (output%interval > 0.0_dp .and. output%interval <= output%t_end)) then
+            call fatal_error(error, "output: interval must be in (0, t_end] [s], got "//real_text(output%interval))
+            return
+         end if
+         if (output%t_end/output%interval > 1.0e7_dp) then
+            call fatal_error(error, "output: t_end/interval must be at most 1e7 records, got "// &
+               & real_text(output%t_end/output%interval)); return
+         end if
 
-      ! tether material, for the elements whose mesh file does not set it
-      material%density = density
-      material%modulus = modulus
-      material%damping_ratio = damping_ratio
-      material%stress_coefficients = stress_coefficients
-      ! all zero, or written out as the same law (Case.write does): linear in the
-      ! modulus, so an element's own modulus in the mesh file is its own c1
-      material%linear_from_modulus = all(stress_coefficients == 0.0_dp) .or. &
-         & (stress_coefficients(1) == modulus .and. all(stress_coefficients(2:) == 0.0_dp))
-      if (material%linear_from_modulus) material%stress_coefficients = [modulus, 0.0_dp, 0.0_dp, 0.0_dp]
-      if (.not. (density > 0.0_dp .and. ieee_is_finite(density))) then
-         call fatal_error(error, "tether: density must be > 0 and finite [kg/m^3], got "//real_text(density))
-         return
-      end if
-      if (.not. (modulus > 0.0_dp .and. ieee_is_finite(modulus))) then
-         call fatal_error(error, "tether: modulus must be > 0 and finite [Pa], got "//real_text(modulus)); return
-      end if
-      if (.not. (damping_ratio >= 0.0_dp .and. ieee_is_finite(damping_ratio))) then
-         call fatal_error(error, "tether: damping_ratio must be >= 0 and finite, got "//real_text(damping_ratio))
-         return
-      end if
-      if (.not. all(ieee_is_finite(stress_coefficients))) then
-         call fatal_error(error, "tether: stress_coefficients must be finite"); return
-      end if
+         ! tether material, for the elements whose mesh file does not set it
+         case%material%density = tether%density
+         case%material%modulus = tether%modulus
+         case%material%damping_ratio = tether%damping_ratio
+         ! all zero, or written out as the same law (Case.write does): linear in the
+         ! modulus, so an element's own modulus in the mesh file is its own c1
+         case%material%linear_from_modulus = all(tether%stress_coefficients == 0.0_dp) .or. &
+            & (tether%stress_coefficients(1) == tether%modulus .and. all(tether%stress_coefficients(2:) == 0.0_dp))
+         if (case%material%linear_from_modulus) tether%stress_coefficients = [tether%modulus, 0.0_dp, 0.0_dp, 0.0_dp]
+         case%material%stress_coefficients = tether%stress_coefficients
 
-      ! mesh, relative to the namelist's folder
-      case%mesh_file = trim(mesh_file)
+         ! mesh, relative to the namelist's folder
+         case%mesh_file = trim(case%keys%mesh%file)
+      end associate
       if (len(case%mesh_file) == 0) then
          call fatal_error(error, "mesh: file must name the mesh NetCDF file (written by pynet)"); return
       end if
       case%mesh_path = relative_to(path, case%mesh_file)
-      case%material = material
-      call read_mesh_file(case%mesh_path, material, case%mesh, error)
+      if (present(mesh)) then
+         if (.not. mesh) return
+      end if
+      call read_mesh_file(case%mesh_path, case%material, case%mesh, error)
       if (allocated(error)) return
 
 
    contains
-
-      !> a vector key given whole (the namelist read fills only what is
-      !> written), or not at all (its default); `trigger`: the column's trigger
-      subroutine whole_vector(group, key, values, default, trigger)
-         character(len=*), intent(in) :: group, key
-         real(dp), intent(inout) :: values(:)
-         real(dp), intent(in) :: default(:)
-         integer, intent(in), optional :: trigger
-         integer :: given
-         character(len=:), allocatable :: which
-
-         given = count(values /= unset)
-         if (given == 0) then
-            values = default
-         else if (given < size(values)) then
-            which = ""
-            if (present(trigger)) which = " of trigger "//int_text(trigger)
-            call fatal_error(error, group//": "//key//which//" needs "//int_text(size(values))//" values, got "// &
-               & int_text(given))
-         end if
-      end subroutine whole_vector
-
-      !> a string value that filled its whole buffer may have been cut
-      logical function too_long(value, group, key)
-         character(len=*), intent(in) :: value, group, key
-
-         too_long = value(len(value):len(value)) /= " "
-         if (too_long) call fatal_error(error, group//": "//key//" is longer than "//int_text(len(value))// &
-            & " characters")
-      end function too_long
 
       !> turn a namelist read status into an error naming the group
       logical function failed(group)
@@ -334,6 +203,7 @@ contains
          character(len=:), allocatable :: text, body, key
          character(len=:), allocatable :: pairs(:)
          character(len=512) :: single_message
+         type(case_keys) :: scratch
          integer :: k, single_stat
 
          text = trim(message)
@@ -346,7 +216,8 @@ contains
                text = "unknown key '"//trim(key)//"'; the keys of &"//group//" are: "//known_keys(group)
                return
             end if
-            single_stat = read_single(group, "&"//group//" "//trim(pairs(k))//" /", single_message)
+            single_message = ""
+            call read_group(scratch, group, single_stat, single_message, text="&"//group//" "//trim(pairs(k))//" /")
             if (single_stat /= 0) then
                text = "cannot read the value of '"//trim(key)//"' ("//trim(adjustl(pairs(k)))// &
                   & "): wrong type or malformed"
@@ -357,35 +228,12 @@ contains
          end do
       end function diagnosis
 
-      !> read one pair into the group's variables; iostat
-      integer function read_single(group, text, single_message) result(single_stat)
-         character(len=*), intent(in) :: group, text
-         character(len=*), intent(out) :: single_message
-
-         single_message = ""
-         select case (group)
-         case ("scene")
-            read(text, nml=scene, iostat=single_stat, iomsg=single_message)
-         case ("mesh")
-            read(text, nml=mesh, iostat=single_stat, iomsg=single_message)
-         case ("tether")
-            read(text, nml=tether, iostat=single_stat, iomsg=single_message)
-         case ("launch")
-            read(text, nml=launch, iostat=single_stat, iomsg=single_message)
-         case ("solver")
-            read(text, nml=solver, iostat=single_stat, iomsg=single_message)
-         case default
-            read(text, nml=output, iostat=single_stat, iomsg=single_message)
-         end select
-      end function read_single
-
       !> every group in the file must be one of ours, and appear once
       subroutine check_groups(unit, error)
          integer, intent(in) :: unit
          type(error_type), allocatable, intent(out) :: error
          character(len=1024) :: line
          character(len=64) :: name
-         character(len=*), parameter :: known = " scene mesh tether launch solver output "
          character(len=512) :: seen
          integer :: ios, start, finish
          logical :: any_group
@@ -409,9 +257,9 @@ contains
             if (finish < start) finish = len_trim(line)
             name = to_lower(line(start:finish))
             if (len_trim(name) == 0 .or. name == "end") cycle
-            if (index(known, " "//trim(name)//" ") == 0) then
+            if (len(known_keys(trim(name))) == 0) then
                call fatal_error(error, "namelist file '"//path//"': unknown group &"//trim(name)// &
-                  & "; groups are &scene, &mesh, &tether, &launch, &solver, &output")
+                  & "; groups are "//group_list)
                return
             end if
             if (index(seen, " "//trim(name)//" ") > 0) then
@@ -430,59 +278,13 @@ contains
    function case_namelist_text(case) result(text)
       type(case_type), intent(in) :: case
       character(len=:), allocatable :: text
-      character(len=8), parameter :: kinds(0:2) = [character(len=8) :: "vacuum", "ground", "orbit"]
-      integer :: k
+      type(case_keys) :: keys
 
-      text = group_start("scene")//key_string("kind", trim(kinds(case%scene%kind))) &
-         & //key_reals("gravity", case%scene%gravity)//key_real("air_density", case%scene%air_density) &
-         & //key_reals("wind", case%scene%wind)//key_real("mu", case%scene%mu) &
-         & //key_real("orbit_radius", case%scene%orbit_radius)//group_end()
-      text = text//group_start("mesh")//key_string("file", case%mesh_file)//group_end()
-      text = text//group_start("tether")//key_real("density", case%material%density) &
-         & //key_real("modulus", case%material%modulus)//key_real("damping_ratio", case%material%damping_ratio) &
-         & //key_reals("stress_coefficients", case%material%stress_coefficients)//group_end()
-      text = text//group_start("launch")
-      if (size(case%trigger) > 0) then
-         text = text//key_ints("trigger_node", [(case%trigger(k)%node - 1, k = 1, size(case%trigger))]) &
-            & //key_reals("trigger_axis", [(case%trigger(k)%axis, k = 1, size(case%trigger))]) &
-            & //key_reals("trigger_distance", [(case%trigger(k)%distance, k = 1, size(case%trigger))])
-      end if
-      text = text//group_end()
-      associate (c => case%controller)
-         text = text//group_start("solver")//key_string("method", case%method)//key_real("rtol", c%rtol) &
-            & //key_real("atol", c%atol)//key_real("safety", c%safety)//key_real("fac_min", c%fac_min) &
-            & //key_real("fac_max", c%fac_max)//key_real("beta", c%beta)//key_real("h_init", c%h_init) &
-            & //key_real("h_max", c%h_max)//key_int("max_steps", c%max_steps) &
-            & //key_real("energy_atol", c%energy_atol)//group_end()
-      end associate
-      associate (o => case%output)
-         text = text//group_start("output")//key_string("file", o%file)//key_real("t_end", o%t_end) &
-            & //key_real("interval", o%interval)//key_logical("write_velocity", o%write_velocity) &
-            & //key_logical("write_tension", o%write_tension)//key_logical("overwrite", o%overwrite)
-         text = text//group_end()
-      end associate
+      ! the output file in effect: the caller's override (-o) if any
+      keys = case%keys
+      keys%output%file = case%output%file
+      text = keys_text(keys, size(case%trigger))
    end function case_namelist_text
-
-   !> the keys each group accepts, space-separated
-   pure function known_keys(group) result(keys)
-      character(len=*), intent(in) :: group
-      character(len=:), allocatable :: keys
-
-      select case (group)
-      case ("scene")
-         keys = "kind gravity air_density wind mu orbit_radius"
-      case ("mesh")
-         keys = "file"
-      case ("tether")
-         keys = "density modulus damping_ratio stress_coefficients"
-      case ("launch")
-         keys = "trigger_node trigger_axis trigger_distance"
-      case ("solver")
-         keys = "method rtol atol safety fac_min fac_max beta h_init h_max max_steps energy_atol"
-      case default
-         keys = "file t_end interval write_velocity write_tension overwrite"
-      end select
-   end function known_keys
 
    !> the text between `&group` and its closing `/`, comments removed, on one line
    function group_body(unit, group) result(body)
