@@ -29,7 +29,8 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 from . import _pynet  # noqa: E402
 from .exceptions import AccuracyWarning, InputError, SolverError, from_status
 
-__all__ = ["run_namelist", "Session", "version", "threads", "executable", "NETCDF_LOCK", "Terminated"]
+__all__ = ["run_namelist", "check_case", "Session", "version", "threads", "executable", "NETCDF_LOCK",
+           "Terminated"]
 
 # netCDF-C and HDF5 are not thread-safe, and a process holds two copies of
 # them: the system's, linked by the Fortran core, and the ones netCDF4-python
@@ -120,6 +121,18 @@ def _check(stat: int, errmsg) -> None:
 def version() -> str:
     """The version compiled into the Fortran core."""
     return _text(_api("api_version"))
+
+
+def check_case(namelist_path: str | os.PathLike) -> str:
+    """Read and check a case file as a run would, without running it, and
+    return its effective namelist (every key in effect, defaults included).
+
+    The Fortran reader does it all: the namelist, the mesh file, the model
+    built from them and the solver's knobs; a refusal raises as a run's would.
+    """
+    effective, stat, errmsg = _api("api_check_case", os.fsencode(namelist_path))
+    _check(stat, errmsg)
+    return _text(effective)
 
 
 def threads(count: int = 0) -> dict:

@@ -7,13 +7,16 @@
 module pynet_api
    use, intrinsic :: iso_c_binding, only : c_double, c_int
    use pynet_error, only : error_type
-   use pynet_session, only : session_type, open_session, advance_session, close_session
+   use pynet_session, only : session_type, open_session, advance_session, close_session, check_case
    use pynet_version, only : pynet_version_string
+   use pynet_error, only : code_internal
+   use pynet_text, only : int_text
    use pynet_threads, only : openmp_enabled, max_threads, set_threads, proc_bind_name
    implicit none
    private
    public :: api_open, api_advance, api_close, api_progress, api_statistics, api_evaluate_rhs, &
       & api_state_size, api_version, api_threads, api_set_quadratures, api_energy_closure
+   public :: api_check_case
 
    !> a slot for one run
    type :: slot_type
@@ -246,4 +249,34 @@ contains
          errmsg = "no open run with this handle (closed already, or never opened)"
       end if
    end function valid
+   !> read and check a case as a run would (namelist, mesh, model, solver),
+   !> without running it; on success its effective namelist
+   subroutine api_check_case(namelist_path, effective, stat, errmsg)
+      !> the case's namelist file
+      character(len=*), intent(in) :: namelist_path
+      !> every key in effect, as a namelist
+      character(len=65536), intent(out) :: effective
+      !> 0 or an error code
+      integer(c_int), intent(out) :: stat
+      !> the error message
+      character(len=16384), intent(out) :: errmsg
+      type(error_type), allocatable :: error
+      character(len=:), allocatable :: text
+
+      effective = ""
+      stat = 0
+      errmsg = ""
+      call check_case(namelist_path, text, error)
+      if (allocated(error)) then
+         stat = error%code
+         errmsg = error%message
+         return
+      end if
+      if (len(text) > len(effective)) then
+         stat = code_internal
+         errmsg = "check_case: the effective namelist is longer than "//int_text(len(effective))//" characters"
+         return
+      end if
+      effective = text
+   end subroutine api_check_case
 end module pynet_api

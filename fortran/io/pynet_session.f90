@@ -12,11 +12,12 @@ module pynet_session
    use pynet_net_model, only : net_model, build_net_model, energy_type
    use pynet_simulation, only : simulation_type
    use pynet_output, only : output_file_type
-   use pynet_scene, only : scene_ground, scene_orbit
+   use pynet_contact_law, only : contact_parameters
+   use pynet_integrator, only : validate_controller
    use pynet_budget, only : budget_watch_type
    implicit none
    private
-   public :: session_type, open_session, advance_session, close_session
+   public :: session_type, open_session, advance_session, close_session, check_case
 
    !> a run in progress
    type :: session_type
@@ -62,6 +63,8 @@ contains
       if (len(output_path) > 0) session%case%output%file = output_path
       associate (c => session%case)
          call build_net_model(c%mesh, c%scene, c%trigger, model, error); if (allocated(error)) return
+         ! before start, which takes its own copy of the model
+         call add_contact(c, model)
          allocate(session%y(model%n_state()), session%tension(model%n_element))
          call model%initial_state(c%mesh%position, c%mesh%velocity, session%y)
          call session%simulation%start(model, c%controller, c%method, session%y, c%output%t_end, error)
@@ -70,12 +73,30 @@ contains
          if (c%output%interval*(session%n_records - 1) < c%output%t_end*(1.0_dp - 1.0e-12_dp)) &
             & session%n_records = session%n_records + 1
          call session%output%create(c%output%file, overwrite .or. c%output%overwrite, &
-            & session%simulation%model, c%mesh, scene_name(c%scene%kind), c%method, case_namelist_text(c), &
+            & session%simulation%model, c%mesh, trim(c%keys%scene%kind), c%method, case_namelist_text(c), &
             & c%mesh_file, c%mesh_path, c%output%write_velocity, c%output%write_tension, error)
          if (allocated(error)) return
       end associate
       call write_current(session, 0.0_dp, error)
    end subroutine open_session
+
+   !> read and check a case as a run would, without running it: the namelist,
+   !> the mesh file, the model built from them and the solver's knobs
+   subroutine check_case(namelist_path, text, error)
+      !> the case's namelist file
+      character(len=*), intent(in) :: namelist_path
+      !> the effective namelist (every key in effect)
+      character(len=:), allocatable, intent(out) :: text
+      !> what a run would refuse
+      type(error_type), allocatable, intent(out) :: error
+      type(case_type) :: case
+      type(net_model) :: model
+
+      call read_case(namelist_path, case, error); if (allocated(error)) return
+      call build_net_model(case%mesh, case%scene, case%trigger, model, error); if (allocated(error)) return
+      call validate_controller(case%controller, case%method, error); if (allocated(error)) return
+      text = case_namelist_text(case)
+   end subroutine check_case
 
    !> compute and write up to `max_records` more records; stop early at the end
    subroutine advance_session(session, max_records, error)
@@ -157,17 +178,26 @@ contains
       if (any(session%simulation%fired)) call session%output%write_trigger_times(session%simulation%fired_time)
    end subroutine write_current
 
-   pure function scene_name(kind) result(name)
-      integer, intent(in) :: kind
-      character(len=:), allocatable :: name
+   !> contact between the elements (&contact), and the watch for chords
+   !> passing through each other: with contact it takes back a step through
+   !> which chords passed; without, it counts them (&output crossings)
+   subroutine add_contact(case, model)
+      type(case_type), intent(in) :: case
+      type(net_model), intent(inout) :: model
+      type(contact_parameters) :: law
 
-      select case (kind)
-      case (scene_ground)
-         name = "ground"
-      case (scene_orbit)
-         name = "orbit"
-      case default
-         name = "vacuum"
-      end select
-   end function scene_name
+      associate (contact => case%keys%contact)
+         if (contact%enabled) then
+            law%thickness = contact%thickness
+            ! one thickness for the law: 0 takes the thickest tether's diameter
+            if (law%thickness == 0.0_dp .and. size(case%mesh%diameter) > 0) law%thickness = maxval(case%mesh%diameter)
+            law%stiffness = contact%stiffness
+            law%damping = contact%damping
+            law%friction = contact%friction
+            law%slip_speed = contact%slip_speed
+            call model%enable_contact(law, contact%skin)
+         end if
+         if (contact%enabled .or. case%keys%output%crossings) call model%watch_crossings()
+      end associate
+   end subroutine add_contact
 end module pynet_session
