@@ -21,7 +21,7 @@ if _importlib_util.find_spec(f"{__name__}._pynet") is None:
         "(pip install --no-build-isolation -e .)", name=f"{__name__}._pynet")
 
 from ._core import Session, threads, version as _core_version
-from .case import Case, Output, Scene, Solver, Trigger
+from .case import Case, Contact, Output, Scene, Solver, Trigger
 from .dataset import energy_budget, momentum, open_dataset
 from . import indexes  # registers the ds.pynet accessor
 from .exceptions import AccuracyWarning, InputError, OutputError, PynetError, SolverError
@@ -36,7 +36,7 @@ from .paraview import export_paraview
 __version__ = _core_version()
 
 __all__ = [
-    "Case", "Scene", "Solver", "Output", "Trigger", "Session", "threads",
+    "Case", "Scene", "Solver", "Output", "Contact", "Trigger", "Session", "threads",
     "Mesh", "Material", "KEVLAR_49", "square_net", "rhombic_net", "read_mesh", "write_mesh",
     "Canister", "OneStep", "TwoStep", "one_step", "two_step", "stow", "equal_energy_bullet_mass",
     "open_dataset", "energy_budget", "momentum", "indexes", "sweep", "ensemble", "Perturbation",

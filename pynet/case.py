@@ -5,56 +5,95 @@ from Python in-process or by the ``pynet-run`` executable.
 
 from __future__ import annotations
 
+import numbers
 import os
 import tempfile
 import unicodedata
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, make_dataclass, replace
 from pathlib import Path
 
 import f90nml
 import numpy as np
 
-from . import _core, _validate
+from . import _core, _validate, schema
 from .dataset import open_dataset
 from .exceptions import InputError, PynetError, SolverError
 from .mesh import KEVLAR_49, Material, Mesh, read_mesh, write_mesh
 
-__all__ = ["Scene", "Trigger", "Solver", "Output", "Case", "STANDARD_GRAVITY", "EARTH_MU"]
+__all__ = ["Scene", "Trigger", "Solver", "Output", "Contact", "Case", "STANDARD_GRAVITY", "EARTH_MU"]
 
-STANDARD_GRAVITY = 9.80665
-EARTH_MU = 3.986004418e14
-#: most triggers a namelist holds (fortran/io/pynet_case.f90)
-MAX_TRIGGERS = 16
-#: the integrators of &solver method (fortran/core/pynet_integrator.f90, method_names)
-METHODS = ("dopri5", "dop853", "rosenbrock", "verlet")
+STANDARD_GRAVITY = -schema.key("scene", "gravity").default[2]
+EARTH_MU = schema.key("scene", "mu").default
+#: most triggers a namelist holds
+MAX_TRIGGERS = schema.MAX_TRIGGERS
+#: the integrators of &solver method
+METHODS = schema.key("solver", "method").choices
+
+_PYTHON_TYPES = {"real": float, "integer": int, "logical": bool, "string": str}
 
 
-@dataclass(frozen=True)
-class Scene:
-    """Which forces act. ``vacuum``: none; ``ground``: uniform gravity and air;
-    ``orbit``: central gravity relative to a circular reference orbit."""
+def _choice_words(choices) -> str:
+    quoted = [repr(c) for c in choices]
+    return ", ".join(quoted[:-1]) + f" or {quoted[-1]}" if len(quoted) > 1 else quoted[0]
 
-    kind: str = "vacuum"
-    #: uniform gravity (ground) [m/s^2]
-    gravity: tuple[float, float, float] = (0.0, 0.0, -STANDARD_GRAVITY)
-    #: air density (ground); 0 switches air off [kg/m^3]
-    air_density: float = 1.225
-    #: wind velocity (ground) [m/s]
-    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    #: gravitational parameter (orbit) [m^3/s^2]
-    mu: float = EARTH_MU
-    #: radius of the circular reference orbit (orbit) [m]
-    orbit_radius: float = 6378137.0 + 500.0e3
+
+def _field_value(group: str, key: schema.Key, value):
+    """A field's value as its key's type, or InputError naming the key. The
+    shape and the type are checked here, where a mistake is made (a short
+    vector would be padded by the namelist read); the range is the Fortran
+    reader's (Case.check, Case.run)."""
+    unit = "" if key.units == "-" else key.units
+    if key.length:
+        return _validate.vector(group, key.name, value, key.length, unit)
+    if key.type == "real":
+        if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, (numbers.Real, np.floating)):
+            raise InputError(f"{group}: {key.name} must be a real number{f' [{unit}]' if unit else ''}, "
+                             f"got {value!r}")
+        return float(value)
+    if key.type == "integer":
+        return _validate.integer(group, key.name, value)
+    if key.type == "logical":
+        if not isinstance(value, (bool, np.bool_)):
+            raise InputError(f"{group}: {key.name} must be True or False, got {value!r}")
+        return bool(value)
+    if isinstance(value, os.PathLike):
+        value = os.fspath(value)
+    if not isinstance(value, str):
+        raise InputError(f"{group}: {key.name} must be a str, got {type(value).__name__}")
+    if key.choices and value not in key.choices:
+        raise InputError(f"{group}: {key.name} must be {_choice_words(key.choices)}, got {value!r}")
+    return value
+
+
+def _options_class(group_name: str, class_name: str, doc: str, omit=()):
+    """A frozen dataclass with one field per key of a schema group, at the
+    key's default; the first field may be given by position, the rest by name."""
+    group = schema.group(group_name)
+    keys = [k for k in group.keys if k.name not in omit]
+    specs = []
+    for position, key in enumerate(keys):
+        kind = tuple if key.length else _PYTHON_TYPES[key.type]
+        specs.append((key.name, kind, field(default=key.default, kw_only=position > 0)))
 
     def __post_init__(self):
-        if self.kind not in ("vacuum", "ground", "orbit"):
-            raise InputError(f"scene: kind must be 'vacuum', 'ground' or 'orbit', got {self.kind!r}")
-        # a short vector would be padded from the defaults by the namelist
-        # reader: refuse it here, where the mistake was made (ranges: the core)
-        object.__setattr__(self, "gravity", _validate.vector("scene", "gravity", self.gravity, 3, "m/s^2"))
-        object.__setattr__(self, "wind", _validate.vector("scene", "wind", self.wind, 3, "m/s"))
-        for name, unit in (("air_density", "kg/m^3"), ("mu", "m^3/s^2"), ("orbit_radius", "m")):
-            object.__setattr__(self, name, _validate.real("scene", name, getattr(self, name), unit=unit))
+        for key in keys:
+            object.__setattr__(self, key.name, _field_value(group_name, key, getattr(self, key.name)))
+
+    lines = [doc, "", f"Fields (docs/namelist.md, &{group_name}):", ""]
+    for key in keys:
+        units = "" if key.units == "-" else f" [{key.units}]"
+        lines.append(f"- ``{key.name}`` = {schema.value_text(key.default, key.type)}{units}: {key.meaning}")
+    made = make_dataclass(class_name, specs, frozen=True, namespace={"__post_init__": __post_init__,
+                                                                     "__doc__": "\n".join(lines)})
+    made.__module__ = __name__
+    return made
+
+
+Scene = _options_class("scene", "Scene", "Which forces act. ``vacuum``: none; ``ground``: uniform gravity and "
+                       "air; ``orbit``: central gravity relative to a circular reference orbit.")
+Solver = _options_class("solver", "Solver", "Integrator and step-size controller knobs.")
+Output = _options_class("output", "Output", "What is written and when.")
+Contact = _options_class("contact", "Contact", "Self-contact between the tether elements (Case(contact=...)).")
 
 
 @dataclass(frozen=True)
@@ -72,91 +111,6 @@ class Trigger:
         object.__setattr__(self, "node", _validate.integer("trigger", "node", self.node))
         object.__setattr__(self, "distance", _validate.real("trigger", "distance", self.distance, unit="m"))
         object.__setattr__(self, "axis", _validate.vector("trigger", "axis", self.axis, 3))
-
-
-@dataclass(frozen=True)
-class Solver:
-    """Integrator and step-size controller knobs (docs/namelist.md, &solver)."""
-
-    method: str = "dopri5"
-    rtol: float = 1.0e-6
-    atol: float = 1.0e-6
-    safety: float = 0.9
-    fac_min: float = 0.2
-    fac_max: float = 10.0
-    beta: float = 0.04
-    h_init: float = 0.0
-    h_max: float = 0.0
-    max_steps: int = 10_000_000
-    #: absolute tolerance of the energy quadratures [J]; 0 = rtol x initial kinetic + elastic energy (>= 1 J)
-    energy_atol: float = 0.0
-
-    def __post_init__(self):
-        if self.method not in METHODS:
-            names = ", ".join(repr(name) for name in METHODS[:-1]) + f" or {METHODS[-1]!r}"
-            raise InputError(f"solver: method must be {names}, got {self.method!r}")
-
-
-@dataclass(frozen=True)
-class Output:
-    """What is written and when (docs/namelist.md, &output)."""
-
-    t_end: float = 1.0
-    interval: float = 0.01
-    write_velocity: bool = True
-    write_tension: bool = True
-    file: str = "pynet.nc"
-    overwrite: bool = False
-
-
-#: keys of each namelist group and their type (fortran/io/pynet_case.f90)
-_NAMELIST_KEYS = {
-    "scene": {"kind": str, "gravity": (float, 3), "air_density": float, "wind": (float, 3), "mu": float,
-              "orbit_radius": float},
-    "mesh": {"file": str},
-    "tether": {"density": float, "modulus": float, "damping_ratio": float, "stress_coefficients": (float, 4)},
-    "launch": {"trigger_node": (int, None), "trigger_axis": (float, None), "trigger_distance": (float, None)},
-    "solver": {"method": str, "rtol": float, "atol": float, "safety": float, "fac_min": float, "fac_max": float,
-               "beta": float, "h_init": float, "h_max": float, "max_steps": int, "energy_atol": float},
-    "output": {"file": str, "t_end": float, "interval": float, "write_velocity": bool, "write_tension": bool,
-               "overwrite": bool},
-}
-
-
-def _typed(path, group, key, value):
-    """A namelist value converted to the key's type, or InputError naming the key."""
-    kind = _NAMELIST_KEYS[group][key]
-    base, length = kind if isinstance(kind, tuple) else (kind, 0)
-
-    def convert(item):
-        if base is str:
-            if not isinstance(item, str):
-                raise TypeError
-            return item.strip()
-        if base is bool:
-            if not isinstance(item, bool):
-                raise TypeError
-            return item
-        if isinstance(item, (bool, str)) or item is None:
-            raise TypeError
-        if base is int and float(item) != int(item):
-            raise TypeError
-        return base(item)
-
-    try:
-        if length == 0:
-            return convert(value)
-        items = value if isinstance(value, list) else [value]
-        converted = [convert(v) for v in items if v is not None]
-        if length and len(converted) != length:
-            raise TypeError
-        return tuple(converted) if length else converted
-    except (TypeError, ValueError):
-        expected = {str: "a string", bool: "a logical", int: "an integer", float: "a real"}[base]
-        if length:
-            expected = f"{length} reals"
-        raise InputError(f"namelist file '{path}', group &{group}: cannot read the value of '{key}' "
-                         f"({value!r}): expected {expected}") from None
 
 
 class _VerbatimNamelist(f90nml.Namelist):
@@ -222,6 +176,8 @@ class Case:
     triggers: tuple[Trigger, ...] = ()
     solver: Solver = field(default_factory=Solver)
     output: Output = field(default_factory=Output)
+    #: None: no &contact group (the schema's defaults: contact off)
+    contact: Contact | None = None
 
     def __post_init__(self):
         if not isinstance(self.triggers, (str, bytes)):
@@ -262,7 +218,7 @@ class Case:
             raise InputError(f"case: launch must be None or a launch (pynet.one_step, pynet.two_step), "
                              f"got {type(self.launch).__name__}")
         expected = {"scene": (Scene, str), "material": (Material, type(None)), "solver": (Solver,),
-                    "output": (Output,)}
+                    "output": (Output,), "contact": (Contact, type(None))}
         for name, types in expected.items():
             if not isinstance(getattr(self, name), types):
                 names = " or ".join("None" if t is type(None) else "a str" if t is str else f"a pynet.{t.__name__}"
@@ -290,6 +246,8 @@ class Case:
             ("solver", _group(self.solver)),
             ("output", _group(self.output)),
         ]
+        if self.contact is not None:
+            groups.append(("contact", _group(self.contact)))
         for name, pairs in groups:
             for key, value in pairs:
                 if isinstance(value, str) and any(unicodedata.category(c) == "Cc" for c in value):
@@ -311,53 +269,47 @@ class Case:
     def from_namelist(cls, path: str | os.PathLike) -> "Case":
         """Read a case file and its mesh file (the executable's input) into a Case.
 
-        The same checks as the executable: unknown groups or keys, a group
-        given twice and values of the wrong type raise InputError naming them.
+        The Fortran reader reads and checks it (pynet._core.check_case), as a
+        run would: unknown groups or keys, a group given twice, values of the
+        wrong type or out of range raise InputError naming them. The Case is
+        built from the effective namelist it returns (every key in effect).
         """
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(f"cannot open namelist file '{path}'")
-        try:
-            nml = f90nml.read(path)
-        except Exception as exc:  # f90nml raises plain ValueError/IndexError on bad syntax
-            raise InputError(f"namelist file '{path}': cannot parse: {exc}") from None
-        groups = {}
-        for name, group in nml.items():
-            if name not in _NAMELIST_KEYS:
-                raise InputError(f"namelist file '{path}': unknown group &{name}; groups are "
-                                 + ", ".join(f"&{g}" for g in _NAMELIST_KEYS))
-            if name in groups:
-                raise InputError(f"namelist file '{path}': group &{name} appears twice")
-            unknown = set(group) - set(_NAMELIST_KEYS[name])
-            if unknown:
-                raise InputError(f"namelist file '{path}', group &{name}: unknown key '{sorted(unknown)[0]}'; "
-                                 f"the keys of &{name} are: {' '.join(_NAMELIST_KEYS[name])}")
-            groups[name] = {key: _typed(path, name, key, value) for key, value in group.items()}
+        path = _file_name("from_namelist", path)
+        effective = f90nml.reads(_core.check_case(path))
+        groups = {name: dict(group) for name, group in effective.items()}
 
-        scene = Scene(**groups.get("scene", {}))
-        solver = Solver(**groups.get("solver", {}))
-        output = Output(**groups.get("output", {}))
-        tether = dict(groups.get("tether", {}))
-        coefficients = tether.pop("stress_coefficients", None)
-        if coefficients is not None and not any(coefficients):
-            coefficients = None
-        material = Material(stress_coefficients=None if coefficients is None else tuple(coefficients), **tether)
-        mesh_file = groups.get("mesh", {}).get("file")
-        if not mesh_file:
-            raise InputError("mesh: file must name the mesh NetCDF file")
-        mesh = read_mesh(path.parent / mesh_file)
+        scene = Scene(**groups["scene"])
+        solver = Solver(**groups["solver"])
+        output = Output(**groups["output"])
+        contact = Contact(**groups["contact"])
+        tether = groups["tether"]
+        coefficients = tuple(float(c) for c in tether.pop("stress_coefficients"))
+        if coefficients == (float(tether["modulus"]), 0.0, 0.0, 0.0):
+            coefficients = None  # the linear law in the modulus, as Material leaves it
+        material = Material(stress_coefficients=coefficients, **tether)
+        mesh = read_mesh(Path(path).parent / groups["mesh"]["file"])
         launch = groups.get("launch", {})
         triggers = ()
         if "trigger_node" in launch:
-            nodes = [n for n in np.atleast_1d(launch["trigger_node"]) if n is not None and n >= 0]
-            axes = np.asarray(launch.get("trigger_axis", [0.0, 0.0, 1.0] * len(nodes)), dtype=float).reshape(-1)
-            if axes.size < 3 * len(nodes):
-                axes = np.concatenate([axes, np.tile([0.0, 0.0, 1.0], len(nodes))])[: 3 * len(nodes)]
-            axes = axes[: 3 * len(nodes)].reshape(len(nodes), 3)
-            distances = np.atleast_1d(launch.get("trigger_distance", [0.0] * len(nodes)))
+            nodes = np.atleast_1d(launch["trigger_node"])
+            axes = np.asarray(launch["trigger_axis"], dtype=float).reshape(len(nodes), 3)
+            distances = np.atleast_1d(launch["trigger_distance"])
             triggers = tuple(Trigger(int(n), float(d), tuple(float(v) for v in a))
                              for n, d, a in zip(nodes, distances, axes))
-        return cls(mesh=mesh, scene=scene, material=material, triggers=triggers, solver=solver, output=output)
+        return cls(mesh=mesh, scene=scene, material=material, triggers=triggers, solver=solver, output=output,
+                   contact=None if contact == Contact() else contact)
+
+    def check(self) -> str:
+        """Check the case as a run would, without running it: the Fortran
+        reader reads the files Case.write makes (ranges, the mesh, the model,
+        the solver's knobs). Returns the effective namelist; raises InputError
+        (or OutputError for an unreadable mesh) naming what is wrong."""
+        with tempfile.TemporaryDirectory(prefix="pynet-case-") as folder:
+            try:
+                return _core.check_case(self.write(folder))
+            except PynetError as error:
+                error.args = (_without_temporary_files(str(error), folder),)
+                raise
 
     # -------------------------------------------------------------------- run
     def run(self, path: str | os.PathLike | None = None, *, overwrite: bool = False,

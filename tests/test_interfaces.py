@@ -164,7 +164,9 @@ def test_input_namelist_gives_back_the_case(both_doors):
     with pynet.open_dataset(a) as ds:
         text = ds.attrs["input_namelist"]
     nml = f90nml.reads(text)
-    assert set(nml) == {"scene", "mesh", "tether", "launch", "solver", "output"}, sorted(nml)
+    # every group of the case schema, those the case left out at their defaults
+    assert list(nml) == [group.name for group in pynet.schema.GROUPS], list(nml)
+    assert nml["contact"]["enabled"] is False
     scene = nml["scene"]
     assert scene["kind"].strip() == case.scene.kind
     np.testing.assert_array_equal(scene["gravity"], case.scene.gravity)
