@@ -186,7 +186,20 @@ def value_text(value, kind: str) -> str:
         return f"'{value}'"
     if kind == "integer":
         return str(int(value))
-    return repr(float(value))
+    return _real_text(float(value))
+
+
+def _real_text(value: float) -> str:
+    """The shortest exact spelling: 200e9 as 2e11, not 200000000000.0."""
+    text = repr(value)
+    if "e" in text or len(text) <= 10:
+        return text
+    for digits in range(17):
+        short = f"{value:.{digits}e}"
+        if float(short) == value:
+            mantissa, exponent = short.split("e")
+            return f"{mantissa}e{int(exponent)}"
+    return text
 
 
 def markdown_table(group_name: str) -> str:
@@ -199,6 +212,6 @@ def markdown_table(group_name: str) -> str:
         else:
             allowed = f"`{item.range}`" if item.range else "finite" if item.type == "real" else "–"
         units = "–" if item.units == "-" else item.units
-        rows.append(f"| `{item.name}{item.shape_text}` | {kind} | {units} | `{value_text(item.default, item.type)}` "
-                    f"| {allowed} | {item.meaning} |")
+        default = "(required)" if item.default is None else f"`{value_text(item.default, item.type)}`"
+        rows.append(f"| `{item.name}{item.shape_text}` | {kind} | {units} | {default} | {allowed} | {item.meaning} |")
     return "\n".join(rows) + "\n"
