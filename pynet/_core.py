@@ -123,14 +123,15 @@ def version() -> str:
     return _text(_api("api_version"))
 
 
-def check_case(namelist_path: str | os.PathLike) -> str:
+def check_case(namelist_path: str | os.PathLike, build: bool = True) -> str:
     """Read and check a case file as a run would, without running it, and
     return its effective namelist (every key in effect, defaults included).
 
-    The Fortran reader does it all: the namelist, the mesh file, the model
-    built from them and the solver's knobs; a refusal raises as a run's would.
+    The Fortran reader does it all: the namelist and the mesh file, and with
+    ``build`` the model built from them and the solver's knobs against the
+    method; a refusal raises as a run's would.
     """
-    effective, stat, errmsg = _api("api_check_case", os.fsencode(namelist_path))
+    effective, stat, errmsg = _api("api_check_case", os.fsencode(namelist_path), int(bool(build)))
     _check(stat, errmsg)
     return _text(effective)
 

@@ -249,11 +249,13 @@ contains
          errmsg = "no open run with this handle (closed already, or never opened)"
       end if
    end function valid
-   !> read and check a case as a run would (namelist, mesh, model, solver),
-   !> without running it; on success its effective namelist
-   subroutine api_check_case(namelist_path, effective, stat, errmsg)
+   !> read and check a case as a run would (namelist, mesh; with `build` the
+   !> model and the solver too), without running it; on success its effective namelist
+   subroutine api_check_case(namelist_path, build, effective, stat, errmsg)
       !> the case's namelist file
       character(len=*), intent(in) :: namelist_path
+      !> also build the model and check the solver (1), or read only (0)
+      integer(c_int), intent(in) :: build
       !> every key in effect, as a namelist
       character(len=65536), intent(out) :: effective
       !> 0 or an error code
@@ -266,7 +268,7 @@ contains
       effective = ""
       stat = 0
       errmsg = ""
-      call check_case(namelist_path, text, error)
+      call check_case(namelist_path, build /= 0, text, error)
       if (allocated(error)) then
          stat = error%code
          errmsg = error%message

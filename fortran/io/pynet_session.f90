@@ -81,10 +81,13 @@ contains
    end subroutine open_session
 
    !> read and check a case as a run would, without running it: the namelist,
-   !> the mesh file, the model built from them and the solver's knobs
-   subroutine check_case(namelist_path, text, error)
+   !> the mesh file, and (`build`) the model built from them and the solver's knobs
+   subroutine check_case(namelist_path, build, text, error)
       !> the case's namelist file
       character(len=*), intent(in) :: namelist_path
+      !> also build the model and check the solver's knobs against the method;
+      !> .false.: the namelist and the mesh file as read
+      logical, intent(in) :: build
       !> the effective namelist (every key in effect)
       character(len=:), allocatable, intent(out) :: text
       !> what a run would refuse
@@ -93,8 +96,10 @@ contains
       type(net_model) :: model
 
       call read_case(namelist_path, case, error); if (allocated(error)) return
-      call build_net_model(case%mesh, case%scene, case%trigger, model, error); if (allocated(error)) return
-      call validate_controller(case%controller, case%method, error); if (allocated(error)) return
+      if (build) then
+         call build_net_model(case%mesh, case%scene, case%trigger, model, error); if (allocated(error)) return
+         call validate_controller(case%controller, case%method, error); if (allocated(error)) return
+      end if
       text = case_namelist_text(case)
    end subroutine check_case
 
