@@ -5,7 +5,6 @@ from Python in-process or by the ``pynet-run`` executable.
 
 from __future__ import annotations
 
-import numbers
 import os
 import tempfile
 import unicodedata
@@ -38,28 +37,13 @@ def _choice_words(choices) -> str:
 
 
 def _field_value(group: str, key: schema.Key, value):
-    """A field's value as its key's type, or InputError naming the key. The
-    shape and the type are checked here, where a mistake is made (a short
-    vector would be padded by the namelist read); the range is the Fortran
-    reader's (Case.check, Case.run)."""
-    unit = "" if key.units == "-" else key.units
+    """A field's value as given, except what a namelist cannot carry
+    faithfully: a vector must have its length (a short one would be padded by
+    the namelist read) and a string one of its choices, refused here, where
+    the mistake is made. Types and ranges are the Fortran reader's
+    (Case.check, Case.run), with its messages."""
     if key.length:
-        return _validate.vector(group, key.name, value, key.length, unit)
-    if key.type == "real":
-        if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, (numbers.Real, np.floating)):
-            raise InputError(f"{group}: {key.name} must be a real number{f' [{unit}]' if unit else ''}, "
-                             f"got {value!r}")
-        return float(value)
-    if key.type == "integer":
-        return _validate.integer(group, key.name, value)
-    if key.type == "logical":
-        if not isinstance(value, (bool, np.bool_)):
-            raise InputError(f"{group}: {key.name} must be True or False, got {value!r}")
-        return bool(value)
-    if isinstance(value, os.PathLike):
-        value = os.fspath(value)
-    if not isinstance(value, str):
-        raise InputError(f"{group}: {key.name} must be a str, got {type(value).__name__}")
+        return _validate.vector(group, key.name, value, key.length, "" if key.units == "-" else key.units)
     if key.choices and value not in key.choices:
         raise InputError(f"{group}: {key.name} must be {_choice_words(key.choices)}, got {value!r}")
     return value
@@ -160,12 +144,15 @@ def _file_name(method: str, path) -> str:
 
 @dataclass
 class Case:
-    """Everything one run needs.
+    """Everything one run needs, kept as given.
 
     ``Case(net, launch, scene=...)``: with a ``launch`` (pynet.one_step or
-    pynet.two_step), ``net`` is the flat design net and the case's ``mesh`` and
-    ``triggers`` are the launch's initial state of it (``design_net`` keeps the
-    flat net). Without, ``mesh`` is run as given.
+    pynet.two_step), ``mesh`` is the flat design net and stays so; the state a
+    run starts from (stowed positions, bullets, velocities, held nodes, the
+    launch's triggers) is computed from it when needed: ``initial_state()``,
+    ``initial_mesh``, ``initial_triggers``. Without a launch, ``mesh`` and
+    ``triggers`` are run as given. ``dataclasses.replace`` (or
+    ``Case.replace``) of any field gives a consistent case.
     """
 
     mesh: Mesh
@@ -190,20 +177,42 @@ class Case:
             self.scene = Scene(kind=self.scene)
         if self.material is None:
             self.material = self.mesh.material or KEVLAR_49
-        self.design_net = self.mesh
-        if self.launch is not None:
-            if self.triggers:
-                raise InputError("case: give triggers or a launch, not both (the launch makes its own)")
-            self.mesh, self.triggers = self.launch.apply(self.mesh)
-        if len(self.triggers) > MAX_TRIGGERS:
-            raise InputError(f"launch: at most {MAX_TRIGGERS} triggers, got {len(self.triggers)}")
-        for k, trigger in enumerate(self.triggers, start=1):
-            if not 0 <= int(trigger.node) < self.mesh.n_node:
+        if self.launch is not None and self.triggers:
+            raise InputError("case: give triggers or a launch, not both (the launch makes its own)")
+        # the launch is applied here only to refuse a case that cannot run
+        # where it was made; the state is not kept (initial_state computes it)
+        mesh, triggers = self.initial_state()
+        if len(triggers) > MAX_TRIGGERS:
+            raise InputError(f"launch: at most {MAX_TRIGGERS} triggers, got {len(triggers)}")
+        for k, trigger in enumerate(triggers, start=1):
+            if not 0 <= int(trigger.node) < mesh.n_node:
                 raise InputError(f"launch: trigger {k} watches node {trigger.node}, "
-                                 f"but nodes are 0 to {self.mesh.n_node - 1}")
-        if self.mesh.hold_group.max(initial=0) > len(self.triggers):
-            raise InputError(f"mesh: hold_group reaches {self.mesh.hold_group.max()}, but only "
-                             f"{len(self.triggers)} triggers are defined")
+                                 f"but nodes are 0 to {mesh.n_node - 1}")
+        if mesh.hold_group.max(initial=0) > len(triggers):
+            raise InputError(f"mesh: hold_group reaches {mesh.hold_group.max()}, but only "
+                             f"{len(triggers)} triggers are defined")
+
+    def initial_state(self) -> tuple[Mesh, tuple[Trigger, ...]]:
+        """The mesh and triggers a run starts from: the launch applied to the
+        design net, or, without a launch, ``mesh`` and ``triggers`` as given."""
+        if self.launch is None:
+            return self.mesh, self.triggers
+        return self.launch.apply(self.mesh)
+
+    @property
+    def initial_mesh(self) -> Mesh:
+        """The mesh a run starts from (initial_state)."""
+        return self.initial_state()[0]
+
+    @property
+    def initial_triggers(self) -> tuple[Trigger, ...]:
+        """The triggers of the run (initial_state): the launch's, or those given."""
+        return self.initial_state()[1]
+
+    @property
+    def design_net(self) -> Mesh:
+        """The net as given (with a launch, the flat design net): ``mesh``."""
+        return self.mesh
 
     def _check_types(self) -> None:
         """Each field is what it must be: Case('net.nc') says how to read a file
@@ -232,10 +241,11 @@ class Case:
         """The case's namelist as an f90nml.Namelist (groups in a fixed order)."""
         material = self.material
         launch = []
-        if self.triggers:
-            launch = [("trigger_node", [int(t.node) for t in self.triggers]),
-                      ("trigger_axis", [float(a) for t in self.triggers for a in t.axis]),
-                      ("trigger_distance", [float(t.distance) for t in self.triggers])]
+        triggers = self.initial_triggers
+        if triggers:
+            launch = [("trigger_node", [int(t.node) for t in triggers]),
+                      ("trigger_axis", [float(a) for t in triggers for a in t.axis]),
+                      ("trigger_distance", [float(t.distance) for t in triggers])]
         groups = [
             ("scene", _group(self.scene)),
             ("mesh", [("file", mesh_file)]),
@@ -260,7 +270,7 @@ class Case:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         mesh_file = f"{name}_mesh.nc"
-        write_mesh(self.mesh, folder / mesh_file)
+        write_mesh(self.initial_mesh, folder / mesh_file)
         path = folder / f"{name}.nml"
         self.to_namelist(mesh_file).write(path, force=True)
         return path
@@ -271,11 +281,13 @@ class Case:
 
         The Fortran reader reads and checks it (pynet._core.check_case), as a
         run would: unknown groups or keys, a group given twice, values of the
-        wrong type or out of range raise InputError naming them. The Case is
+        wrong type or out of range, an unreadable mesh file raise naming them
+        (the model is not built: Case.check and Case.run do that). The Case is
         built from the effective namelist it returns (every key in effect).
         """
         path = _file_name("from_namelist", path)
-        effective = f90nml.reads(_core.check_case(path))
+        # read, not built: a case that is read back need not be runnable yet
+        effective = f90nml.reads(_core.check_case(path, build=False))
         groups = {name: dict(group) for name, group in effective.items()}
 
         scene = Scene(**groups["scene"])
@@ -353,8 +365,5 @@ class Case:
         return _core.Session(namelist, _file_name("session", path or Path(folder) / "session.nc"), overwrite)
 
     def replace(self, **changes) -> "Case":
-        """A copy with some fields changed; with a launch, applied again to the design net."""
-        if self.launch is not None:
-            changes.setdefault("mesh", self.design_net)
-            changes.setdefault("triggers", ())
+        """A copy with some fields changed (dataclasses.replace: the fields are as given)."""
         return replace(self, **changes)

@@ -108,7 +108,9 @@ def member_case(case: Case, perturb: Perturbation, seed: int, member: int) -> Ca
     drawn = {name: _draw(perturb.launch[name], rng) for name in sorted(perturb.launch)}
     if drawn:
         case = case.replace(launch=dataclasses.replace(case.launch, **drawn))
-    mesh = case.mesh
+    # the perturbation moves the launched state: the member runs it as its
+    # mesh, with the launch's triggers (every other field as the case has it)
+    mesh, triggers = case.initial_state()
     displacement = rng.normal(0.0, 1.0, size=mesh.position.shape) * perturb.position
     movable = np.isin(mesh.hold_group, (HOLD_FREE, HOLD_STOWED))
     displacement[~movable] = 0.0
@@ -116,8 +118,7 @@ def member_case(case: Case, perturb: Perturbation, seed: int, member: int) -> Ca
                   "ensemble_position_sd_m": float(perturb.position),
                   **{f"ensemble_launch_{name}": value for name, value in drawn.items()}}
     mesh = dataclasses.replace(mesh, position=mesh.position + displacement, attributes=attributes)
-    return Case(mesh=mesh, scene=case.scene, material=case.material, triggers=case.triggers, solver=case.solver,
-                output=case.output)
+    return dataclasses.replace(case, mesh=mesh, launch=None, triggers=triggers)
 
 
 @dataclass(frozen=True)

@@ -154,7 +154,7 @@ def case_fingerprint(case: Case) -> str:
     namelist["output"]["file"] = "run.nc"
     namelist["output"]["overwrite"] = False
     digest.update(str(namelist).encode())
-    mesh = case.mesh
+    mesh = case.initial_mesh  # the mesh file a run reads
     for item in dataclasses.fields(mesh):
         value = getattr(mesh, item.name)
         if isinstance(value, np.ndarray):
@@ -196,9 +196,8 @@ def _recorded(case: Case, changes: dict, fingerprint: str) -> Case:
     attributes = {**case.mesh.attributes,
                   "sweep_parameters": json.dumps({k: _plain(v) for k, v in changes.items()}, sort_keys=True),
                   "sweep_case_fingerprint": fingerprint}
-    mesh = dataclasses.replace(case.mesh, attributes=attributes)
-    return Case(mesh=mesh, scene=case.scene, material=case.material, triggers=case.triggers, solver=case.solver,
-                output=case.output)
+    # on the net as given: a launch keeps it in the state it makes
+    return dataclasses.replace(case, mesh=dataclasses.replace(case.mesh, attributes=attributes))
 
 
 #: the solver's effort, from a run file's global attributes: the cost of a setting

@@ -68,8 +68,8 @@ def test_member_perturbation_moves_the_free_and_stowed_nodes_only():
     first, again, other = (member_case(case, perturb, 7, k) for k in (3, 3, 4))
     np.testing.assert_array_equal(first.mesh.position, again.mesh.position)
     moved = first.mesh.position - case.replace(launch=pynet.two_step(
-        10.0, 15.0, first.mesh.attributes["ensemble_launch_angle"], 0.5, bullet_mass=1.0)).mesh.position
-    held = case.mesh.hold_group > 0  # the bullets, held at the mouth until the trigger
+        10.0, 15.0, first.mesh.attributes["ensemble_launch_angle"], 0.5, bullet_mass=1.0)).initial_mesh.position
+    held = case.initial_mesh.hold_group > 0  # the bullets, held at the mouth until the trigger
     assert held.sum() == 4 and np.all(moved[held] == 0)
     assert np.all(moved[~held] != 0)
     assert 0.7e-3 < moved[~held].std() < 1.3e-3  # 3 x 45 normal draws of sd 1 mm

@@ -104,7 +104,7 @@ def test_stow_is_deterministic(corners):
         np.testing.assert_array_equal(first, second)
     case_a = pynet.Case(net, pynet.two_step(), scene="vacuum")
     case_b = pynet.Case(small_net(corners), pynet.two_step(), scene="vacuum")
-    np.testing.assert_array_equal(case_a.mesh.position, case_b.mesh.position)
+    np.testing.assert_array_equal(case_a.initial_mesh.position, case_b.initial_mesh.position)
 
 
 @pytest.mark.parametrize("canister", CANISTERS, ids=["default", "tilted", "sideways"])
@@ -153,7 +153,7 @@ def test_two_step_initial_state(corners):
     canister = CANISTERS[1]
     launch = pynet.two_step(10.0, 15.0, 25.0, 3.0, bullet_mass=1.5, cap_mass=1.0, canister=canister)
     case = pynet.Case(net, launch, scene="vacuum")
-    mesh, a = case.mesh, axis_of(canister)
+    mesh, a = case.initial_mesh, axis_of(canister)
     corner_nodes, centre = net.attributes["corner_nodes"], net.attributes["centre_node"]
     np.testing.assert_array_equal(mesh.position, pynet.stow(net, canister))
     assert case.design_net is net
@@ -166,7 +166,7 @@ def test_two_step_initial_state(corners):
     point = np.zeros(net.n_node)
     point[corner_nodes], point[centre] = 1.5, 1.0
     np.testing.assert_array_equal(mesh.point_mass, point)
-    (trigger,) = case.triggers
+    (trigger,) = case.initial_triggers
     assert trigger.node == centre and trigger.distance == 3.0
     np.testing.assert_allclose(trigger.axis, a, rtol=0, atol=1e-15)
 
@@ -197,7 +197,7 @@ def test_two_step_trigger_time_and_bullet_release_on_a_lone_cap(corners):
     bullets = np.arange(1, corners + 1)
     before, after = t < fired, t > fired
     assert before.sum() >= 40 and after.sum() >= 7
-    start = case.mesh.position[bullets]
+    start = case.initial_mesh.position[bullets]
     # held bullets do not move before the trigger
     np.testing.assert_array_equal(ds.position.values[before][:, bullets],
                                   np.broadcast_to(start, (before.sum(),) + start.shape))
@@ -269,7 +269,7 @@ def test_real_net_slows_the_cap_and_stowed_nodes_wait_until_pulled_in_the_ground
     np.testing.assert_array_equal(velocity[before][:, corner_nodes], 0.0)
     moved = np.any(position != position[0], axis=2)  # (time, node)
     first = np.where(moved.any(axis=0), moved.argmax(axis=0), len(t))
-    stowed = np.flatnonzero(case.mesh.hold_group == HOLD_STOWED)
+    stowed = np.flatnonzero(case.initial_mesh.hold_group == HOLD_STOWED)
     i, j = net.element_nodes.T
     earliest_neighbour = np.full(net.n_node, len(t))
     np.minimum.at(earliest_neighbour, i, first[j])
@@ -302,8 +302,8 @@ def test_a_stowed_node_waits_for_its_tether_to_go_taut_under_gravity():
     launch = pynet.two_step(v1, 15.0, 25.0, 30.0, bullet_mass=1.5, cap_mass=1.0)  # L_s never reached
     case = pynet.Case(mesh, launch, scene=pynet.Scene("ground", air_density=0.0),
                       solver=pynet.Solver(rtol=1e-10, atol=1e-10), output=pynet.Output(t_end=0.1, interval=0.001))
-    assert case.mesh.hold_group[m_node] == HOLD_STOWED and case.mesh.hold_group[f_node] == HOLD_STOWED
-    start = case.mesh.position
+    assert case.initial_mesh.hold_group[m_node] == HOLD_STOWED and case.initial_mesh.hold_group[f_node] == HOLD_STOWED
+    start = case.initial_mesh.position
     # the stowed m: at radius r/2 from the axis, depth d sin(pi/2) = d behind the mouth
     a = axis_of(case.launch.canister)
     offset = start[m_node]
@@ -347,7 +347,7 @@ def test_a_pulled_node_takes_its_share_of_the_air_force(tmp_path):
     launch = pynet.two_step(10.0, 15.0, 25.0, 30.0, bullet_mass=1.5, cap_mass=1.0)
     case = pynet.Case(mesh, launch, scene=pynet.Scene("ground", air_density=rho),
                       output=pynet.Output(t_end=0.1, interval=0.01))
-    start = case.mesh.position
+    start = case.initial_mesh.position
     n = len(start)
     axis = start[m_node] - start[0]
     u = 5.0 * np.cross(axis, [0.0, 0.0, 1.0]) / np.linalg.norm(np.cross(axis, [0.0, 0.0, 1.0]))
@@ -374,7 +374,7 @@ def test_a_pulled_node_takes_its_share_of_the_air_force(tmp_path):
 def test_held_and_stowed_nodes_feel_no_gravity_in_the_rhs(corners, tmp_path):
     net = small_net(corners)
     case = pynet.Case(net, pynet.two_step(), scene="ground")
-    mesh, n = case.mesh, net.n_node
+    mesh, n = case.initial_mesh, net.n_node
     with case.session(tmp_path) as session:
         quadratures = np.zeros(session.state_size() - 6 * n)  # energy quadratures, zero at t = 0
         y = np.concatenate([mesh.position.ravel(), mesh.velocity.ravel(), quadratures])
@@ -399,16 +399,16 @@ def test_one_step_bullets_leave_at_v0_and_alpha_at_t0(corners):
     corner_nodes = net.attributes["corner_nodes"]
     hold = np.full(net.n_node, HOLD_STOWED)
     hold[corner_nodes] = HOLD_FREE
-    np.testing.assert_array_equal(case.mesh.hold_group, hold)
-    assert case.triggers == ()
-    np.testing.assert_array_equal(case.mesh.point_mass[net.attributes["centre_node"]], 0.0)
+    np.testing.assert_array_equal(case.initial_mesh.hold_group, hold)
+    assert case.initial_triggers == ()
+    np.testing.assert_array_equal(case.initial_mesh.point_mass[net.attributes["centre_node"]], 0.0)
     ds = run(case)
     a = axis_of(canister)
-    for velocity in (case.mesh.velocity[corner_nodes], ds.velocity.values[0, corner_nodes]):
+    for velocity in (case.initial_mesh.velocity[corner_nodes], ds.velocity.values[0, corner_nodes]):
         speed = np.linalg.norm(velocity, axis=1)
         np.testing.assert_allclose(speed, v0, rtol=1e-14)
         np.testing.assert_allclose(np.degrees(np.arccos(velocity @ a / speed)), alpha, atol=1e-10)
-        start = case.mesh.position[corner_nodes]
+        start = case.initial_mesh.position[corner_nodes]
         radial_v = velocity - np.outer(velocity @ a, a)
         radial_p = start - np.outer(start @ a, a)
         np.testing.assert_allclose(np.sum(radial_v * radial_p, axis=1),
@@ -431,7 +431,7 @@ def bullet_energy(case):
     """sum over bullets of 1/2 m v^2 in the launch's initial state: m the point mass on
     the corner node, v its velocity (one-step) or release velocity (two-step)."""
     corner_nodes = case.design_net.attributes["corner_nodes"]
-    mesh = case.mesh
+    mesh = case.initial_mesh
     velocity = mesh.velocity if isinstance(case.launch, pynet.OneStep) else mesh.release_velocity
     return float(np.sum(0.5 * mesh.point_mass[corner_nodes] * np.sum(velocity[corner_nodes] ** 2, axis=1)))
 
@@ -518,4 +518,4 @@ def test_executable_runs_a_written_two_step_case_like_python(tmp_path):
                      "energy_damping", "energy_air", "energy_input", "trigger_time"):
             np.testing.assert_allclose(exe[name].values, python[name].values, rtol=1e-12, atol=0, err_msg=name)
         assert exe.attrs["steps_accepted"] == python.attrs["steps_accepted"]
-        np.testing.assert_array_equal(exe.node_hold_group.values, case.mesh.hold_group)
+        np.testing.assert_array_equal(exe.node_hold_group.values, case.initial_mesh.hold_group)
