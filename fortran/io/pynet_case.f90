@@ -54,15 +54,13 @@ module pynet_case
 contains
 
    !> read a namelist file and its mesh file into a validated case
-   subroutine read_case(path, case, error, mesh)
+   subroutine read_case(path, case, error)
       !> namelist file
       character(len=*), intent(in) :: path
       !> the case
       type(case_type), intent(out) :: case
       !> unreadable file, unknown key, bad value, bad mesh
       type(error_type), allocatable, intent(out) :: error
-      !> read the mesh file too (default); .false.: the namelist alone
-      logical, intent(in), optional :: mesh
       character(len=512) :: message
       integer :: unit, stat, k, n_trigger
 
@@ -169,9 +167,6 @@ contains
          call fatal_error(error, "mesh: file must name the mesh NetCDF file (written by pynet)"); return
       end if
       case%mesh_path = relative_to(path, case%mesh_file)
-      if (present(mesh)) then
-         if (.not. mesh) return
-      end if
       call read_mesh_file(case%mesh_path, case%material, case%mesh, error)
       if (allocated(error)) return
 
