@@ -11,7 +11,7 @@
 !> elastic), and a warning above `closure_warning_level`.
 module pynet_budget
    use pynet_kinds, only : dp
-   use pynet_net_model, only : energy_type
+   use pynet_energy, only : energy_type
    use pynet_text, only : real_text
    implicit none
    private

@@ -20,6 +20,7 @@
 !> Jacobian).
 module pynet_tether_jacobian
    use pynet_kinds, only : dp
+   use pynet_tether_law, only : elastic_tension, stress_slope
    implicit none
    private
    public :: tether_jacobian
@@ -98,7 +99,7 @@ contains
          strain = (length - rest_length(e))/rest_length(e)
          rate = dot_product(n, velocity(:, j) - velocity(:, i))
          if (strain > 0.0_dp) then
-            elastic = area(e)*strain*(c(1) + strain*(c(2) + strain*(c(3) + strain*c(4))))
+            elastic = elastic_tension(area(e), strain, c(1), c(2), c(3), c(4))
             tension = elastic + damping_coefficient(e)*rate
             if (.not. tension > 0.0_dp) cycle
          else
@@ -108,7 +109,7 @@ contains
             strain = 0.0_dp
             tension = 0.0_dp
          end if
-         slope = area(e)*(c(1) + strain*(2*c(2) + strain*(3*c(3) + strain*4*c(4))))/rest_length(e)
+         slope = area(e)*stress_slope(strain, c(1), c(2), c(3), c(4))/rest_length(e)
          self%active(e) = .true.
          self%axis(:, e) = n
          self%lateral(e) = tension/length

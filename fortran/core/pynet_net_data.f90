@@ -1,0 +1,139 @@
+!> The net's data (paper §3, SPEC §2): nodes, elements, the constants of their laws,
+!> the scene, the adjacency and the right-hand side's workspace,
+!> as the abstract parent of net_model; and the few small facts that more
+!> than one of the model's concerns need (the block size, which elements are
+!> out of the canister, each end's share of the air force).
+!>
+!> Each concern of the model is a module of procedures on class(net_data):
+!> pynet_net_build (building it), pynet_net_kernels (the right-hand side),
+!> pynet_net_energies (tensions and energies), pynet_net_events (triggers,
+!> stowed-node release), pynet_net_stability (the Verlet bound and the
+!> round-off bound), pynet_net_contact (self-contact and the crossing watch);
+!> pynet_net_model binds them to the type the integrators see.
+module pynet_net_data
+   use pynet_kinds, only : dp
+   use pynet_ode, only : ode_system
+   use pynet_mesh, only : hold_stowed
+   use pynet_scene, only : trigger_type, scene_vacuum
+   use pynet_tether_jacobian, only : tether_jacobian
+   use pynet_contact, only : contact_model
+   use pynet_crossings, only : crossing_detector
+   implicit none
+   private
+   public :: net_data, block_size, share_air, out_of_canister, length_of
+
+   !> elements (and nodes) per block in the vectorised loops; also the unit
+   !> of the power partial sums, so results do not depend on the thread count
+   integer, parameter :: block_size = 64
+
+   !> the net, its point masses and its scene
+   type, abstract, extends(ode_system) :: net_data
+      !> number of nodes and elements
+      integer :: n_node = 0, n_element = 0
+      !> end nodes of each element, (2, n_element)
+      integer, allocatable :: element_node(:, :)
+      !> rest length [m] and its inverse [1/m]
+      real(dp), allocatable :: rest_length(:), inverse_rest_length(:)
+      !> cross-section area [m^2]
+      real(dp), allocatable :: area(:)
+      !> damping coefficient 2 zeta sqrt(lambda E A) [N s/m]
+      real(dp), allocatable :: damping_coefficient(:)
+      !> stress polynomial, (4, n_element) [Pa]
+      real(dp), allocatable :: stress_coefficients(:, :)
+      !> 1/2 rho_air d l0 of each element [kg/m]; only with air
+      real(dp), allocatable :: air_factor(:)
+      !> lumped node mass: half of each element's mass plus the point mass [kg]
+      real(dp), allocatable :: node_mass(:)
+      !> Gershgorin bound sum_j 2 k_ij / m_i of each node's axial stiffness per
+      !> mass (0 for nodes held for the whole run) [1/s^2]
+      real(dp), allocatable :: stiffness_per_mass(:)
+      !> longest rest length [m]
+      real(dp) :: longest_rest_length = 0.0_dp
+      !> 1/mass for free nodes, 0 for held ones [1/kg]
+      real(dp), allocatable :: inverse_mass_free(:)
+      !> hold_free, k held until trigger k, hold_fixed (the whole run) or hold_stowed
+      integer, allocatable :: hold_group(:)
+      !> stowed nodes not yet pulled out
+      integer :: n_stowed = 0
+      !> 0 while the canister supports a stowed node against body forces, else 1
+      real(dp), allocatable :: support(:)
+      !> kinetic energy given by fired triggers so far [J]
+      real(dp) :: released_energy = 0.0_dp
+      !> velocity given to a node when its trigger fires [m/s], (3, n_node)
+      real(dp), allocatable :: release_velocity(:, :)
+      !> nodes with a bluff-body drag and their 1/2 rho_air Cd A [kg/m]
+      integer, allocatable :: drag_node(:)
+      real(dp), allocatable :: drag_factor(:)
+      !> triggers and the initial position of each watched node [m]
+      type(trigger_type), allocatable :: trigger(:)
+      real(dp), allocatable :: trigger_origin(:, :)
+      !> the scene's kind and constants
+      integer :: scene = scene_vacuum
+      logical :: has_air = .false.
+      real(dp) :: gravity(3) = 0.0_dp, wind(3) = 0.0_dp
+      real(dp) :: mu = 0.0_dp, orbit_radius = 1.0_dp, mean_motion = 0.0_dp
+      !> node -> incident element ends, built once (CSR, ascending element order):
+      !> node i's ends are node_end(node_end_start(i):node_end_start(i + 1) - 1),
+      !> each the column 2 (e - 1) + k of end_force for end k of element e.
+      !> Each node sums its own ends' forces (a gather): no two threads write
+      !> the same node, and the order of the sum is fixed (no atomics, deterministic).
+      integer, allocatable :: node_end_start(:), node_end(:)
+      !> share of an element's air force that each end receives, (2, n_element):
+      !> 1/2, or 0 at a stowed end, which the canister shields [-]
+      real(dp), allocatable :: air_share(:, :)
+      !> index of each node in drag_node, 0 for a node without bluff drag
+      integer, allocatable :: drag_slot(:)
+      !> compute the energy quadratures' powers (off only to measure their cost)
+      logical :: quadratures = .true.
+      !> right-hand-side workspace, allocated at build (a step allocates nothing):
+      !> the tension and air force on each end of each element [N], (3, 2 n_element)
+      !> (columns 2 e - 1 and 2 e); power partial sums per block [W]
+      real(dp), allocatable :: end_force(:, :)
+      real(dp), allocatable :: block_damping_power(:), block_air_power(:), block_frame_power(:)
+      real(dp), allocatable :: drag_power(:)
+      !> the tethers' Jacobian at the last linearisation (linearly implicit methods)
+      type(tether_jacobian) :: jacobian
+      !> self-contact between elements (off unless enable_contact was called)
+      logical :: has_contact = .false.
+      type(contact_model) :: contact
+      !> contact forces on the nodes [N], (3, n_node); only with contact
+      real(dp), allocatable :: contact_force(:, :)
+      !> chords passing through each other are looked for after each step
+      logical :: watches_crossings = .false.
+      type(crossing_detector) :: crossings
+   end type net_data
+
+contains
+
+   !> each element end's share of the element's air force: half, none at a
+   !> stowed end (the canister shields it); kept per element so that the
+   !> element pass needs no load through the node index for it
+   pure subroutine share_air(model)
+      class(net_data), intent(inout) :: model
+      integer :: e, k
+
+      if (.not. allocated(model%air_share)) allocate(model%air_share(2, model%n_element))
+      do e = 1, model%n_element
+         do k = 1, 2
+            model%air_share(k, e) = 0.5_dp*model%support(model%element_node(k, e))
+         end do
+      end do
+   end subroutine share_air
+
+   !> elements with neither end stowed
+   pure function out_of_canister(model) result(out)
+      class(net_data), intent(in) :: model
+      logical :: out(model%n_element)
+
+      out = model%hold_group(model%element_node(1, :)) /= hold_stowed &
+         & .and. model%hold_group(model%element_node(2, :)) /= hold_stowed
+   end function out_of_canister
+
+   !> Euclidean length of a 3-vector [same unit]; much cheaper than the
+   !> intrinsic norm2 in gfortran, and lengths here are far from under/overflow
+   pure real(dp) function length_of(vector)
+      real(dp), intent(in) :: vector(3)
+
+      length_of = sqrt(vector(1)**2 + vector(2)**2 + vector(3)**2)
+   end function length_of
+end module pynet_net_data
