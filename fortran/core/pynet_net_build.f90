@@ -131,6 +131,7 @@ contains
    !> element order: a node adds its forces in the order the former serial
    !> scatter did, so the sum does not depend on the thread count
    pure subroutine build_adjacency(model)
+      !> the model
       class(net_data), intent(inout) :: model
       integer, allocatable :: fill(:)
       integer :: e, k, i

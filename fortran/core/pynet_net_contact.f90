@@ -15,9 +15,13 @@ contains
    !> accelerations (held nodes get none); the contact's damping and friction
    !> power join the damping quadrature (both are dissipation, SPEC §8)
    subroutine add_contact(self, n, position, velocity, acceleration, dissipated_power)
+      !> the model
       class(net_data), intent(inout) :: self
+      !> number of nodes
       integer, intent(in) :: n
+      !> node positions [m] and velocities [m/s]
       real(dp), intent(in) :: position(3, n), velocity(3, n)
+      !> node accelerations, the contact's added [m/s^2]
       real(dp), intent(inout) :: acceleration(3, n)
       !> power dissipated by contact [W]
       real(dp), intent(out) :: dissipated_power
@@ -35,6 +39,7 @@ contains
    !> switch self-contact on with the given law and Verlet skin; elements
    !> with a stowed end take no part until both ends are out of the canister
    subroutine enable_contact(self, law, skin)
+      !> the model
       class(net_data), intent(inout) :: self
       !> the law (validated by the caller)
       type(contact_parameters), intent(in) :: law
@@ -51,6 +56,7 @@ contains
    !> look for crossings of the chords after each step (elements with a
    !> stowed end take no part, as in contact)
    subroutine watch_crossings(self)
+      !> the model
       class(net_data), intent(inout) :: self
 
       call self%crossings%setup(self%element_node)
@@ -61,6 +67,7 @@ contains
    !> pairs of chords that passed through each other over a step from
    !> y_start to y_end (positions moving linearly)
    function count_crossings(self, y_start, y_end) result(crossings)
+      !> the model
       class(net_data), intent(inout) :: self
       !> states at the step's start and end
       real(dp), intent(in) :: y_start(:), y_end(:)

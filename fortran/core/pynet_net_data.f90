@@ -109,6 +109,7 @@ contains
    !> stowed end (the canister shields it); kept per element so that the
    !> element pass needs no load through the node index for it
    pure subroutine share_air(model)
+      !> the model
       class(net_data), intent(inout) :: model
       integer :: e, k
 
@@ -122,6 +123,7 @@ contains
 
    !> elements with neither end stowed
    pure function out_of_canister(model) result(out)
+      !> the model
       class(net_data), intent(in) :: model
       logical :: out(model%n_element)
 

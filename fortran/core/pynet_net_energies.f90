@@ -16,8 +16,11 @@ contains
 
    !> tension of every element at state y [N]
    pure subroutine tensions(self, y, tension)
+      !> the model
       class(net_data), intent(in) :: self
+      !> state
       real(dp), intent(in) :: y(:)
+      !> tension of each element [N]
       real(dp), intent(out) :: tension(:)
       real(dp) :: axis(3), length, length_rate, elastic
       integer :: e, i, j, n
@@ -40,8 +43,11 @@ contains
    !> kinetic, elastic and gravitational energy of state y at time t, and the
    !> two quadratures (damping, air) carried in the state [J]
    pure function energies(self, t, y) result(energy)
+      !> the model
       class(net_data), intent(in) :: self
+      !> time [s]
       real(dp), intent(in) :: t
+      !> state
       real(dp), intent(in) :: y(:)
       type(energy_type) :: energy
       real(dp) :: r(3), v(3), axis(3), strain, reference(3), velocity_ref(3)

@@ -14,8 +14,11 @@ contains
    !> event function of trigger k: distance travelled along the axis minus the
    !> firing distance [m]; it crosses zero upwards when the trigger fires
    pure function trigger_value(self, k, y) result(value)
+      !> the model
       class(net_data), intent(in) :: self
+      !> the trigger
       integer, intent(in) :: k
+      !> state
       real(dp), intent(in) :: y(:)
       real(dp) :: value
       integer :: i
@@ -28,8 +31,11 @@ contains
    !> release the nodes held by trigger k: their velocity is set (not added);
    !> the kinetic energy this gives (held nodes are at rest) is booked as input
    pure subroutine fire_trigger(self, k, y)
+      !> the model
       class(net_data), intent(inout) :: self
+      !> the trigger
       integer, intent(in) :: k
+      !> state, the released nodes' velocities set
       real(dp), intent(inout) :: y(:)
       real(dp) :: v(3)
       integer :: i, n
@@ -52,7 +58,9 @@ contains
    !> is a latch (a node once out stays out), applied at the end of the step
    !> in which its element went taut; the error is one step of gravity.
    function release_pulled(self, y) result(released)
+      !> the model
       class(net_data), intent(inout) :: self
+      !> state
       real(dp), intent(in) :: y(:)
       integer :: released
       integer :: e, k, node(2)

@@ -39,10 +39,15 @@ contains
    !> them, so the result is the same to the bit for every thread count.
    subroutine net_derivative(self, t, n, position, velocity, dposition, acceleration, &
          & damping_power, air_power, frame_power)
+      !> the model; inout only for its workspace (end forces, partial sums)
       class(net_data), intent(inout) :: self
+      !> time [s]
       real(dp), intent(in) :: t
+      !> number of nodes
       integer, intent(in) :: n
+      !> node positions [m] and velocities [m/s]
       real(dp), intent(in) :: position(3, n), velocity(3, n)
+      !> their rates: velocities [m/s] and accelerations [m/s^2]
       real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
       !> power dissipated by damping, of air on the system, of the frame's field [W]
       real(dp), intent(out) :: damping_power, air_power, frame_power
@@ -90,6 +95,7 @@ contains
    !> the element pass, then the node pass; inside a parallel region or not
    !> (orphaned worksharing: outside one, a single thread does all blocks)
    subroutine both_passes(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+      !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n), reference(3), velocity_ref(3)
@@ -108,6 +114,7 @@ contains
    !> dependence: at fixed rho, dU/dt = m (-(g(r) - g(R)).V - mu (V.rho)/R^3)
    !> (first orders cancel). Called inside a parallel region (orphaned loop).
    subroutine gather_forces(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+      !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
@@ -179,6 +186,7 @@ contains
    !> buffers give back as mean -/+ half the difference (no second load).
    !> Called inside a parallel region (orphaned loop).
    subroutine element_forces(self, n, position, velocity)
+      !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
@@ -250,6 +258,7 @@ contains
    !> element's first end (the second gets its opposite) [N] and the block's
    !> power dissipated by damping [W]
    subroutine tension_block(self, first, count, dx, dy, dz, du, dv, dw, tx, ty, tz, damping_power)
+      !> the model
       class(net_data), intent(in) :: self
       !> first element of the block and the block's size
       integer, intent(in) :: first, count
@@ -298,6 +307,7 @@ contains
    !> zero-length element has no axis: it is taken as fully cross-flow
    !> (a = 90 deg). Also the block's power of the applied shares [W].
    subroutine air_block(self, first, count, dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, air_power)
+      !> the model
       class(net_data), intent(in) :: self
       integer, intent(in) :: first, count
       !> second end minus first: position [m] and velocity [m/s]

@@ -23,6 +23,7 @@ contains
    !> 5 %) and g <= max_i sum_j 2 c_ij / m_i on the damping. Nodes held for
    !> the whole run do not count. Returns 0 when nothing is stiff (no elements).
    pure real(dp) function stable_step(self, safety) result(h)
+      !> the model
       class(net_data), intent(in) :: self
       !> safety factor in (0, 1)
       real(dp), intent(in) :: safety
@@ -57,6 +58,7 @@ contains
    !> sum_j 2 k_ij / m_i for each node (k the tangent stiffness A sigma'(e)/l0,
    !> its largest over strains 0 to 5 %), 0 for nodes held for the whole run
    pure function node_stiffness_per_mass(self) result(stiffness)
+      !> the model
       class(net_data), intent(in) :: self
       real(dp), allocatable :: stiffness(:)
       real(dp) :: tangent, strain, c(4), k
@@ -90,6 +92,7 @@ contains
    !> the noise enough that DOP853 at rtol 1e-12 shrank its step to 1e-8 s
    !> (it falls as 1/E) to resolve it. Positions and quadratures: 0.
    pure subroutine derivative_noise(self, y, noise)
+      !> the model
       class(net_data), intent(in) :: self
       !> state
       real(dp), contiguous, intent(in) :: y(:)
