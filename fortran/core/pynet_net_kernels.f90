@@ -12,7 +12,7 @@ module pynet_net_kernels
    use pynet_kinds, only : dp
    use pynet_threads, only : max_threads
    use pynet_scene, only : scene_ground, scene_orbit
-   use pynet_orbit_field, only : tidal_acceleration, circular_orbit
+   use pynet_orbit_field, only : tidal_accelerations, circular_orbit
    use pynet_net_data, only : net_data, block_size, length_of
    use pynet_net_contact, only : add_contact
    implicit none
@@ -137,9 +137,9 @@ contains
                body(:, k) = (self%node_mass(i)*self%support(i))*self%gravity
             end do
          case (scene_orbit)
+            call tidal_accelerations(self%mu, reference, count, position(:, first:last), tidal)
             do k = 1, count
                i = first + k - 1
-               tidal(:, k) = tidal_acceleration(self%mu, reference, position(:, i))
                body(:, k) = (self%node_mass(i)*self%support(i))*tidal(:, k)
             end do
             if (self%quadratures) then

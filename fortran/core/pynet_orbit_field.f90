@@ -6,27 +6,38 @@ module pynet_orbit_field
    use pynet_kinds, only : dp
    implicit none
    private
-   public :: tidal_acceleration, tidal_potential, circular_orbit
+   public :: tidal_accelerations, tidal_potential, circular_orbit
 
 contains
 
-   !> -mu r/|r|^3 + mu R/|R|^3 for r = R + rho, without the cancellation of the
-   !> textbook difference (Battin's f(q)): a = -mu/|r|^3 (rho - f(q) R) [m/s^2]
-   pure function tidal_acceleration(mu, reference, relative) result(acceleration)
+   !> the tidal acceleration of each of a block of nodes, -mu r/|r|^3 + mu R/|R|^3
+   !> for r = R + rho, without the cancellation of the textbook difference
+   !> (Battin's f(q)): a = -mu/|r|^3 (rho - f(q) R) [m/s^2]. A block at a time
+   !> (explicit shapes, no temporaries): the node pass calls it once per
+   !> block of nodes, and the law stays inlined in this loop.
+   pure subroutine tidal_accelerations(mu, reference, count, relative, acceleration)
       !> gravitational parameter [m^3/s^2]
       real(dp), intent(in) :: mu
-      !> the reference point R and the position rho relative to it [m]
-      real(dp), intent(in) :: reference(3), relative(3)
-      real(dp) :: acceleration(3)
+      !> the reference point R [m]
+      real(dp), intent(in) :: reference(3)
+      !> number of nodes
+      integer, intent(in) :: count
+      !> each node's position rho relative to R [m]
+      real(dp), intent(in) :: relative(3, count)
+      !> each node's tidal acceleration [m/s^2]
+      real(dp), intent(out) :: acceleration(3, count)
       real(dp) :: q, f, ratio, r_norm
+      integer :: k
 
-      q = dot_product(relative, 2.0_dp*reference + relative)/dot_product(reference, reference)
-      ! |r|/|R| = sqrt(1 + q); sqrt is far cheaper than a real power
-      ratio = sqrt(1.0_dp + q)
-      f = q*(3.0_dp + q*(3.0_dp + q))/(1.0_dp + (1.0_dp + q)*ratio)
-      r_norm = ratio*sqrt(dot_product(reference, reference))
-      acceleration = -mu/(r_norm*r_norm*r_norm)*(relative - f*reference)
-   end function tidal_acceleration
+      do k = 1, count
+         q = dot_product(relative(:, k), 2.0_dp*reference + relative(:, k))/dot_product(reference, reference)
+         ! |r|/|R| = sqrt(1 + q); sqrt is far cheaper than a real power
+         ratio = sqrt(1.0_dp + q)
+         f = q*(3.0_dp + q*(3.0_dp + q))/(1.0_dp + (1.0_dp + q)*ratio)
+         r_norm = ratio*sqrt(dot_product(reference, reference))
+         acceleration(:, k) = -mu/(r_norm*r_norm*r_norm)*(relative(:, k) - f*reference)
+      end do
+   end subroutine tidal_accelerations
 
    !> tidal potential per unit mass of the non-rotating frame riding the
    !> reference point: U = mu (1/R - 1/|r|) + g(R).rho, so that -grad U =
