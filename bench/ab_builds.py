@@ -18,7 +18,8 @@ pynet's dependencies (a venv made by ``.ci/install`` will do)::
 2. Times, in a fresh subprocess per (round, revision), the workloads of
    ``bench/cpu_targets.py`` (its worker: ``Session.rhs`` in the vacuum and
    ground scenes, the Verlet deployment and the same with DOPRI5, one core
-   thread), each by the subprocess's own process CPU time around that call.
+   thread) and ``Session.rhs`` in the orbit scene, each by the subprocess's
+   own process CPU time around that call.
 3. Rounds alternate which revision goes first. Per workload the table gives
    each revision's minimum over rounds (other jobs only add time), the
    ratio B/A of the minima, and the median and range of the per-round
@@ -48,6 +49,48 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 import cpu_targets as targets  # noqa: E402  (the worker, its workloads, machine facts)
+
+
+#: workloads: cpu_targets.py's, and the RHS in the orbit scene (the tidal field per node)
+WORKLOADS = targets.WORKLOADS + ("rhs_orbit",)
+
+
+def worker(site: Path, mode_name: str, save: Path | None) -> dict:
+    """cpu_targets.py's workloads, then the orbit scene's RHS; one JSON dict."""
+    import numpy as np
+
+    sys.path.insert(0, str(HERE))
+    import bench_core as core  # noqa: E402
+    import pynet
+
+    out = targets.worker(site, mode_name, save)
+    rng = np.random.default_rng(targets.SEED)
+    mesh = core.make_net(pynet, core.MODES[mode_name])
+    y = core.stretched_state(mesh, rng)
+    case = pynet.Case(mesh=mesh, scene=pynet.Scene(kind="orbit"), output=pynet.Output(t_end=0.01, interval=0.01))
+    with tempfile.TemporaryDirectory(prefix="pynet-ab-") as tmp, case.session(Path(tmp) / "rhs_orbit") as session:
+        result = session.rhs(targets.RHS_TIME, y, repeat=3)
+        count = targets.WORKLOAD[mode_name]["rhs_repeat"]
+        cpu0 = time.process_time()
+        session.rhs(targets.RHS_TIME, y, repeat=count)
+        cpu = time.process_time() - cpu0
+    out["rhs_orbit"] = {"cpu_s": cpu, "evaluations": count, "ns_per_element": cpu / count / mesh.n_element * 1e9}
+    if save is not None:
+        with np.load(save) as saved:
+            arrays = {key: saved[key] for key in saved.files}
+        np.savez(save, rhs_orbit=result, **arrays)
+    return out
+
+
+def run_worker(site: Path, mode: str, save: Path | None) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(site), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    command = [sys.executable, "-P", str(Path(__file__).resolve()), "--worker", str(site), "--mode", mode]
+    if save is not None:
+        command += ["--save", str(save)]
+    result = subprocess.run(command, capture_output=True, text=True, env=env)
+    if result.returncode != 0:
+        raise SystemExit(f"ab_builds: worker for {site.name} failed ({result.returncode}):\n{result.stderr[-3000:]}")
+    return json.loads(result.stdout.strip().splitlines()[-1])
 
 
 def resolve(revision: str) -> str:
@@ -82,14 +125,22 @@ def build(commit: str, wheels: Path, jobs: int, reuse: bool) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="two git revisions of pynet timed interleaved by CPU time")
-    parser.add_argument("base", help="revision A (the reference), e.g. main")
+    parser.add_argument("base", nargs="?", help="revision A (the reference), e.g. main")
     parser.add_argument("head", nargs="?", default="HEAD", help="revision B (default HEAD)")
     parser.add_argument("--rounds", type=int, default=7, help="rounds of both revisions (default 7)")
     parser.add_argument("--quick", action="store_true", help="bench_core's 625-node net")
     parser.add_argument("--out", default=str(HERE / "results"), help="results folder (default bench/results/)")
     parser.add_argument("--jobs", type=int, default=2, help="compile jobs of each build (default 2)")
     parser.add_argument("--reuse-wheels", action="store_true", help="use wheels already in <out>/wheels/<commit>/")
+    parser.add_argument("--worker", help=argparse.SUPPRESS)
+    parser.add_argument("--mode", default="full", help=argparse.SUPPRESS)
+    parser.add_argument("--save", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.worker:
+        print(json.dumps(worker(Path(args.worker), args.mode, Path(args.save) if args.save else None)))
+        return 0
+    if args.base is None:
+        parser.error("the base revision is required")
 
     mode = "quick" if args.quick else "full"
     names = {"A": args.base, "B": args.head}
@@ -119,7 +170,7 @@ def main(argv=None) -> int:
             order = ("A", "B") if r % 2 == 0 else ("B", "A")
             for key in order:
                 save = tmp / f"result-{key}.npz" if r == 0 else None
-                raw[key].append(targets.run_worker(tmp / f"site-{key}", mode, save))
+                raw[key].append(run_worker(tmp / f"site-{key}", mode, save))
                 if save is not None:
                     saved[key] = save
             loads.append(list(os.getloadavg()))
@@ -129,7 +180,7 @@ def main(argv=None) -> int:
     info["loadavg_rounds"] = loads
 
     table = {}
-    for name in targets.WORKLOADS:
+    for name in WORKLOADS:
         a = [run[name]["cpu_s"] for run in raw["A"]]
         b = [run[name]["cpu_s"] for run in raw["B"]]
         ratios = [y / x for x, y in zip(a, b)]
