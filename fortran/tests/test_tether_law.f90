@@ -1,13 +1,16 @@
 !> Unit tests of the tether law (paper eq. 2, SPEC §2) through the net model:
 !> the tension of one element against the closed form of its quartic stress
 !> law, the force as minus the derivative of the elastic energy, the
-!> damping term and the clamp at zero, and the force along the element axis.
+!> damping term and the clamp at zero, and the force along the element axis;
+!> and pynet_tether_law's slope (the Jacobian's and the stable step's) as
+!> the derivative of its elastic tension.
 program test_tether_law
    use pynet_kinds, only : dp
    use pynet_error, only : error_type
    use pynet_mesh, only : mesh_type
    use pynet_scene, only : scene_type, trigger_type, scene_vacuum
    use pynet_net_model, only : net_model, build_net_model, energy_type
+   use pynet_tether_law, only : law_tension => elastic_tension, stress_slope
    use pynet_check, only : check, check_close, finish
    implicit none
 
@@ -26,6 +29,10 @@ program test_tether_law
       call check_tension_and_energy(strains(k))
    end do
    call check_damping_and_clamp()
+   do k = 2, size(strains)
+      call check_slope(strains(k))
+   end do
+   call check_slope(0.05_dp)
    call finish()
 
 contains
@@ -135,6 +142,25 @@ contains
             & "force is -dE/dl (central difference), "//trim(label))
       end if
    end subroutine check_tension_and_energy
+
+   !> sigma'(e) = (A sigma(e + h) - A sigma(e - h)) / (2 h A): the central
+   !> difference is exact for a cubic, and for the quartic its error
+   !> h^2 sigma'''(e) / 6 is far below the tolerance at h = 1e-6
+   subroutine check_slope(strain)
+      real(dp), intent(in) :: strain
+      real(dp), parameter :: h = 1.0e-6_dp
+      real(dp) :: c(4), difference, slope
+      character(len=32) :: label
+
+      write(label, "('strain ', es9.2)") strain
+      c = stress_coefficients
+      difference = (law_tension(area, strain + h, c(1), c(2), c(3), c(4)) &
+         & - law_tension(area, strain - h, c(1), c(2), c(3), c(4)))/(2*h*area)
+      slope = stress_slope(strain, c(1), c(2), c(3), c(4))
+      call check_close(slope, difference, 1.0e-7_dp*abs(difference), &
+         & "stress_slope is d sigma / d strain (central difference), "//trim(label))
+      if (strain == 0.0_dp) call check_close(slope, c(1), 0.0_dp, "stress_slope at strain 0 is c1")
+   end subroutine check_slope
 
    !> T = A sigma + c ldot with c = 2 zeta sqrt(lambda E A), lambda = rho A;
    !> clamped at 0 when damping would make the tether push
