@@ -142,7 +142,7 @@ contains
       c(2:4, :) = 0.0_dp
    end subroutine element_data
 
-   !> the tension law of pynet_net_model (tension_block) on contiguous data;
+   !> the tension law of pynet_net_kernels (tension_block) on contiguous data;
    !> explicit-shape dummies: with assumed shape, gfortran's loop here ran
    !> at half this speed (10 against 5 ns per element)
    pure subroutine tension_law(count, dx, dy, dz, du, dv, dw, rest, inverse_rest, area, damping, c, tx, ty, tz)
