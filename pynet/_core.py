@@ -222,6 +222,9 @@ class Session:
         _check(stat, errmsg)
 
     def close(self) -> None:
+        """Close the file (as ``interrupted`` if the run had not ended) and free
+        the handle. Raises OutputError if the file could not be closed (a full
+        disk): its records synced before stay readable."""
         if self.handle:
             with _sigint_held() as held:  # a Ctrl-C here must neither skip the close nor repeat it
                 handle, self.handle = self.handle, 0

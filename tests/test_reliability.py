@@ -1386,6 +1386,138 @@ def test_write_failure_closes_the_file_as_failed(deployment, tmp_path, door):
     check_partial_file(out, reference, synced, "failed")
 
 
+# ------------------------------------------------ a close that fails
+
+#: an LD_PRELOAD library that counts a process's write calls to the files
+#: whose path contains PYNET_FAIL_PATH and, once PYNET_FAIL_AFTER_WRITES of
+#: them went through, fails every further one with ENOSPC (a disk that fills
+#: up at that moment). The count goes to PYNET_WRITE_COUNT_FILE at exit.
+WRITE_FAILER_SOURCE = r"""
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/types.h>
+#include <unistd.h>
+
+static long count = 0, limit = -2;
+static const char *part = NULL;
+
+/* 1: this write must fail */
+static int fails(int fd) {
+    char link[64], target[4096];
+    ssize_t n;
+    if (limit == -2) {
+        const char *text = getenv("PYNET_FAIL_AFTER_WRITES");
+        limit = text ? atol(text) : -1;
+        part = getenv("PYNET_FAIL_PATH");
+    }
+    if (fd <= 2 || part == NULL) return 0;
+    snprintf(link, sizeof link, "/proc/self/fd/%d", fd);
+    n = readlink(link, target, sizeof target - 1);
+    if (n < 0) return 0;
+    target[n] = 0;
+    if (strstr(target, part) == NULL) return 0;
+    if (limit >= 0 && count >= limit) {
+        errno = ENOSPC;
+        return 1;
+    }
+    count++;
+    return 0;
+}
+
+ssize_t write(int fd, const void *buf, size_t n) {
+    static ssize_t (*real)(int, const void *, size_t);
+    if (!real) real = dlsym(RTLD_NEXT, "write");
+    if (fails(fd)) return -1;
+    return real(fd, buf, n);
+}
+
+ssize_t pwrite(int fd, const void *buf, size_t n, off_t offset) {
+    static ssize_t (*real)(int, const void *, size_t, off_t);
+    if (!real) real = dlsym(RTLD_NEXT, "pwrite");
+    if (fails(fd)) return -1;
+    return real(fd, buf, n, offset);
+}
+
+ssize_t pwrite64(int fd, const void *buf, size_t n, off_t offset) {
+    static ssize_t (*real)(int, const void *, size_t, off_t);
+    if (!real) real = dlsym(RTLD_NEXT, "pwrite64");
+    if (fails(fd)) return -1;
+    return real(fd, buf, n, offset);
+}
+
+__attribute__((destructor)) static void report(void) {
+    const char *path = getenv("PYNET_WRITE_COUNT_FILE");
+    FILE *file = path ? fopen(path, "w") : NULL;
+    if (file) {
+        fprintf(file, "%ld\n", count);
+        fclose(file);
+    }
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def write_failer(tmp_path_factory):
+    return preload_library(WRITE_FAILER_SOURCE, tmp_path_factory.mktemp("write_failer"), "write_failer")
+
+
+#: a Session that writes two records and is closed before t_end (api_close)
+CLOSE_CHILD = r"""
+import sys
+import pynet, pynet._core as core
+session = core.Session(sys.argv[1], sys.argv[2])
+session.advance(1)
+try:
+    session.close()
+except pynet.OutputError as error:
+    print(f"OutputError: {error}", file=sys.stderr)
+    sys.exit(1)
+"""
+
+
+@pytest.mark.parametrize("door", ["pynet-run", "Session.close"])
+def test_a_failed_close_is_reported(tmp_path, write_failer, door):
+    """The disk fills up as the file is closed (every write call from the
+    last one of a clean run on fails): the close's failure is reported, by
+    pynet-run with 'error: ...' and exit code 1 at the end of a complete run,
+    by Session.close (api_close, a run stopped midway) as OutputError. The
+    records synced before the close stay readable. Before: the close's
+    statuses were ignored, exit code 0 and no exception, and the file said
+    'running'."""
+    case = small_case()
+    nml = case.write(tmp_path, "case")
+    n_records = 11 if door == "pynet-run" else 2
+    out = tmp_path / "closing.nc"
+    if door == "pynet-run":
+        command = [EXE, "-q", "--overwrite", "-o", str(out), str(nml)]
+    else:
+        command = [sys.executable, "-P", "-c", CLOSE_CHILD, str(nml), str(out)]
+    env = {**os.environ, "LD_PRELOAD": str(write_failer), "PYNET_FAIL_PATH": "closing.nc",
+           "PYNET_WRITE_COUNT_FILE": str(tmp_path / "count"), "PYTHONDONTWRITEBYTECODE": "1"}
+    clean = subprocess.run(command, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert clean.returncode == 0, clean.stderr[-2000:]
+    total = int((tmp_path / "count").read_text())
+    with netCDF4.Dataset(out) as nc:
+        clean_status = nc.status
+    assert clean_status == ("completed" if door == "pynet-run" else "interrupted"), clean_status
+    out.unlink()
+    # the last write call of the clean run belongs to the close: the records were synced before it
+    env["PYNET_FAIL_AFTER_WRITES"] = str(total - 1)
+    result = subprocess.run(command, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1, (result.returncode, result.stderr[-2000:])
+    expected = f"output: closing '{out}' failed: No space left on device"
+    prefix = "error: " if door == "pynet-run" else "OutputError: "
+    assert prefix + expected in result.stderr, result.stderr[-2000:]
+    with netCDF4.Dataset(out) as nc:
+        assert len(nc.dimensions["time"]) == n_records
+        times = nc["time"][:]
+        assert np.all(np.isfinite(times)) and np.all(np.diff(times) > 0)
+
+
 # -------------------------------------------- two runs claiming one new name
 
 def test_two_runs_on_one_new_name_one_wins(tmp_path):

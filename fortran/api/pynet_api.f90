@@ -44,7 +44,7 @@ contains
       integer(c_int), intent(out) :: stat
       !> the error message
       character(len=16384), intent(out) :: errmsg
-      type(error_type), allocatable :: error
+      type(error_type), allocatable :: error, close_error
       type(slot_type), allocatable :: grown(:)
       integer :: k
 
@@ -67,7 +67,8 @@ contains
       if (allocated(error)) then
          stat = error%code
          errmsg = error%message
-         call close_session(slots(k)%session, error%message)
+         ! the failure to open is the diagnosis; a close that fails after it adds nothing
+         call close_session(slots(k)%session, error%message, close_error)
          deallocate(slots(k)%session)
          return
       end if
@@ -94,15 +95,21 @@ contains
       done = merge(1, 0, slots(handle)%session%status /= "running")
    end subroutine api_advance
 
-   !> close the run's file (as interrupted if not finished) and free the handle
+   !> close the run's file (as interrupted if not finished) and free the
+   !> handle; stat /= 0 if the close failed (the handle is freed all the same)
    subroutine api_close(handle, stat, errmsg)
       integer(c_int), intent(in) :: handle
       integer(c_int), intent(out) :: stat
       character(len=16384), intent(out) :: errmsg
+      type(error_type), allocatable :: error
 
       if (.not. valid(handle, stat, errmsg)) return
-      call close_session(slots(handle)%session, "")
+      call close_session(slots(handle)%session, "", error)
       deallocate(slots(handle)%session)
+      if (allocated(error)) then
+         stat = error%code
+         errmsg = error%message
+      end if
    end subroutine api_close
 
    !> records written, records in all, and the integrator's time [s]
@@ -219,7 +226,7 @@ contains
    end subroutine api_threads
 
    !> switch the energy quadratures' powers off (0) or on (1) in the
-   !> right-hand side of a run; off only to measure their cost (bench/scene_cost.py)
+   !> right-hand side of a run; off only to measure their cost (studies/scene_cost.py)
    subroutine api_set_quadratures(handle, on, stat, errmsg)
       integer(c_int), intent(in) :: handle, on
       integer(c_int), intent(out) :: stat

@@ -9,7 +9,8 @@
 !> 143, as a shell reports a death by that signal. A second signal kills at
 !> once (the file then keeps every record written, with status 'running').
 !> A write that fails (disk full, a file-size limit) ends the run with
-!> status 'failed' and the diagnosis in the file, and exit code 1.
+!> status 'failed' and the diagnosis in the file, and exit code 1; so does
+!> a close that fails (the file keeps what the last sync put there).
 
 !> the executable's signal handling: a flag that the run loop polls
 module pynet_run_signals
@@ -73,7 +74,7 @@ program pynet_run
    implicit none
 
    type(session_type) :: session
-   type(error_type), allocatable :: error
+   type(error_type), allocatable :: error, close_error
    character(len=:), allocatable :: namelist_path, output_path
    logical :: quiet, overwrite
    real(dp) :: elapsed, eta, t_record, wall_last, seconds_per_record
@@ -86,8 +87,9 @@ program pynet_run
    call catch_stop_signals()
    call open_session(session, namelist_path, output_path, overwrite, error)
    if (allocated(error)) then
-      ! a file already created (record 0 failed) is closed as 'failed', as the API does
-      call close_session(session, error%message)
+      ! a file already created (record 0 failed) is closed as 'failed', as the
+      ! API does; the failure to open is the diagnosis, not a close failing after it
+      call close_session(session, error%message, close_error)
       call fail(error%message)
    end if
    if (.not. quiet) write(output_unit, '(a)') "pynet-run: "//namelist_path//" -> "//session%case%output%file// &
@@ -136,7 +138,9 @@ contains
       integer :: signum
 
       signum = stop_signal()
-      call close_session(session, "")
+      call close_session(session, "", error)
+      ! a file that could not be closed is a failure, not an interruption
+      if (allocated(error)) call fail(error%message)
       write(error_unit, '(a, i0, a)') "pynet-run: interrupted by signal ", signum, " at t = "// &
          & trim(rtoa(session%simulation%integrator%t))//" s; "//trim(itoa(session%records_done))// &
          & " records kept in "//session%case%output%file

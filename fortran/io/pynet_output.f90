@@ -394,18 +394,32 @@ contains
    end subroutine write_record
 
    !> record the times at which the triggers fired (-1: not fired)
-   subroutine write_trigger_times(self, times)
+   subroutine write_trigger_times(self, times, error)
       class(output_file_type), intent(inout) :: self
+      !> time each trigger fired [s], -1 if it has not
       real(dp), intent(in) :: times(:)
-      integer :: stat
+      !> the write failed
+      type(error_type), allocatable, intent(out) :: error
 
       if (self%trigger_time_id < 0 .or. size(times) == 0) return
-      stat = nf90_put_var(self%ncid, self%trigger_time_id, times)
-      stat = nf90_sync(self%ncid)
+      call check(nf90_put_var(self%ncid, self%trigger_time_id, times))
+      if (allocated(error)) return
+      call check(nf90_sync(self%ncid))
+
+   contains
+
+      subroutine check(status)
+         integer, intent(in) :: status
+
+         if (status /= nf90_noerr .and. .not. allocated(error)) then
+            call fatal_error(error, "output: writing the trigger times failed: "//trim(nf90_strerror(status)), &
+               & code_io)
+         end if
+      end subroutine check
    end subroutine write_trigger_times
 
    !> write how the run ended and its statistics, then close
-   subroutine finish(self, status, message, stats, wall_time, t_reached, energy_closure, warning)
+   subroutine finish(self, status, message, stats, wall_time, t_reached, energy_closure, warning, error)
       class(output_file_type), intent(inout) :: self
       !> 'completed' or 'failed'
       character(len=*), intent(in) :: status
@@ -421,30 +435,40 @@ contains
       real(dp), intent(in) :: energy_closure
       !> what the reader should know about a completed run, or ""
       character(len=*), intent(in) :: warning
+      !> the first nf90 call that failed; the file is closed all the same
+      type(error_type), allocatable, intent(out) :: error
       integer :: stat, ncid
       logical :: failed
 
       if (self%ncid < 0) return
-      stat = nf90_redef(self%ncid)
-      stat = nf90_put_att(self%ncid, nf90_global, "status", status)
-      stat = nf90_put_att(self%ncid, nf90_global, "status_message", message)
-      stat = nf90_put_att(self%ncid, nf90_global, "steps_accepted", stats%n_accepted)
-      stat = nf90_put_att(self%ncid, nf90_global, "steps_rejected", stats%n_rejected)
-      stat = nf90_put_att(self%ncid, nf90_global, "rhs_evaluations", stats%n_rhs)
-      stat = nf90_put_att(self%ncid, nf90_global, "linear_iterations", stats%n_linear)
-      stat = nf90_put_att(self%ncid, nf90_global, "last_step_s", stats%h_last)
-      stat = nf90_put_att(self%ncid, nf90_global, "wall_time_s", wall_time)
-      stat = nf90_put_att(self%ncid, nf90_global, "t_reached_s", t_reached)
-      stat = nf90_put_att(self%ncid, nf90_global, "energy_closure", energy_closure)
-      if (len(warning) > 0) stat = nf90_put_att(self%ncid, nf90_global, "warning", warning)
-      failed = nf90_enddef(self%ncid) /= nf90_noerr
-      failed = nf90_close(self%ncid) /= nf90_noerr .or. failed
+      ! every call is made even after one failed: the file must be closed,
+      ! and the later attributes may still reach it
+      call check(nf90_redef(self%ncid))
+      call check(nf90_put_att(self%ncid, nf90_global, "status", status))
+      call check(nf90_put_att(self%ncid, nf90_global, "status_message", message))
+      call check(nf90_put_att(self%ncid, nf90_global, "steps_accepted", stats%n_accepted))
+      call check(nf90_put_att(self%ncid, nf90_global, "steps_rejected", stats%n_rejected))
+      call check(nf90_put_att(self%ncid, nf90_global, "rhs_evaluations", stats%n_rhs))
+      call check(nf90_put_att(self%ncid, nf90_global, "linear_iterations", stats%n_linear))
+      call check(nf90_put_att(self%ncid, nf90_global, "last_step_s", stats%h_last))
+      call check(nf90_put_att(self%ncid, nf90_global, "wall_time_s", wall_time))
+      call check(nf90_put_att(self%ncid, nf90_global, "t_reached_s", t_reached))
+      call check(nf90_put_att(self%ncid, nf90_global, "energy_closure", energy_closure))
+      if (len(warning) > 0) call check(nf90_put_att(self%ncid, nf90_global, "warning", warning))
+      stat = nf90_enddef(self%ncid)
+      failed = stat /= nf90_noerr
+      call check(stat)
+      stat = nf90_close(self%ncid)
+      failed = stat /= nf90_noerr .or. failed
+      call check(stat)
       self%ncid = -1
       ! A write that failed (disk full, file-size limit) leaves a dirty page
       ! netCDF-C cannot flush, and the header with the status went down with
       ! it: the file said 'running'. The header as last synced is valid and
       ! has room (header_reserve_bytes), so open the file again and rewrite it
-      ! in place: that needs no new blocks.
+      ! in place: that needs no new blocks. The close is reported failed all
+      ! the same: the statistics did not reach the file. This repair is best
+      ! effort: its own statuses are not reported, the first failure is.
       if (failed .and. allocated(self%path)) then
          if (nf90_open(self%path, nf90_write, ncid) /= nf90_noerr) return
          stat = nf90_redef(ncid)
@@ -459,6 +483,17 @@ contains
          ! count only the records that were complete
          call set_record_count(self%path, self%record)
       end if
+
+   contains
+
+      subroutine check(status)
+         integer, intent(in) :: status
+
+         if (status /= nf90_noerr .and. .not. allocated(error)) then
+            call fatal_error(error, "output: closing '"//self%path//"' failed: "//trim(nf90_strerror(status)), &
+               & code_io)
+         end if
+      end subroutine check
    end subroutine finish
 
    !> rewrite the record count of a closed classic-format file in place: the

@@ -84,6 +84,7 @@ contains
       integer, intent(in) :: max_records
       !> the run failed: the file is closed with the diagnosis
       type(error_type), allocatable, intent(out) :: error
+      type(error_type), allocatable :: close_error
       integer :: k
 
       if (session%status /= "running") then
@@ -93,24 +94,30 @@ contains
          if (session%records_done >= session%n_records) exit
          call session%simulation%advance_to(record_time(session, session%records_done), session%y, error)
          if (allocated(error)) then
-            call close_session(session, error%message)
+            ! the run's own failure is the diagnosis; a close that fails after it adds nothing
+            call close_session(session, error%message, close_error)
             return
          end if
          call write_current(session, record_time(session, session%records_done), error)
          if (allocated(error)) then
-            call close_session(session, error%message)
+            ! the run's own failure is the diagnosis; a close that fails after it adds nothing
+            call close_session(session, error%message, close_error)
             return
          end if
       end do
-      if (session%records_done >= session%n_records) call close_session(session, "")
+      if (session%records_done >= session%n_records) call close_session(session, "", error)
    end subroutine advance_session
 
    !> close the file with the run's status; an empty message means success
    !> if every record was written, otherwise "interrupted"
-   subroutine close_session(session, message)
+   subroutine close_session(session, message, error)
       type(session_type), intent(inout) :: session
       !> diagnosis of a failure, or ""
       character(len=*), intent(in) :: message
+      !> the trigger times or the closing attributes did not reach the file
+      !> (the file is closed all the same)
+      type(error_type), allocatable, intent(out) :: error
+      type(error_type), allocatable :: trigger_error
       integer(int64) :: count, rate
 
       if (session%status /= "running") return
@@ -124,10 +131,13 @@ contains
          session%message = "the run was stopped before t_end"
       end if
       call system_clock(count, rate)
-      call session%output%write_trigger_times(session%simulation%fired_time)
+      ! the file is finished and closed even if the trigger times failed: the
+      ! first failure is reported
+      call session%output%write_trigger_times(session%simulation%fired_time, trigger_error)
       call session%output%finish(session%status, session%message, session%simulation%integrator%stats, &
          & real(count, dp)/real(rate, dp) - session%wall_start, session%simulation%integrator%t, &
-         & session%budget%relative_closure(), session%budget%warning())
+         & session%budget%relative_closure(), session%budget%warning(), error)
+      if (allocated(trigger_error)) call move_alloc(trigger_error, error)
    end subroutine close_session
 
    !> time of record k (0-based); the last record is at t_end
@@ -154,7 +164,8 @@ contains
       if (allocated(error)) return
       call session%budget%observe(t, energy)
       session%records_done = session%records_done + 1
-      if (any(session%simulation%fired)) call session%output%write_trigger_times(session%simulation%fired_time)
+      if (any(session%simulation%fired)) call session%output%write_trigger_times(session%simulation%fired_time, &
+         & error)
    end subroutine write_current
 
    pure function scene_name(kind) result(name)
