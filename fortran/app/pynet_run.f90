@@ -71,6 +71,7 @@ program pynet_run
    use pynet_version, only : pynet_version_string
    use pynet_run_signals, only : catch_stop_signals, stop_signal
    use pynet_threads, only : openmp_enabled, max_threads, proc_bind_name
+   use pynet_text, only : int_text, real_text
    implicit none
 
    type(session_type) :: session
@@ -93,8 +94,8 @@ program pynet_run
       call fail(error%message)
    end if
    if (.not. quiet) write(output_unit, '(a)') "pynet-run: "//namelist_path//" -> "//session%case%output%file// &
-      & " ("//trim(itoa(session%simulation%model%n_node))//" nodes, "// &
-      & trim(itoa(session%simulation%model%n_element))//" elements, "//trim(itoa(session%n_records))// &
+      & " ("//int_text(session%simulation%model%n_node)//" nodes, "// &
+      & int_text(session%simulation%model%n_element)//" elements, "//int_text(session%n_records)// &
       & " records, "//threads_text()//")"
    wall_last = wall_now()
    seconds_per_record = -1
@@ -142,7 +143,7 @@ contains
       ! a file that could not be closed is a failure, not an interruption
       if (allocated(error)) call fail(error%message)
       write(error_unit, '(a, i0, a)') "pynet-run: interrupted by signal ", signum, " at t = "// &
-         & trim(rtoa(session%simulation%integrator%t))//" s; "//trim(itoa(session%records_done))// &
+         & real_text(session%simulation%integrator%t)//" s; "//int_text(session%records_done)// &
          & " records kept in "//session%case%output%file
       if (signum == 15) stop 143, quiet=.true.
       stop 130, quiet=.true.
@@ -153,7 +154,7 @@ contains
       character(len=:), allocatable :: text
 
       if (openmp_enabled()) then
-         text = "OpenMP, "//trim(itoa(max_threads()))//" threads, bind "//proc_bind_name()
+         text = "OpenMP, "//int_text(max_threads())//" threads, bind "//proc_bind_name()
       else
          text = "no OpenMP"
       end if
@@ -238,18 +239,4 @@ contains
       write(text, '(f24.3)') value
       text = adjustl(text)
    end function seconds
-
-   function rtoa(value) result(text)
-      real(dp), intent(in) :: value
-      character(len=24) :: text
-
-      write(text, '(g0.6)') value
-   end function rtoa
-
-   function itoa(value) result(text)
-      integer, intent(in) :: value
-      character(len=16) :: text
-
-      write(text, '(i0)') value
-   end function itoa
 end program pynet_run
