@@ -1,6 +1,6 @@
 """Typed errors raised by pynet.
 
-The Fortran core returns a status code and a message; :func:`pynet._core.check`
+The Fortran core returns a status code and a message; :func:`pynet._core._check`
 turns them into one of these. Each maps to a code of ``fortran/core/pynet_error.f90``.
 """
 

@@ -163,7 +163,8 @@ contains
       warning = slots(handle)%session%budget%warning()
    end subroutine api_energy_closure
 
-   !> length of the state vector of a run: 6 n_node + 2
+   !> length of the state vector of a run: 6 n_node + 3 (positions,
+   !> velocities, and the damping, air and orbit-frame energy quadratures)
    subroutine api_state_size(handle, n_state, stat, errmsg)
       integer(c_int), intent(in) :: handle
       integer(c_int), intent(out) :: n_state, stat

@@ -51,6 +51,8 @@ contains
       logical, intent(in) :: overwrite
       !> bad case, bad mesh, file not creatable
       type(error_type), allocatable, intent(out) :: error
+      !> built here and copied by `start` into the simulation, which owns its
+      !> model from then on; this one is freed on return
       type(net_model) :: model
       integer(int64) :: count, rate
 
