@@ -83,25 +83,17 @@ RHS_TIME = 0.05         # s, time of the RHS evaluations (moves the orbit scene'
 
 # --------------------------------------------------------------------------- setup
 
-def import_pynet(attempts: int = 5, wait_s: float = 60.0):
-    """Import the installed pynet; another engineer may be reinstalling it, so
-    an ImportError is retried after ``wait_s`` (5 attempts)."""
-    for attempt in range(1, attempts + 1):
-        try:
-            import pynet
-            import pynet.reference
-            import pynet._core  # noqa: F401  (the compiled extension)
-            return pynet
-        except ImportError as error:
-            if attempt == attempts:
-                raise SystemExit(f"bench_core: cannot import pynet ({error}); is it installed? "
-                                 "Run with python3 -P from the repository root so the source "
-                                 "folder does not shadow the installed package.")
-            print(f"bench_core: import pynet failed ({error}); retrying in {wait_s:.0f} s "
-                  f"(attempt {attempt}/{attempts})", file=sys.stderr, flush=True)
-            for name in [m for m in sys.modules if m == "pynet" or m.startswith("pynet.")]:
-                del sys.modules[name]
-            time.sleep(wait_s)
+def import_pynet():
+    """Import the installed pynet, with a message that says what to do if it is not there."""
+    try:
+        import pynet
+        import pynet.reference
+        import pynet._core  # noqa: F401  (the compiled extension)
+    except ImportError as error:
+        raise SystemExit(f"bench_core: cannot import pynet ({error}); is it installed? "
+                         "Run with python3 -P from the repository root so the source "
+                         "folder does not shadow the installed package.")
+    return pynet
 
 
 def machine_info(pynet) -> dict:
