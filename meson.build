@@ -146,7 +146,6 @@ py.install_sources(
   'pynet/launch.py',
   'pynet/dataset.py',
   'pynet/indexes.py',
-  'pynet/reference.py',
   'pynet/plot.py',
   'pynet/cli.py',
   'pynet/sweep.py',
@@ -154,6 +153,13 @@ py.install_sources(
   'pynet/animation.py',
   'pynet/paraview.py',
   subdir : 'pynet',
+)
+
+# what the tests and benchmarks check the core against (pynet/testing/__init__.py)
+py.install_sources(
+  'pynet/testing/__init__.py',
+  'pynet/testing/reference.py',
+  subdir : 'pynet/testing',
 )
 
 # the core's unit tests (`meson test -C build`): integrators at their known

@@ -10,7 +10,7 @@ It measures, on one square net (bench/README.md says more):
 
 1. the Fortran right-hand side (``Session.rhs(t, y, repeat=R)``) in the
    vacuum, ground (air on) and orbit scenes: ns per element per evaluation;
-2. the same right-hand side in plain numpy (``pynet.reference.rhs``), its
+2. the same right-hand side in plain numpy (``pynet.testing.reference.rhs``), its
    agreement with the Fortran and the time ratio numpy/Fortran;
 3. a real deployment (4 corner bullets fired outward and down, ground scene)
    run by ``Case.run``: wall time, steps, RHS evaluations, node-steps per
@@ -87,7 +87,7 @@ def import_pynet():
     """Import the installed pynet, with a message that says what to do if it is not there."""
     try:
         import pynet
-        import pynet.reference
+        import pynet.testing.reference
         import pynet._core  # noqa: F401  (the compiled extension)
     except ImportError as error:
         raise SystemExit(f"bench_core: cannot import pynet ({error}); is it installed? "
@@ -153,7 +153,7 @@ def stretched_state(mesh, rng) -> np.ndarray:
 
 def reference_model(pynet, mesh, scene, material):
     """The numpy model of the same mesh, material and scene."""
-    ref = pynet.reference
+    ref = pynet.testing.reference
     m = mesh.n_element
     pick = lambda value, default: np.broadcast_to(default, (m,)) if value is None else value  # noqa: E731
     return ref.ReferenceModel(
@@ -240,7 +240,7 @@ def relative_differences(fortran: np.ndarray, numpy_rhs: np.ndarray, numpy_power
 
 def bench_rhs(pynet, mode: dict, workdir: Path, rng) -> dict:
     """Items 1 and 2: the Fortran and numpy RHS of each scene, interleaved repeats."""
-    ref = pynet.reference
+    ref = pynet.testing.reference
     mesh = make_net(pynet, mode)
     n, m = mesh.n_node, mesh.n_element
     y = stretched_state(mesh, rng)
@@ -480,10 +480,10 @@ def bench_deployment_window(pynet, mode: dict) -> dict:
 
 
 def run_scipy(pynet, case, method: str, rtol: float, budget_s: float, atol: float | None = None) -> dict:
-    """solve_ivp on the numpy model (pynet.reference) of the case (atol = rtol
+    """solve_ivp on the numpy model (pynet.testing.reference) of the case (atol = rtol
     unless given); None final past the budget."""
     from scipy.integrate import solve_ivp
-    import pynet.reference as ref
+    import pynet.testing.reference as ref
 
     model = reference_model(pynet, case.mesh, case.scene, case.material)
     n = case.mesh.n_node
@@ -562,7 +562,7 @@ def table_rows(rhs: dict, deploy: dict, targets: dict) -> list[dict]:
             f"median of {len(r['raw']['fortran'])}, R={r['evaluations_per_timing']['fortran']}")
         add(sec, "fortran_iqr", r["fortran_iqr_fraction"], "fraction", "(q75-q25)/median")
         add(sec, "fortran_per_rhs", r["fortran_us_per_rhs"], "us/rhs")
-        add(sec, "numpy", r["numpy_ns_per_element"], "ns/element/rhs", "pynet.reference.rhs")
+        add(sec, "numpy", r["numpy_ns_per_element"], "ns/element/rhs", "pynet.testing.reference.rhs")
         add(sec, "numpy_iqr", r["numpy_iqr_fraction"], "fraction")
         add(sec, "ratio_numpy_fortran", r["ratio_numpy_fortran"], "x", "median of paired ratios")
         add(sec, "ratio_numpy_powers_fortran", r["ratio_numpy_powers_fortran"], "x",

@@ -35,7 +35,7 @@ tenths of a second of a deployment, so the deployment windows are short):
 Methods: pynet DOPRI5, DOP853 and ROS2 ('rosenbrock') over tolerance
 ladders, pynet Verlet over a ladder of safety factors (fixed steps), and as
 peers (cases a, b) scipy's solve_ivp RK45 and DOP853 on the same equations
-with the numpy right-hand side (pynet.reference), one BLAS thread. Error: the
+with the numpy right-hand side (pynet.testing.reference), one BLAS thread. Error: the
 final node positions against a reference converged by two different
 methods: pynet DOP853 at a tight tolerance, checked against pynet DOPRI5
 (the two must agree far below the errors measured; both printed), as

@@ -3,7 +3,7 @@
 Every expected value here comes from outside the Fortran: a closed-form
 solution of the lumped model (oscillator, free fall, terminal fall, circular
 orbit, pendulum, snapping tether), a conservation law, a convergence order,
-or the independent numpy model ``pynet.reference``. Each tolerance is
+or the independent numpy model ``pynet.testing.reference``. Each tolerance is
 justified where it is set. Runs are small (at most 49 nodes, <= ~1500
 records) so the whole file takes a few seconds.
 """
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import pynet
-from pynet import reference as ref
+from pynet.testing import reference as ref
 
 G = 9.80665  # standard gravity, the ground scene's default [m/s^2]
 KEVLAR = pynet.Material()  # 1440 kg/m^3, 200 GPa, zeta = 0.1

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from pynet import reference as ref
+from pynet.testing import reference as ref
 
 # Any floating-point warning (division by zero, invalid value) is a bug here.
 pytestmark = pytest.mark.filterwarnings("error")

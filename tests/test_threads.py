@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import pynet
-import pynet.reference as ref
+import pynet.testing.reference as ref
 
 #: one run and two RHS per process: a flat square net (3025 nodes, 5940
 #: elements) with bullets that have bluff drag, stowed nodes near the centre,
