@@ -1,4 +1,4 @@
-"""Hard cases, quick versions (the full ones are bench/hard_cases.py).
+"""Hard cases, quick versions (the full ones are studies/hard_cases.py).
 
 Each integrator the solver accepts (asked from the solver itself, so a new
 method is tested as soon as it exists) either stays stable and physically

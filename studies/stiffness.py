@@ -2,7 +2,7 @@
 """Stiffness facts: steps and right-hand-side evaluations against the tether
 modulus E (x1, x10, x100) for each integrator.
 
-    python3 -P bench/stiffness.py
+    python3 -P studies/stiffness.py
 
 Case: a two-step launch of a 4 m hexagonal net (61 nodes, 1 kg bullets, cap
 1 kg) in the ground scene, 0.4 s. The axial frequencies grow as sqrt(E):
@@ -20,7 +20,7 @@ A second case isolates the axial stiffness: a 2 kg point mass on a 1 m,
 1 mm Kevlar tether from a fixed node, released at rest length, 2 s, no air,
 hanging straight down ("hang": the tether does not turn) and released at 30
 degrees ("pendulum": it turns while it rings).
-Prints a table; writes bench/results/stiffness.csv.
+Prints a table; writes studies/results/stiffness.csv.
 """
 
 from __future__ import annotations

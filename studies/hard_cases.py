@@ -3,8 +3,8 @@
 case, and whether it stays stable and right, stops with a message, or is
 silently wrong.
 
-    python3 -P bench/hard_cases.py            # all cases, ~10 minutes here
-    python3 -P bench/hard_cases.py --quick    # smaller sizes and windows
+    python3 -P studies/hard_cases.py            # all cases, ~10 minutes here
+    python3 -P studies/hard_cases.py --quick    # smaller sizes and windows
 
 Cases (the quick versions with their independent checks are in
 tests/test_hard_cases.py):
@@ -23,7 +23,7 @@ closure 1e-2 of the energy scale (the larger kinetic + elastic energy; for the
 bullets 1e-3 of the net's span from a DOPRI5 rtol 1e-8 run (at 10^5 nodes,
 where that run is too long here, from the first method's run).
 
-Writes bench/results/hard_cases_<mode>.csv and .json; prints the table.
+Writes studies/results/hard_cases_<mode>.csv and .json; prints the table.
 Timings on this shared 2-core machine are single runs (the load is printed).
 """
 

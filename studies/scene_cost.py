@@ -3,9 +3,9 @@
 
 Run from the repository root::
 
-    python3 -P bench/scene_cost.py            # 9,801-node net, ~1 min
-    python3 -P bench/scene_cost.py --quick    # 625-node net, seconds
-    python3 -P bench/scene_cost.py --threads 2
+    python3 -P studies/scene_cost.py            # 9,801-node net, ~1 min
+    python3 -P studies/scene_cost.py --quick    # 625-node net, seconds
+    python3 -P studies/scene_cost.py --threads 2
 
 The Fortran RHS (``Session.rhs(t, y, repeat=R)``) is timed on one stretched
 square net (every tether taut, random velocities: bench_core's state) in
@@ -54,7 +54,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+# bench_core stays with the benchmarks users rerun; this study reuses its net and helpers
+sys.path.insert(0, str(HERE.parent / "bench"))
 import bench_core  # noqa: E402  (net, state, machine info, timing helpers)
 
 CONFIGS = ("vacuum", "ground_no_air", "ground", "ground_bullets", "ground_all_drag", "orbit")

@@ -2,8 +2,8 @@
 """Fidelity ladder: the same deployment on coarser equivalent nets, each
 deployment index's error against the finest net, against the cost.
 
-    python3 -P bench/fidelity.py            # 28 m square net, h = 0.4 / 0.8 / 1.6 m, 3.5 s, ~8 minutes here
-    python3 -P bench/fidelity.py --quick    # 14 m net, 1.5 s
+    python3 -P studies/fidelity.py            # 28 m square net, h = 0.4 / 0.8 / 1.6 m, 3.5 s, ~8 minutes here
+    python3 -P studies/fidelity.py --quick    # 14 m net, 1.5 s
 
 Deployment: a two-step launch of a square net in the orbit scene (no air,
 as the paper's traction study; cap 1 kg at 10 m/s, bullets 4 x 1.5 kg at
@@ -33,7 +33,7 @@ carries the width of h/h0 fine ones), and the largest relative gap of the
 D_h(t) and projected-area(t) curves over the window. Error: |index - index at
 h0| / |index at h0|. Cost: wall time and node-steps.
 
-Writes bench/results/fidelity_<mode>.csv, .json and a plot
+Writes studies/results/fidelity_<mode>.csv, .json and a plot
 fidelity_<mode>.png of index error against wall time; prints the table.
 """
 

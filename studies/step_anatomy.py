@@ -2,10 +2,10 @@
 """Step anatomy: what sets the integrators' step on a deploying net as the
 tether modulus E grows (issue 5).
 
-    python3 -P bench/step_anatomy.py            # ~5 min on one core
-    python3 -P bench/step_anatomy.py --quick    # E x1 and x10 only, ~1.5 min
+    python3 -P studies/step_anatomy.py            # ~5 min on one core
+    python3 -P studies/step_anatomy.py --quick    # E x1 and x10 only, ~1.5 min
 
-The case is bench/stiffness.py's net (imported, not copied): a two-step
+The case is studies/stiffness.py's net (imported, not copied): a two-step
 launch of a 4 m hexagonal net, 61 nodes, ground scene, 0.4 s, with E x1,
 x10, x100; ROS2 at rtol 1e-3 and 1e-4, DOPRI5 at rtol 1e-4 and 1e-6 (the
 reference for the number of snaps), Verlet (fixed step). Records are
@@ -50,7 +50,7 @@ Sampling check: switch-ons counted at the record interval and at 2x and 4x
 it (every 2nd, 4th record) in every run, and one run (ROS2, E x1) again at a
 quarter of the interval.
 
-Writes bench/results/step_anatomy.csv (one row per run, E, class),
+Writes studies/results/step_anatomy.csv (one row per run, E, class),
 step_anatomy.json (configuration, per-run totals, the classes, the
 exponents, the sampling check, per-window series, the Newton bound) and
 step_anatomy.png.
@@ -522,7 +522,7 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(rows)
     summary = dict(
-        case="bench/stiffness.py case(): 4 m hexagonal net, 61 nodes, two-step launch, ground, 0.4 s",
+        case="studies/stiffness.py case(): 4 m hexagonal net, 61 nodes, two-step launch, ground, 0.4 s",
         runs_config=[dict(label=l, method=m, rtol=t) for l, m, t in RUNS], base_interval=BASE_INTERVAL,
         snap_factor=SNAP_FACTOR, window=WINDOW, machine=dict(platform=platform.platform(), load_average=load),
         runs={label: {str(s): runs[label][s] for s in scales} for label, _, _ in RUNS}, exponents=exponents,

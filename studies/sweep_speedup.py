@@ -2,8 +2,8 @@
 """What a Dask sweep costs and gains here: the per-task overhead, the cluster's
 start-up, and the speed-up from 1 to 2 process workers.
 
-    python3 -P bench/sweep_speedup.py            # ~2 min here
-    python3 -P bench/sweep_speedup.py --repeat 1 # one round
+    python3 -P studies/sweep_speedup.py            # ~2 min here
+    python3 -P studies/sweep_speedup.py --repeat 1 # one round
 
 1. Overhead. 16 tiny runs (4 m square net, 49 nodes, 0.05 s of flight, a few
    hundredths of a second each) done twice: in a plain loop in this process
@@ -20,7 +20,7 @@ start-up, and the speed-up from 1 to 2 process workers.
 
 The machine has 2 cores and is shared: the load average (uptime) is
 printed next to every timing. Prints a table; writes
-bench/results/sweep_speedup.csv and .json.
+studies/results/sweep_speedup.csv and .json.
 """
 
 from __future__ import annotations
