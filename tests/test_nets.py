@@ -169,11 +169,60 @@ def test_counts_follow_the_formulas_over_a_sweep_of_cell_counts(corners, cells):
     assert classify_lengths(net, corners, diameter) == pytest.approx(expected_lengths(corners, diameter, cells))
 
 
+def plane_faces(position, element_nodes):
+    """The faces of the net's drawing in the xy plane, each as its list of
+    nodes, traced from the drawing itself: around every node its elements in
+    angular order, and a face followed by turning, at each node reached, to
+    the element next clockwise from the one it arrived by. The outer face is
+    among them."""
+    xy = position[:, :2]
+    around = [[] for _ in range(len(xy))]
+    for a, b in element_nodes:
+        around[a].append(int(b))
+        around[b].append(int(a))
+    slot = {}
+    for v, others in enumerate(around):
+        others.sort(key=lambda w: math.atan2(xy[w, 1] - xy[v, 1], xy[w, 0] - xy[v, 0]))
+        for k, w in enumerate(others):
+            slot[v, w] = k
+    faces, seen = [], set()
+    for a, b in element_nodes:
+        for start in ((int(a), int(b)), (int(b), int(a))):
+            face, (u, v) = [], start
+            while (u, v) not in seen:
+                seen.add((u, v))
+                face.append(u)
+                others = around[v]
+                u, v = v, others[(slot[v, u] - 1) % len(others)]
+            if face:
+                faces.append(face)
+    return faces
+
+
 @pytest.mark.parametrize("corners", [3, 4, 6, 8])
-@pytest.mark.parametrize("cells", [2, 4, 6, 10, 40])
-def test_counts_satisfy_euler(corners, cells):
-    nodes, elements = expected_counts(corners, cells)
-    assert nodes - elements + expected_faces(corners, cells) == 1
+@pytest.mark.parametrize("cells", [1, 2, 4, 10])
+def test_nets_are_plane_meshes_satisfying_euler(corners, cells):
+    """The net pynet builds, drawn flat, is one connected plane mesh of
+    triangles and quadrilaterals: the faces traced from its drawing satisfy
+    Euler's formula V - E + F = 1 (bounded faces) with pynet's node and
+    element counts, and there are as many as the construction's formula
+    says. Crossing elements or a piece apart would break the count."""
+    if corners == 4:
+        cells = 2 * cells  # the square's count is even
+    edge = 10.0 / 2 * (math.sqrt(2.0) if corners == 4 else 1.0)
+    net = pynet.rhombic_net(corners, 10.0, edge / cells, tether_diameter=1e-3)
+    assert np.all(net.position[:, 2] == net.position[0, 2])  # the design net is flat
+    faces = plane_faces(net.position, net.element_nodes)
+    xy = net.position[:, :2]
+    area = [0.5 * sum(xy[f[k - 1], 0] * xy[f[k], 1] - xy[f[k], 0] * xy[f[k - 1], 1] for k in range(len(f)))
+            for f in faces]
+    outer = int(np.argmax(np.abs(area)))
+    bounded = [f for k, f in enumerate(faces) if k != outer]
+    assert net.n_node - net.n_element + len(bounded) == 1
+    assert len(bounded) == expected_faces(corners, net.attributes["cells_per_side"])
+    assert {len(f) for f in bounded} <= {3, 4}
+    # the bounded faces tile the outline: together as large as the outer face
+    assert sum(abs(area[k]) for k in range(len(faces)) if k != outer) == pytest.approx(abs(area[outer]), rel=1e-12)
 
 
 @pytest.mark.parametrize("corners, diameter, grid", SMALL[:4] + SMALL[8:])
