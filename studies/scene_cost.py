@@ -45,6 +45,7 @@ for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import csv  # noqa: E402
 import datetime  # noqa: E402
+import importlib.util  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -54,9 +55,12 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-# bench_core stays with the benchmarks users rerun; this study reuses its net and helpers
-sys.path.insert(0, str(HERE.parent / "bench"))
-import bench_core  # noqa: E402  (net, state, machine info, timing helpers)
+# bench_core (net, state, machine info, timing helpers) stays with the
+# benchmarks users rerun, in bench/: loaded from there by its path
+_spec = importlib.util.spec_from_file_location("bench_core", HERE.parent / "bench" / "bench_core.py")
+bench_core = importlib.util.module_from_spec(_spec)
+sys.modules["bench_core"] = bench_core
+_spec.loader.exec_module(bench_core)
 
 CONFIGS = ("vacuum", "ground_no_air", "ground", "ground_bullets", "ground_all_drag", "orbit")
 MODES = {"full": dict(bench_core.MODES["full"], repeats=9, target_s=0.12),
