@@ -19,19 +19,11 @@ from pynet.ensemble import Perturbation, error_against_spread, member_case
 
 # declared dependencies: a missing one fails here rather than skipping the file
 import cloudpickle  # noqa: E402
-import distributed  # noqa: E402
 import scipy.stats as scipy_stats  # noqa: E402
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import this module
 
 G = 9.80665
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=40) as local:
-        yield local
 
 
 def small_net():

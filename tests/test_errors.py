@@ -22,25 +22,11 @@ import numpy as np
 import pytest
 
 import pynet
+from tests.conftest import small_net  # the name pytest's importlib mode gives tests/conftest.py
 
 EXE = pynet._core.executable()
 
 # ----------------------------------------------------------------- builders
-
-
-def small_net(speed=5.0, shrink=0.5):
-    """A 3x3-node square net (12 elements), compacted about its centre so
-    every element is slack, with the corners moving outward at ``speed``."""
-    mesh = pynet.square_net(diameter=2.0, grid=0.5, mass=0.01, corner_mass=0.1)
-    centre = mesh.position[mesh.attributes["centre_node"]]
-    mesh.position = centre + shrink * (mesh.position - centre)
-    velocity = np.zeros_like(mesh.position)
-    for corner in mesh.attributes["corner_nodes"]:
-        radial = mesh.position[corner] - centre
-        velocity[corner] = speed * radial / np.linalg.norm(radial)
-    mesh.velocity = velocity
-    mesh.validate()
-    return mesh
 
 
 def mesh_arrays(**changes):

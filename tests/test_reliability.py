@@ -43,6 +43,14 @@ import pytest
 
 import pynet
 
+if __name__ == "__main__":  # run as a script (see above): load tests/conftest.py under pytest's name for it
+    import importlib.util
+
+    _spec = importlib.util.spec_from_file_location("tests.conftest", Path(__file__).with_name("conftest.py"))
+    sys.modules[_spec.name] = importlib.util.module_from_spec(_spec)
+    _spec.loader.exec_module(sys.modules[_spec.name])
+from tests.conftest import small_net  # noqa: E402
+
 EXE = pynet._core.executable()
 
 # ----------------------------------------------------------------- builders
@@ -56,21 +64,6 @@ def deployment_case(t_end=0.6, interval=0.015):
     launch = pynet.two_step(v1=10.0, v2=15.0, alpha=25.0, ignition_length=2.0, bullet_mass=1.0, cap_mass=1.0)
     return pynet.Case(net, launch, scene=pynet.Scene(kind="ground"), solver=pynet.Solver(rtol=1e-5, atol=1e-5),
                       output=pynet.Output(t_end=t_end, interval=interval))
-
-
-def small_net(speed=5.0, shrink=0.5):
-    """A 3x3-node square net, compacted so every element is slack, the
-    corners moving outward at ``speed``: a cheap run that snaps taut."""
-    mesh = pynet.square_net(diameter=2.0, grid=0.5, mass=0.01, corner_mass=0.1)
-    centre = mesh.position[mesh.attributes["centre_node"]]
-    mesh.position = centre + shrink * (mesh.position - centre)
-    velocity = np.zeros_like(mesh.position)
-    for corner in mesh.attributes["corner_nodes"]:
-        radial = mesh.position[corner] - centre
-        velocity[corner] = speed * radial / np.linalg.norm(radial)
-    mesh.velocity = velocity
-    mesh.validate()
-    return mesh
 
 
 def small_case(**changes):

@@ -27,9 +27,8 @@ import pynet
 from pynet.cli import main as cli_main
 from pynet.sweep import apply_changes, case_fingerprint, run_file
 
-# declared dependencies: a missing one fails here rather than skipping the file
+# a declared dependency: a missing one fails here rather than skipping the file
 import cloudpickle  # noqa: E402
-import distributed  # noqa: E402
 
 # the workers cannot import this test module: ship its functions (the base worker_case) by value
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -53,14 +52,6 @@ def worker_case(angle):
     case = small_case(0.1).replace(launch=pynet.two_step(10.0, 15.0, angle, 0.5, bullet_mass=1.0))
     case.mesh.attributes.update(worker_pid=os.getpid(), worker_omp_threads=os.environ.get("OMP_NUM_THREADS", ""))
     return case
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    """An existing cluster (2 process workers, 1 thread each), reached by its address."""
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  silence_logs=40) as local:
-        yield local
 
 
 def test_grid_sweep_matches_direct_runs_and_records_its_parameters(cluster, tmp_path):
