@@ -1,5 +1,15 @@
 """What several test files share: the Dask cluster of the sweep and ensemble
-tests and the small net of the error and reliability tests.
+tests, the small net of the error and reliability tests, and the ``slow``
+marker's meaning.
+
+``slow`` marks the tests that take more than about 2 s each here (a Dask
+cluster, a notebook, kill or memory experiments, the Fortran unit build):
+``pytest -q -m "not slow"`` is the everyday command, CI (``.ci/run``) runs
+everything. The marker is registered in pyproject.toml. Most carry it by
+``@pytest.mark.slow``; every test that uses a ``cluster`` fixture (this
+file's, or test_cf.py's own) gets it here, in pytest_collection_modifyitems:
+starting the workers alone takes seconds, and a cluster test left in the
+quick run would pay the start-up another one had been marked for.
 
 The builders are plain functions, imported by the files that use them
 (``from tests.conftest import small_net``: pytest's importlib mode registers
@@ -42,3 +52,8 @@ def cluster():
                                   silence_logs=40) as local:
         yield local
 
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if "cluster" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.slow)

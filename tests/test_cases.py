@@ -104,7 +104,7 @@ def test_every_case_starts_in_the_core(name, tmp_path):
         assert ds.sizes["time"] == 1 and ds.attrs["status"] == "interrupted"
 
 
-@pytest.mark.parametrize("name", ["quick", "quick_two_step", "demo"])
+@pytest.mark.parametrize("name", ["quick", "quick_two_step", pytest.param("demo", marks=pytest.mark.slow)])
 def test_small_case_runs_with_the_executable_as_in_python(name, tmp_path):
     result = subprocess.run([pynet._core.executable(), str(CASES / f"{name}.nml"), "-q", "-o", "exe.nc"],
                             cwd=tmp_path, capture_output=True, text=True, timeout=300)

@@ -19,6 +19,9 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 PROGRAMS = sorted(path.stem.removeprefix("test_") for path in (REPO / "fortran" / "tests").glob("test_*.f90"))
 
+# building the units with meson takes most of a minute here
+pytestmark = pytest.mark.slow
+
 
 def _tool(name: str) -> str:
     """meson or ninja of this interpreter's environment (declared in the test extra)."""

@@ -306,6 +306,7 @@ def test_bullet_to_node_mass_ratio_1e4():
         assert np.abs(final - first).max() < 1e-3, method
 
 
+@pytest.mark.slow
 def test_a_hundred_thousand_nodes():
     """A 56 m square net at h = 0.125 m (100,489 nodes, 200,344 elements),
     one-step launch in vacuum, the first 0.2 ms (some tens of steps): every

@@ -533,6 +533,7 @@ def _is_png(path):
     return path.is_file() and path.stat().st_size > 1000 and path.read_bytes()[:8] == PNG_SIGNATURE
 
 
+@pytest.mark.slow
 def test_plots_write_png_files(real_run, tmp_path):
     import matplotlib.pyplot as plt
 

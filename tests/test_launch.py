@@ -472,6 +472,7 @@ def ground_two_step(rtol, t_end=0.4):
                       output=pynet.Output(t_end=t_end, interval=0.005))
 
 
+@pytest.mark.slow
 def test_energy_budget_closes_on_a_two_step_ground_launch():
     closure = {}
     for rtol in (1e-6, 1e-9):

@@ -53,6 +53,7 @@ def workdir(tmp_path_factory):
     return tmp_path_factory.mktemp("notebook")
 
 
+# executing the notebook takes seconds: every test that reads it executed is slow
 @pytest.fixture(scope="module")
 def executed(workdir):
     nb = nbformat.read(NOTEBOOK, as_version=4)
@@ -100,6 +101,7 @@ def test_notebook_defaults_are_the_small_study():
         assert f"file = '{name}'" in (REPO / "cases" / name.replace(".nc", ".nml")).read_text()
 
 
+@pytest.mark.slow
 def test_notebook_runs_as_shipped_without_errors(executed, workdir):
     for cell in _code_cells(executed):
         errors = [output for output in cell.outputs if output.output_type == "error"]
@@ -117,6 +119,7 @@ def test_notebook_runs_as_shipped_without_errors(executed, workdir):
             assert float(ds.time[-1]) == pytest.approx(0.4)
 
 
+@pytest.mark.slow
 def test_kernel_imports_the_installed_pynet(executed):
     printed = "\n".join(_text(cell) for cell in _code_cells(executed))
     match = re.search(r"^pynet \S+ from (.+)$", printed, flags=re.M)
@@ -126,6 +129,7 @@ def test_kernel_imports_the_installed_pynet(executed):
     assert used != (REPO / "pynet").resolve()
 
 
+@pytest.mark.slow
 def test_notebook_shows_the_table_and_each_figure_once(executed):
     tables = [output["data"]["text/plain"] for output in _outputs(executed, "text/plain")]
     summary = next(text for text in tables if "max_projected_area [m2]" in text)
@@ -139,6 +143,7 @@ def test_notebook_shows_the_table_and_each_figure_once(executed):
             assert [output.output_type for output in cell.outputs] == ["display_data"], cell.source
 
 
+@pytest.mark.slow
 def test_findings_cell_prints_a_verdict_for_every_finding(executed, workdir):
     cell = next(cell for cell in executed.cells if "findings" in cell.metadata.get("tags", []))
     lines = _text(cell).splitlines()
@@ -176,6 +181,7 @@ def test_findings_cell_prints_a_verdict_for_every_finding(executed, workdir):
     assert printed == expected
 
 
+@pytest.mark.slow
 def test_shipped_outputs_are_a_run_of_the_shipped_notebook(executed):
     """The saved outputs have the shape of a fresh execution: every code cell
     run once, in order, the same kinds of output in the same cells, no error;

@@ -179,6 +179,7 @@ def test_time_stamp_has_the_decimals_of_the_record_interval():
     assert animation._time_format(np.array([0.5])).format(0.5) == "t = 0.5 s"
 
 
+@pytest.mark.slow
 def test_every_view_renders(run, tmp_path):
     path, _ = run
     for view in animation.VIEWS:
@@ -339,6 +340,7 @@ def test_command_line_animate_and_export(run, tmp_path, capsys):
     assert stop.value.code == 2 and "invalid choice: 'vtk'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_installed_entry_point_lists_the_picture_commands():
     import subprocess
     import sys

@@ -255,6 +255,7 @@ def deployment(tmp_path_factory):
 KILLS_PER_SIGNAL = 10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
 def test_killed_executable_leaves_every_complete_record(deployment, sig):
     folder, nml, _, wall, reference = deployment
@@ -421,6 +422,7 @@ def write_killer(tmp_path_factory):
     return preload_library(WRITE_KILLER_SOURCE, tmp_path_factory.mktemp("write_killer"), "write_killer")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("size", ["one buffer", "many buffers"])
 def test_killed_after_each_write_call(tmp_path, write_killer, size):
     """Every state a kill can leave on disk: pynet-run killed after its k-th
@@ -539,6 +541,7 @@ def test_ctrl_c_in_python_closes_the_file(deployment, tmp_path):
     assert 1 < n_time < len(reference[0]["time"])
 
 
+@pytest.mark.slow
 def test_ctrl_c_in_pynet_run_command(deployment, tmp_path):
     """``pynet run CASE -o FILE`` (the Python CLI): exit code 130 and a message."""
     _, nml, _, _, reference = deployment
@@ -603,6 +606,7 @@ def test_ctrl_c_while_the_session_opens(tmp_path):
 # given destroys the file it would have replaced.
 
 
+@pytest.mark.slow
 def test_pynet_run_command_refuses_existing_output(tmp_path):
     nml = small_case().write(tmp_path, "case")
     out = tmp_path / "out.nc"
@@ -832,6 +836,7 @@ def assert_identical_runs(first, second, label):
     assert strip(attrs_a["input_namelist"]) == strip(attrs_b["input_namelist"]), label
 
 
+@pytest.mark.slow
 def test_same_results_run_to_run_and_across_doors(deployment, tmp_path):
     folder, nml, _, _, reference = deployment
     again = tmp_path / "again.nc"
@@ -1305,6 +1310,7 @@ print("equal:", sum(r is not None and np.array_equal(r, serial) for r in results
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("attempt", range(3))
 def test_case_runs_in_threads(tmp_path, attempt):
     """Four threads each running Case.run() (in a child, so that a crash fails
@@ -1320,6 +1326,7 @@ def test_case_runs_in_threads(tmp_path, attempt):
     assert "HDF5-DIAG" not in result.stderr, result.stderr[:2000]
 
 
+@pytest.mark.slow
 def test_sigterm_in_pynet_run_command(deployment, tmp_path):
     """SIGTERM to ``pynet run`` (in-process): as Ctrl-C, the record in progress
     is finished and the file closed as 'interrupted'; exit code 143 (128 + 15,
@@ -1472,6 +1479,7 @@ except pynet.OutputError as error:
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("door", ["pynet-run", "Session.close"])
 def test_a_failed_close_is_reported(tmp_path, write_failer, door):
     """The disk fills up as the file is closed (every write call from the

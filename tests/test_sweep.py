@@ -129,6 +129,7 @@ def test_a_changed_base_case_is_not_reused(cluster, tmp_path):
         launch=pynet.two_step(10.0, 15.0, 20.0, 0.5, bullet_mass=1.0)))["max_projected_area"]
 
 
+@pytest.mark.slow
 def test_default_local_cluster_uses_one_thread_process_workers(tmp_path, monkeypatch):
     monkeypatch.setenv("OMP_NUM_THREADS", "2")
     result = pynet.sweep(worker_case, {"angle": [20.0, 25.0, 30.0, 35.0]}, folder=tmp_path, n_workers=2)
@@ -190,6 +191,7 @@ KILLED_SWEEP = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_restart_after_killing_the_sweep_midway(tmp_path):
     folder = tmp_path / "runs"
     script = tmp_path / "sweep.py"

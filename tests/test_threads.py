@@ -76,6 +76,7 @@ def run_with_threads(threads: int, method: str, tmp_path):
     return json.loads(done.stdout.strip().splitlines()[-1]), dict(np.load(out))
 
 
+@pytest.mark.slow
 def test_openmp_is_on_and_follows_omp_num_threads(tmp_path):
     for threads in (1, 2):
         env = dict(os.environ, OMP_NUM_THREADS=str(threads))
@@ -126,6 +127,7 @@ def runs(tmp_path_factory):
             for method in ("dopri5", "verlet") for threads in (1, 2)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["dopri5", "verlet"])
 def test_one_and_two_threads_give_identical_results(runs, method):
     (info1, one), (info2, two) = runs[(method, 1)], runs[(method, 2)]

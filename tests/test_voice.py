@@ -100,6 +100,7 @@ def energy_terms(text):
 # ------------------------------------------------------------------ pynet run
 
 
+@pytest.mark.slow
 def test_run_prints_the_summary_without_output_option(tmp_path):
     """`pynet run CASE.nml` (the namelist names the file) prints what pynet-run
     prints, readable, and the run's summary; not a dict of counters."""
@@ -121,6 +122,7 @@ def test_run_prints_the_summary_without_output_option(tmp_path):
 # ------------------------------------------------------- defect 3: a net without elements
 
 
+@pytest.mark.slow
 def test_net_without_elements_is_summarised(tmp_path):
     """A net with no elements is valid (docs/output.md): its file has no
     element dimension, and `pynet run -o` and `pynet info` summarise it
@@ -143,6 +145,7 @@ def test_net_without_elements_is_summarised(tmp_path):
 # --------------------------------------------- the energy closure: one measure, one name
 
 
+@pytest.mark.slow
 def test_energy_closure_is_one_measure_in_the_file_the_budget_and_info(tmp_path):
     """The file's energy_closure, energy_budget(ds).energy_closure and the
     number `pynet info` prints are the same: the largest drift of the budget
@@ -183,6 +186,7 @@ def test_energy_terms_printed_add_up(tmp_path):
     assert abs(kept["unaccounted (integration error)"]) < 1e-4 * total
 
 
+@pytest.mark.slow
 def test_demo_summary_shows_the_launch_input_and_gravity_work(tmp_path, capsys):
     assert pynet.cli.main(["demo", "--output-dir", str(tmp_path), "-q"]) == 0
     out = capsys.readouterr().out
@@ -198,6 +202,7 @@ def test_demo_summary_shows_the_launch_input_and_gravity_work(tmp_path, capsys):
 # ----------------------------------------------------- pynet info on other pynet files
 
 
+@pytest.mark.slow
 def test_info_on_a_mesh_file_says_what_it_is(tmp_path):
     net = pynet.rhombic_net(6, diameter=4.0, grid=1.0, mass=0.05)
     pynet.write_mesh(net, tmp_path / "hexagon_mesh.nc")
@@ -259,6 +264,7 @@ def own_sweep(tmp_path_factory):
     return folder, capture
 
 
+@pytest.mark.slow
 def test_sweep_of_a_users_own_net_completes(own_sweep):
     folder, _ = own_sweep
     with pynet.open_dataset(folder / "sweep.nc") as result:
@@ -304,6 +310,7 @@ def test_info_on_a_sweep_says_what_it_is(own_sweep):
     assert "parameter solver.max_steps: 1.5, 1e+06" in result.stdout
 
 
+@pytest.mark.slow
 def test_ensemble_says_ensemble(tmp_path):
     """The ensemble's progress bar, dashboard line, title and `pynet info` say
     "ensemble", not "parameter sweep"."""
