@@ -1,4 +1,4 @@
-"""Hard cases, quick versions (the full ones are bench/hard_cases.py).
+"""Hard cases, quick versions (the full ones are studies/hard_cases.py).
 
 Each integrator the solver accepts (asked from the solver itself, so a new
 method is tested as soon as it exists) either stays stable and physically
@@ -306,6 +306,7 @@ def test_bullet_to_node_mass_ratio_1e4():
         assert np.abs(final - first).max() < 1e-3, method
 
 
+@pytest.mark.slow
 def test_a_hundred_thousand_nodes():
     """A 56 m square net at h = 0.125 m (100,489 nodes, 200,344 elements),
     one-step launch in vacuum, the first 0.2 ms (some tens of steps): every

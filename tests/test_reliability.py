@@ -43,6 +43,14 @@ import pytest
 
 import pynet
 
+if __name__ == "__main__":  # run as a script (see above): load tests/conftest.py under pytest's name for it
+    import importlib.util
+
+    _spec = importlib.util.spec_from_file_location("tests.conftest", Path(__file__).with_name("conftest.py"))
+    sys.modules[_spec.name] = importlib.util.module_from_spec(_spec)
+    _spec.loader.exec_module(sys.modules[_spec.name])
+from tests.conftest import small_net  # noqa: E402
+
 EXE = pynet._core.executable()
 
 # ----------------------------------------------------------------- builders
@@ -56,21 +64,6 @@ def deployment_case(t_end=0.6, interval=0.015):
     launch = pynet.two_step(v1=10.0, v2=15.0, alpha=25.0, ignition_length=2.0, bullet_mass=1.0, cap_mass=1.0)
     return pynet.Case(net, launch, scene=pynet.Scene(kind="ground"), solver=pynet.Solver(rtol=1e-5, atol=1e-5),
                       output=pynet.Output(t_end=t_end, interval=interval))
-
-
-def small_net(speed=5.0, shrink=0.5):
-    """A 3x3-node square net, compacted so every element is slack, the
-    corners moving outward at ``speed``: a cheap run that snaps taut."""
-    mesh = pynet.square_net(diameter=2.0, grid=0.5, mass=0.01, corner_mass=0.1)
-    centre = mesh.position[mesh.attributes["centre_node"]]
-    mesh.position = centre + shrink * (mesh.position - centre)
-    velocity = np.zeros_like(mesh.position)
-    for corner in mesh.attributes["corner_nodes"]:
-        radial = mesh.position[corner] - centre
-        velocity[corner] = speed * radial / np.linalg.norm(radial)
-    mesh.velocity = velocity
-    mesh.validate()
-    return mesh
 
 
 def small_case(**changes):
@@ -262,6 +255,7 @@ def deployment(tmp_path_factory):
 KILLS_PER_SIGNAL = 10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
 def test_killed_executable_leaves_every_complete_record(deployment, sig):
     folder, nml, _, wall, reference = deployment
@@ -428,6 +422,7 @@ def write_killer(tmp_path_factory):
     return preload_library(WRITE_KILLER_SOURCE, tmp_path_factory.mktemp("write_killer"), "write_killer")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("size", ["one buffer", "many buffers"])
 def test_killed_after_each_write_call(tmp_path, write_killer, size):
     """Every state a kill can leave on disk: pynet-run killed after its k-th
@@ -546,6 +541,7 @@ def test_ctrl_c_in_python_closes_the_file(deployment, tmp_path):
     assert 1 < n_time < len(reference[0]["time"])
 
 
+@pytest.mark.slow
 def test_ctrl_c_in_pynet_run_command(deployment, tmp_path):
     """``pynet run CASE -o FILE`` (the Python CLI): exit code 130 and a message."""
     _, nml, _, _, reference = deployment
@@ -610,6 +606,7 @@ def test_ctrl_c_while_the_session_opens(tmp_path):
 # given destroys the file it would have replaced.
 
 
+@pytest.mark.slow
 def test_pynet_run_command_refuses_existing_output(tmp_path):
     nml = small_case().write(tmp_path, "case")
     out = tmp_path / "out.nc"
@@ -839,6 +836,7 @@ def assert_identical_runs(first, second, label):
     assert strip(attrs_a["input_namelist"]) == strip(attrs_b["input_namelist"]), label
 
 
+@pytest.mark.slow
 def test_same_results_run_to_run_and_across_doors(deployment, tmp_path):
     folder, nml, _, _, reference = deployment
     again = tmp_path / "again.nc"
@@ -1312,6 +1310,7 @@ print("equal:", sum(r is not None and np.array_equal(r, serial) for r in results
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("attempt", range(3))
 def test_case_runs_in_threads(tmp_path, attempt):
     """Four threads each running Case.run() (in a child, so that a crash fails
@@ -1327,6 +1326,7 @@ def test_case_runs_in_threads(tmp_path, attempt):
     assert "HDF5-DIAG" not in result.stderr, result.stderr[:2000]
 
 
+@pytest.mark.slow
 def test_sigterm_in_pynet_run_command(deployment, tmp_path):
     """SIGTERM to ``pynet run`` (in-process): as Ctrl-C, the record in progress
     is finished and the file closed as 'interrupted'; exit code 143 (128 + 15,
@@ -1384,6 +1384,139 @@ def test_write_failure_closes_the_file_as_failed(deployment, tmp_path, door):
         synced = len(nc.dimensions["time"])
     assert 1 < synced < len(reference[0]["time"])
     check_partial_file(out, reference, synced, "failed")
+
+
+# ------------------------------------------------ a close that fails
+
+#: an LD_PRELOAD library that counts a process's write calls to the files
+#: whose path contains PYNET_FAIL_PATH and, once PYNET_FAIL_AFTER_WRITES of
+#: them went through, fails every further one with ENOSPC (a disk that fills
+#: up at that moment). The count goes to PYNET_WRITE_COUNT_FILE at exit.
+WRITE_FAILER_SOURCE = r"""
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/types.h>
+#include <unistd.h>
+
+static long count = 0, limit = -2;
+static const char *part = NULL;
+
+/* 1: this write must fail */
+static int fails(int fd) {
+    char link[64], target[4096];
+    ssize_t n;
+    if (limit == -2) {
+        const char *text = getenv("PYNET_FAIL_AFTER_WRITES");
+        limit = text ? atol(text) : -1;
+        part = getenv("PYNET_FAIL_PATH");
+    }
+    if (fd <= 2 || part == NULL) return 0;
+    snprintf(link, sizeof link, "/proc/self/fd/%d", fd);
+    n = readlink(link, target, sizeof target - 1);
+    if (n < 0) return 0;
+    target[n] = 0;
+    if (strstr(target, part) == NULL) return 0;
+    if (limit >= 0 && count >= limit) {
+        errno = ENOSPC;
+        return 1;
+    }
+    count++;
+    return 0;
+}
+
+ssize_t write(int fd, const void *buf, size_t n) {
+    static ssize_t (*real)(int, const void *, size_t);
+    if (!real) real = dlsym(RTLD_NEXT, "write");
+    if (fails(fd)) return -1;
+    return real(fd, buf, n);
+}
+
+ssize_t pwrite(int fd, const void *buf, size_t n, off_t offset) {
+    static ssize_t (*real)(int, const void *, size_t, off_t);
+    if (!real) real = dlsym(RTLD_NEXT, "pwrite");
+    if (fails(fd)) return -1;
+    return real(fd, buf, n, offset);
+}
+
+ssize_t pwrite64(int fd, const void *buf, size_t n, off_t offset) {
+    static ssize_t (*real)(int, const void *, size_t, off_t);
+    if (!real) real = dlsym(RTLD_NEXT, "pwrite64");
+    if (fails(fd)) return -1;
+    return real(fd, buf, n, offset);
+}
+
+__attribute__((destructor)) static void report(void) {
+    const char *path = getenv("PYNET_WRITE_COUNT_FILE");
+    FILE *file = path ? fopen(path, "w") : NULL;
+    if (file) {
+        fprintf(file, "%ld\n", count);
+        fclose(file);
+    }
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def write_failer(tmp_path_factory):
+    return preload_library(WRITE_FAILER_SOURCE, tmp_path_factory.mktemp("write_failer"), "write_failer")
+
+
+#: a Session that writes two records and is closed before t_end (api_close)
+CLOSE_CHILD = r"""
+import sys
+import pynet, pynet._core as core
+session = core.Session(sys.argv[1], sys.argv[2])
+session.advance(1)
+try:
+    session.close()
+except pynet.OutputError as error:
+    print(f"OutputError: {error}", file=sys.stderr)
+    sys.exit(1)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("door", ["pynet-run", "Session.close"])
+def test_a_failed_close_is_reported(tmp_path, write_failer, door):
+    """The disk fills up as the file is closed (every write call from the
+    last one of a clean run on fails): the close's failure is reported, by
+    pynet-run with 'error: ...' and exit code 1 at the end of a complete run,
+    by Session.close (api_close, a run stopped midway) as OutputError. The
+    records synced before the close stay readable. Before: the close's
+    statuses were ignored, exit code 0 and no exception, and the file said
+    'running'."""
+    case = small_case()
+    nml = case.write(tmp_path, "case")
+    n_records = 11 if door == "pynet-run" else 2
+    out = tmp_path / "closing.nc"
+    if door == "pynet-run":
+        command = [EXE, "-q", "--overwrite", "-o", str(out), str(nml)]
+    else:
+        command = [sys.executable, "-P", "-c", CLOSE_CHILD, str(nml), str(out)]
+    env = {**os.environ, "LD_PRELOAD": str(write_failer), "PYNET_FAIL_PATH": "closing.nc",
+           "PYNET_WRITE_COUNT_FILE": str(tmp_path / "count"), "PYTHONDONTWRITEBYTECODE": "1"}
+    clean = subprocess.run(command, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert clean.returncode == 0, clean.stderr[-2000:]
+    total = int((tmp_path / "count").read_text())
+    with netCDF4.Dataset(out) as nc:
+        clean_status = nc.status
+    assert clean_status == ("completed" if door == "pynet-run" else "interrupted"), clean_status
+    out.unlink()
+    # the last write call of the clean run belongs to the close: the records were synced before it
+    env["PYNET_FAIL_AFTER_WRITES"] = str(total - 1)
+    result = subprocess.run(command, env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1, (result.returncode, result.stderr[-2000:])
+    expected = f"output: closing '{out}' failed: No space left on device"
+    prefix = "error: " if door == "pynet-run" else "OutputError: "
+    assert prefix + expected in result.stderr, result.stderr[-2000:]
+    with netCDF4.Dataset(out) as nc:
+        assert len(nc.dimensions["time"]) == n_records
+        times = nc["time"][:]
+        assert np.all(np.isfinite(times)) and np.all(np.diff(times) > 0)
 
 
 # -------------------------------------------- two runs claiming one new name

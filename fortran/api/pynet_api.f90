@@ -47,7 +47,7 @@ contains
       integer(c_int), intent(out) :: stat
       !> the error message
       character(len=16384), intent(out) :: errmsg
-      type(error_type), allocatable :: error
+      type(error_type), allocatable :: error, close_error
       type(slot_type), allocatable :: grown(:)
       integer :: k
 
@@ -70,7 +70,8 @@ contains
       if (allocated(error)) then
          stat = error%code
          errmsg = error%message
-         call close_session(slots(k)%session, error%message)
+         ! the failure to open is the diagnosis; a close that fails after it adds nothing
+         call close_session(slots(k)%session, error%message, close_error)
          deallocate(slots(k)%session)
          return
       end if
@@ -97,15 +98,21 @@ contains
       done = merge(1, 0, slots(handle)%session%status /= "running")
    end subroutine api_advance
 
-   !> close the run's file (as interrupted if not finished) and free the handle
+   !> close the run's file (as interrupted if not finished) and free the
+   !> handle; stat /= 0 if the close failed (the handle is freed all the same)
    subroutine api_close(handle, stat, errmsg)
       integer(c_int), intent(in) :: handle
       integer(c_int), intent(out) :: stat
       character(len=16384), intent(out) :: errmsg
+      type(error_type), allocatable :: error
 
       if (.not. valid(handle, stat, errmsg)) return
-      call close_session(slots(handle)%session, "")
+      call close_session(slots(handle)%session, "", error)
       deallocate(slots(handle)%session)
+      if (allocated(error)) then
+         stat = error%code
+         errmsg = error%message
+      end if
    end subroutine api_close
 
    !> records written, records in all, and the integrator's time [s]
@@ -159,7 +166,8 @@ contains
       warning = slots(handle)%session%budget%warning()
    end subroutine api_energy_closure
 
-   !> length of the state vector of a run: 6 n_node + 2
+   !> length of the state vector of a run: 6 n_node + 3 (positions,
+   !> velocities, and the damping, air and orbit-frame energy quadratures)
    subroutine api_state_size(handle, n_state, stat, errmsg)
       integer(c_int), intent(in) :: handle
       integer(c_int), intent(out) :: n_state, stat
@@ -222,7 +230,7 @@ contains
    end subroutine api_threads
 
    !> switch the energy quadratures' powers off (0) or on (1) in the
-   !> right-hand side of a run; off only to measure their cost (bench/scene_cost.py)
+   !> right-hand side of a run; off only to measure their cost (studies/scene_cost.py)
    subroutine api_set_quadratures(handle, on, stat, errmsg)
       integer(c_int), intent(in) :: handle, on
       integer(c_int), intent(out) :: stat

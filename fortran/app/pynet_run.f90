@@ -9,7 +9,8 @@
 !> 143, as a shell reports a death by that signal. A second signal kills at
 !> once (the file then keeps every record written, with status 'running').
 !> A write that fails (disk full, a file-size limit) ends the run with
-!> status 'failed' and the diagnosis in the file, and exit code 1.
+!> status 'failed' and the diagnosis in the file, and exit code 1; so does
+!> a close that fails (the file keeps what the last sync put there).
 
 !> the executable's signal handling: a flag that the run loop polls
 module pynet_run_signals
@@ -70,10 +71,11 @@ program pynet_run
    use pynet_version, only : pynet_version_string
    use pynet_run_signals, only : catch_stop_signals, stop_signal
    use pynet_threads, only : openmp_enabled, max_threads, proc_bind_name
+   use pynet_text, only : int_text, real_text
    implicit none
 
    type(session_type) :: session
-   type(error_type), allocatable :: error
+   type(error_type), allocatable :: error, close_error
    character(len=:), allocatable :: namelist_path, output_path
    logical :: quiet, overwrite
    real(dp) :: elapsed, eta, t_record, wall_last, seconds_per_record
@@ -86,13 +88,14 @@ program pynet_run
    call catch_stop_signals()
    call open_session(session, namelist_path, output_path, overwrite, error)
    if (allocated(error)) then
-      ! a file already created (record 0 failed) is closed as 'failed', as the API does
-      call close_session(session, error%message)
+      ! a file already created (record 0 failed) is closed as 'failed', as the
+      ! API does; the failure to open is the diagnosis, not a close failing after it
+      call close_session(session, error%message, close_error)
       call fail(error%message)
    end if
    if (.not. quiet) write(output_unit, '(a)') "pynet-run: "//namelist_path//" -> "//session%case%output%file// &
-      & " ("//trim(itoa(session%simulation%model%n_node))//" nodes, "// &
-      & trim(itoa(session%simulation%model%n_element))//" elements, "//trim(itoa(session%n_records))// &
+      & " ("//int_text(session%simulation%model%n_node)//" nodes, "// &
+      & int_text(session%simulation%model%n_element)//" elements, "//int_text(session%n_records)// &
       & " records, "//threads_text()//")"
    wall_last = wall_now()
    seconds_per_record = -1
@@ -136,9 +139,11 @@ contains
       integer :: signum
 
       signum = stop_signal()
-      call close_session(session, "")
+      call close_session(session, "", error)
+      ! a file that could not be closed is a failure, not an interruption
+      if (allocated(error)) call fail(error%message)
       write(error_unit, '(a, i0, a)') "pynet-run: interrupted by signal ", signum, " at t = "// &
-         & trim(rtoa(session%simulation%integrator%t))//" s; "//trim(itoa(session%records_done))// &
+         & real_text(session%simulation%integrator%t)//" s; "//int_text(session%records_done)// &
          & " records kept in "//session%case%output%file
       if (signum == 15) stop 143, quiet=.true.
       stop 130, quiet=.true.
@@ -149,7 +154,7 @@ contains
       character(len=:), allocatable :: text
 
       if (openmp_enabled()) then
-         text = "OpenMP, "//trim(itoa(max_threads()))//" threads, bind "//proc_bind_name()
+         text = "OpenMP, "//int_text(max_threads())//" threads, bind "//proc_bind_name()
       else
          text = "no OpenMP"
       end if
@@ -234,18 +239,4 @@ contains
       write(text, '(f24.3)') value
       text = adjustl(text)
    end function seconds
-
-   function rtoa(value) result(text)
-      real(dp), intent(in) :: value
-      character(len=24) :: text
-
-      write(text, '(g0.6)') value
-   end function rtoa
-
-   function itoa(value) result(text)
-      integer, intent(in) :: value
-      character(len=16) :: text
-
-      write(text, '(i0)') value
-   end function itoa
 end program pynet_run
