@@ -63,6 +63,7 @@ core_sources = files(
   'fortran/core/pynet_text.f90',
   'fortran/core/pynet_ode.f90',
   'fortran/core/pynet_integrator.f90',
+  'fortran/core/pynet_adaptive.f90',
   'fortran/core/pynet_dopri5.f90',
   'fortran/core/pynet_dop853.f90',
   'fortran/core/pynet_rosenbrock.f90',

@@ -12,9 +12,8 @@ module pynet_dop853
    use pynet_kinds, only : dp
    use pynet_error, only : error_type
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_type, starting_step, &
-      & start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step
-   use, intrinsic :: ieee_arithmetic, only : ieee_is_finite, ieee_value, ieee_quiet_nan
+   use pynet_integrator, only : controller_type, hermite_dense
+   use pynet_adaptive, only : adaptive_type, start_adaptive, forget_step_history, starting_step, whole_sum
    implicit none
    private
    public :: dop853_type
@@ -23,8 +22,6 @@ module pynet_dop853
    integer, parameter :: n_stage = 12
    !> stages with those of the dense output
    integer, parameter :: n_stage_dense = 16
-   !> order of the error estimate, sets the controller exponent
-   real(dp), parameter :: estimate_order = 7.0_dp
 
    !> nodes c_i of the 16 stages (12 of the step, the 13th at t + h, 3 for dense output)
    real(dp), parameter :: node_c(16) = [ &
@@ -175,14 +172,14 @@ module pynet_dop853
       & [4, 16], order=[2, 1])
 
    !> the integrator's state between steps
-   type, extends(integrator_type) :: dop853_type
+   type, extends(adaptive_type) :: dop853_type
       !> stage derivatives, one column per stage; column 1 = f(t_old, y_old)
       !> and column 13 = f(t, y) once a step is accepted
       real(dp), allocatable :: k(:, :)
       !> coefficients of the continuous extension, (n, 7)
       real(dp), allocatable :: dense_coefficient(:, :)
-      !> stage state
-      real(dp), allocatable :: y_stage(:)
+      !> the order-3 error estimate (the order-5 one is `estimate`)
+      real(dp), allocatable :: estimate_3(:)
       !> f(t, y) must be evaluated before the next step (start, or y changed)
       logical, private :: need_k1 = .true.
       !> dense_coefficient holds the last step's extension
@@ -190,7 +187,10 @@ module pynet_dop853
    contains
       procedure :: init
       procedure :: restart
-      procedure :: step
+      procedure :: begin_step
+      procedure :: attempt
+      procedure :: end_step
+      procedure, nopass :: estimate_order
       procedure :: prepare_dense
       procedure :: dense
       procedure :: name
@@ -221,9 +221,10 @@ contains
       integer :: n
 
       n = size(y0)
-      call start_state(self, controller, t0, y0, n_error, atol_tail)
-      if (allocated(self%k)) deallocate(self%k, self%dense_coefficient, self%y_stage)
-      allocate(self%k(n, n_stage_dense), self%dense_coefficient(n, 7), self%y_stage(n))
+      call start_adaptive(self, controller, t0, y0, n_error, atol_tail)
+      if (allocated(self%k)) deallocate(self%k, self%dense_coefficient, self%estimate_3)
+      allocate(self%k(n, n_stage_dense), self%dense_coefficient(n, 7), self%estimate_3(n))
+      self%estimate_3 = 0.0_dp
       self%k = 0.0_dp
       call self%restart()
    end subroutine init
@@ -236,46 +237,35 @@ contains
       call forget_step_history(self)
    end subroutine restart
 
-   !> attempt steps until one is accepted; on return [t_old, t] is the new step
-   subroutine step(self, system, error)
+   !> order of the error estimate, sets the controller exponent
+   pure real(dp) function estimate_order()
+      estimate_order = 7.0_dp
+   end function estimate_order
+
+   !> f(t, y): evaluated after a start or a restart (with the first step
+   !> size), else the last step's (FSAL); the last interpolant is void
+   subroutine begin_step(self, system)
       class(dop853_type), intent(inout) :: self
-      !> the right-hand side
       class(ode_system), intent(inout) :: system
-      !> step-size underflow or a state that stays non-finite
-      type(error_type), allocatable, intent(out) :: error
-      real(dp) :: h, err
-      logical :: finite
 
       if (self%need_k1) then
          call system%rhs(self%t, self%y, self%k(:, 1))
          self%stats%n_rhs = self%stats%n_rhs + 1
-         if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%k(:, 1), estimate_order, &
+         if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%k(:, 1), estimate_order(), &
             & self%y_stage, self%k(:, 2))
          self%need_k1 = .false.
       else
          ! FSAL: the last step's f(t, y)
          self%k(:, 1) = self%k(:, n_stage + 1)
       end if
-      call system%derivative_noise(self%y, self%noise)
       self%dense_ready = .false.
-      do
-         call trial_step(self, h, error)
-         if (allocated(error)) return
-         call attempt(self, system, h, err, finite)
-         if (.not. finite) then
-            call reject_unusable(self, h, "non-finite state (NaN or Inf)", error)
-            if (allocated(error)) return
-            cycle
-         end if
-         if (err <= 1.0_dp) then
-            call accept_step(self, h, err, estimate_order)
-            self%y_old = self%y
-            self%y = self%y_stage
-            return
-         end if
-         call reject_step(self, h, err, estimate_order)
-      end do
-   end subroutine step
+   end subroutine begin_step
+
+   !> nothing moves: column 13 holds f(t, y) until the next step begins
+   subroutine end_step(self, system)
+      class(dop853_type), intent(inout) :: self
+      class(ode_system), intent(inout) :: system
+   end subroutine end_step
 
    !> y + h sum_j a_sj k_j over the stages before s, into y_stage
    subroutine stage_state(self, base, s, h)
@@ -293,15 +283,17 @@ contains
 
    !> one trial step of size h from (t, y); leaves y_new in y_stage and
    !> f(t + h, y_new) in column 13
-   subroutine attempt(self, system, h, err, finite)
-      type(dop853_type), intent(inout) :: self
+   subroutine attempt(self, system, h, err, finite, solved)
+      class(dop853_type), intent(inout) :: self
       class(ode_system), intent(inout) :: system
       !> step [s]
       real(dp), intent(in) :: h
       !> scaled error estimate [-]; <= 1 accepts
       real(dp), intent(out) :: err
-      !> the trial state is finite
+      !> the trial state and its estimates are finite
       logical, intent(out) :: finite
+      !> always: no linear system to solve
+      logical, intent(out) :: solved
       integer :: s
 
       do s = 2, n_stage + 1
@@ -310,55 +302,49 @@ contains
          call system%rhs(self%t + node_c(s)*h, self%y_stage, self%k(:, s))
       end do
       self%stats%n_rhs = self%stats%n_rhs + n_stage
-      err = error_norm(self, h)
-      ! a non-finite quadrature component (not in the norm) must reject the step too
-      finite = ieee_is_finite(err) .and. all(ieee_is_finite(self%y_stage(self%n_error + 1:)))
+      err = error_norm_853(self, h)
+      finite = self%trial_is_finite(self%estimate) .and. self%trial_is_finite(self%estimate_3)
+      solved = .true.
    end subroutine attempt
 
    !> Hairer's DOP853 estimate: the order-5 difference err5 damped by the
-   !> order-3 one, err5^2 / sqrt(err5^2 + 0.01 err3^2), in the RMS norm over the
-   !> state and, if larger, the largest scaled error of a trailing quadrature.
-   !> A non-finite difference anywhere gives NaN (the step is then retried
-   !> smaller): a stage that overflowed must not pass as a zero error.
-   function error_norm(self, h) result(err)
-      type(dop853_type), intent(in) :: self
+   !> order-3 one, h err5^2 / sqrt(err5^2 + 0.01 err3^2), each in the shared
+   !> scaled RMS norm over the state (one running sum, as Hairer's code) and,
+   !> if larger, the largest such combination of a trailing quadrature's
+   !> scaled errors (there, per component: the shared maximum of each alone
+   !> would mix two components)
+   function error_norm_853(self, h) result(err)
+      type(dop853_type), intent(inout) :: self
       real(dp), intent(in) :: h
       real(dp) :: err
-      real(dp) :: e5, e3, scale, sum5, sum3, rtol, atol, tail
+      real(dp) :: sum5, sum3, scale, tail, e5, e3
       integer :: i, j
 
-      rtol = self%controller%rtol
-      atol = self%controller%atol
-      sum5 = 0.0_dp
-      sum3 = 0.0_dp
-      tail = 0.0_dp
-      do i = 1, size(self%y)
-         e5 = 0.0_dp
-         e3 = 0.0_dp
-         do j = 1, n_stage + 1
-            e5 = e5 + error_5(j)*self%k(i, j)
-            e3 = e3 + error_3(j)*self%k(i, j)
+      associate (est5 => self%estimate, est3 => self%estimate_3)
+         do i = 1, size(self%y)
+            e5 = 0.0_dp
+            e3 = 0.0_dp
+            do j = 1, n_stage + 1
+               e5 = e5 + error_5(j)*self%k(i, j)
+               e3 = e3 + error_3(j)*self%k(i, j)
+            end do
+            est5(i) = e5
+            est3(i) = e3
          end do
-         if (.not. (ieee_is_finite(e5) .and. ieee_is_finite(e3))) then
-            err = ieee_value(1.0_dp, ieee_quiet_nan)
-            return
-         end if
-         if (i <= self%n_error) then
-            ! what the right-hand side's own rounding makes is not asked of the step
-            e5 = max(0.0_dp, abs(e5) - noise_5*self%noise(i))
-            e3 = max(0.0_dp, abs(e3) - noise_3*self%noise(i))
-            scale = atol + rtol*max(abs(self%y(i)), abs(self%y_stage(i)))
-            sum5 = sum5 + (e5/scale)**2
-            sum3 = sum3 + (e3/scale)**2
-         else
-            scale = self%atol_tail + rtol*max(abs(self%y(i)), abs(self%y_stage(i)))
+         sum5 = self%state_error_sum(est5, noise_5, whole_sum)
+         sum3 = self%state_error_sum(est3, noise_3, whole_sum)
+         tail = 0.0_dp
+         do i = self%n_error + 1, size(self%y)
+            scale = self%error_scale(i)
+            e5 = est5(i)
+            e3 = est3(i)
             if (e5 /= 0.0_dp) tail = max(tail, abs(h)*(e5/scale)**2/sqrt((e5/scale)**2 + 0.01_dp*(e3/scale)**2))
-         end if
-      end do
+         end do
+      end associate
       err = 0.0_dp
       if (sum5 + sum3 > 0.0_dp) err = abs(h)*sum5/sqrt((sum5 + 0.01_dp*sum3)*max(self%n_error, 1))
       err = max(err, tail)
-   end function error_norm
+   end function error_norm_853
 
    !> the three extra stages and the coefficients of the order-7 extension
    !> on the last accepted step (once per step)
@@ -397,7 +383,7 @@ contains
       real(dp), intent(in) :: t_out
       !> interpolated state
       real(dp), intent(out) :: y_out(:)
-      real(dp) :: s, s1, h, h00, h10, h01, h11
+      real(dp) :: s, s1, h
 
       h = self%h_done
       if (h <= 0.0_dp) then
@@ -409,11 +395,7 @@ contains
       if (.not. self%dense_ready) then
          ! not reached from pynet_simulation, which prepares every step it
          ! interpolates; a caller that does not gets the cubic Hermite (order 3)
-         h00 = (1.0_dp + 2.0_dp*s)*s1**2
-         h10 = s*s1**2
-         h01 = s*s*(3.0_dp - 2.0_dp*s)
-         h11 = s*s*(s - 1.0_dp)
-         y_out = h00*self%y_old + (h10*h)*self%k(:, 1) + h01*self%y + (h11*h)*self%k(:, n_stage + 1)
+         call hermite_dense(self, self%k(:, 1), self%k(:, n_stage + 1), t_out, y_out)
          return
       end if
       associate (f => self%dense_coefficient)

@@ -9,9 +9,8 @@ module pynet_dopri5
    use pynet_kinds, only : dp
    use pynet_error, only : error_type
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_type, starting_step, &
-      & start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step, swap
-   use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
+   use pynet_integrator, only : controller_type, swap
+   use pynet_adaptive, only : adaptive_type, start_adaptive, forget_step_history, starting_step
    implicit none
    private
    public :: dopri5_type
@@ -37,25 +36,22 @@ module pynet_dopri5
       & d3 = 87487479700.0_dp/32700410799.0_dp, d4 = -10690763975.0_dp/1880347072.0_dp, &
       & d5 = 701980252875.0_dp/199316789632.0_dp, d6 = -1453857185.0_dp/822651844.0_dp, &
       & d7 = 69997945.0_dp/29380423.0_dp
-   !> order of the error estimate, sets the controller exponent
-   real(dp), parameter :: estimate_order = 4.0_dp
-   !> components per partial sum of the error norm
+   !> components per partial sum of the error norm (its summation order)
    integer, parameter :: norm_block = 1024
 
    !> the integrator's state between steps
-   type, extends(integrator_type) :: dopri5_type
+   type, extends(adaptive_type) :: dopri5_type
       !> stage derivatives; k1 = f(t, y) once a step is accepted (FSAL)
       real(dp), allocatable :: k1(:), k2(:), k3(:), k4(:), k5(:), k6(:), k7(:)
-      !> stage state
-      real(dp), allocatable :: y_stage(:)
-      !> partial sums of the error norm, one per block of norm_block components
-      real(dp), allocatable, private :: block_sums(:)
       !> k1 must be recomputed before the next step (start, or the state was changed)
       logical, private :: need_k1 = .true.
    contains
       procedure :: init
       procedure :: restart
-      procedure :: step
+      procedure :: begin_step
+      procedure :: attempt
+      procedure :: end_step
+      procedure, nopass :: estimate_order
       procedure :: dense
       procedure :: dense_component
       procedure :: name
@@ -86,13 +82,9 @@ contains
       integer :: n
 
       n = size(y0)
-      call start_state(self, controller, t0, y0, n_error, atol_tail)
-      if (allocated(self%k1)) deallocate(self%k1, self%k2, self%k3, self%k4, self%k5, self%k6, self%k7, &
-         & self%y_stage)
-      if (allocated(self%block_sums)) deallocate(self%block_sums)
-      allocate(self%k1(n), self%k2(n), self%k3(n), self%k4(n), self%k5(n), self%k6(n), self%k7(n), &
-         & self%y_stage(n), self%block_sums(max(1, (n_error + norm_block - 1)/norm_block)))
-      self%block_sums = 0.0_dp
+      call start_adaptive(self, controller, t0, y0, n_error, atol_tail)
+      if (allocated(self%k1)) deallocate(self%k1, self%k2, self%k3, self%k4, self%k5, self%k6, self%k7)
+      allocate(self%k1(n), self%k2(n), self%k3(n), self%k4(n), self%k5(n), self%k6(n), self%k7(n))
       self%k7 = 0.0_dp
       call self%restart()
    end subroutine init
@@ -106,55 +98,43 @@ contains
       call forget_step_history(self)
    end subroutine restart
 
-   !> attempt steps until one is accepted; on return [t_old, t] is the new step
-   subroutine step(self, system, error)
-      class(dopri5_type), intent(inout) :: self
-      !> the right-hand side
-      class(ode_system), intent(inout) :: system
-      !> step-size underflow or a state that stays non-finite
-      type(error_type), allocatable, intent(out) :: error
-      real(dp) :: h, err
-      logical :: finite
+   !> order of the error estimate, sets the controller exponent
+   pure real(dp) function estimate_order()
+      estimate_order = 4.0_dp
+   end function estimate_order
 
-      if (self%need_k1) then
-         call system%rhs(self%t, self%y, self%k1)
-         self%stats%n_rhs = self%stats%n_rhs + 1
-         if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%k1, estimate_order, self%y_stage, self%k2)
-         self%need_k1 = .false.
-      end if
-      call system%derivative_noise(self%y, self%noise)
-      do
-         call trial_step(self, h, error)
-         if (allocated(error)) return
-         call attempt(self, system, h, err, finite)
-         if (.not. finite) then
-            call reject_unusable(self, h, "non-finite state (NaN or Inf)", error)
-            if (allocated(error)) return
-            cycle
-         end if
-         if (err <= 1.0_dp) then
-            call accept_step(self, h, err, estimate_order)
-            ! y -> y_old and y_stage -> y by exchange (no copy); y_stage is scratch
-            call swap(self%y_old, self%y)
-            call swap(self%y, self%y_stage)
-            ! FSAL: k1 of the next step is k7 of this one; swap by copy-free exchange
-            call swap(self%k1, self%k7)
-            return
-         end if
-         call reject_step(self, h, err, estimate_order)
-      end do
-   end subroutine step
+   !> f(t, y) after a start or a restart (else k1 holds it: FSAL), and the first step size
+   subroutine begin_step(self, system)
+      class(dopri5_type), intent(inout) :: self
+      class(ode_system), intent(inout) :: system
+
+      if (.not. self%need_k1) return
+      call system%rhs(self%t, self%y, self%k1)
+      self%stats%n_rhs = self%stats%n_rhs + 1
+      if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%k1, estimate_order(), self%y_stage, self%k2)
+      self%need_k1 = .false.
+   end subroutine begin_step
+
+   !> FSAL: k1 of the next step is k7 of this one, by exchange (no copy)
+   subroutine end_step(self, system)
+      class(dopri5_type), intent(inout) :: self
+      class(ode_system), intent(inout) :: system
+
+      call swap(self%k1, self%k7)
+   end subroutine end_step
 
    !> one trial step of size h from (t, y); leaves y_new in y_stage, f(t+h, y_new) in k7
-   subroutine attempt(self, system, h, err, finite)
-      type(dopri5_type), intent(inout) :: self
+   subroutine attempt(self, system, h, err, finite, solved)
+      class(dopri5_type), intent(inout) :: self
       class(ode_system), intent(inout) :: system
       !> step [s]
       real(dp), intent(in) :: h
       !> scaled RMS error estimate [-]; <= 1 accepts
       real(dp), intent(out) :: err
-      !> the trial state is finite
+      !> the trial state and its estimate are finite
       logical, intent(out) :: finite
+      !> always: no linear system to solve
+      logical, intent(out) :: solved
       real(dp) :: t
       integer :: i, n
 
@@ -199,53 +179,17 @@ contains
          end do
          call system%rhs(t + h, ys, k7)
          self%stats%n_rhs = self%stats%n_rhs + 6
-         err = error_norm(self, h)
-         ! a non-finite quadrature component (not in the norm) must reject the step too
-         finite = ieee_is_finite(err) .and. all(ieee_is_finite(ys(self%n_error + 1:)))
-      end associate
-   end subroutine attempt
-
-   !> embedded error scaled by atol + rtol |y|: the RMS over the leading
-   !> (state) components, or the largest scaled error of a trailing quadrature
-   !> if larger. The quadratures need their own check: where the state's error
-   !> is tiny (a clamped element exerts no force) the dissipated power can still
-   !> have a kink that a step must resolve. The sum of squares goes by blocks of
-   !> fixed size, then over the blocks in order (a two-level sum: its rounding
-   !> grows like n / 1024 + 1024 terms, not n).
-   function error_norm(self, h) result(err)
-      type(dopri5_type), intent(inout) :: self
-      real(dp), intent(in) :: h
-      real(dp) :: err
-      real(dp) :: local, scale, rtol, atol, partial
-      integer :: i, b
-
-      rtol = self%controller%rtol
-      atol = self%controller%atol
-      err = 0.0_dp
-      associate (y => self%y, ys => self%y_stage, k1 => self%k1, k3 => self%k3, &
-         & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7, sums => self%block_sums)
-         do b = 1, size(sums)
-            partial = 0.0_dp
-            do i = (b - 1)*norm_block + 1, min(b*norm_block, self%n_error)
-               local = h*(e1*k1(i) + e3*k3(i) + e4*k4(i) + e5*k5(i) + e6*k6(i) + e7*k7(i))
-               ! what the right-hand side's own rounding makes is not asked of the step
-               local = max(0.0_dp, abs(local) - h*noise_weight*self%noise(i))
-               scale = atol + rtol*max(abs(y(i)), abs(ys(i)))
-               partial = partial + (local/scale)**2
+         associate (e => self%estimate)
+            !$omp simd
+            do i = 1, n
+               e(i) = h*(e1*k1(i) + e3*k3(i) + e4*k4(i) + e5*k5(i) + e6*k6(i) + e7*k7(i))
             end do
-            sums(b) = partial
-         end do
-         do b = 1, size(sums)
-            err = err + sums(b)
-         end do
-         err = sqrt(err/max(self%n_error, 1))
-         do i = self%n_error + 1, size(y)
-            local = h*(e1*k1(i) + e3*k3(i) + e4*k4(i) + e5*k5(i) + e6*k6(i) + e7*k7(i))
-            scale = self%atol_tail + rtol*max(abs(y(i)), abs(ys(i)))
-            err = max(err, abs(local)/scale)
-         end do
+            err = self%error_norm(e, h*noise_weight, norm_block)
+            finite = self%trial_is_finite(e)
+         end associate
       end associate
-   end function error_norm
+      solved = .true.
+   end subroutine attempt
 
    !> state at time t_out in [t_old, t] from the continuous extension (order 4)
    subroutine dense(self, t_out, y_out)

@@ -2,14 +2,13 @@
 !> step statistics.
 module pynet_integrator
    use pynet_kinds, only : dp
-   use pynet_error, only : error_type, fatal_error, code_step_underflow, code_nonfinite
+   use pynet_error, only : error_type, fatal_error
    use pynet_text, only : real_text
    use pynet_ode, only : ode_system
    implicit none
    private
-   public :: controller_type, integrator_stats, validate_controller, integrator_type, starting_step
-   public :: start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step
-   public :: hermite_dense, swap
+   public :: controller_type, integrator_stats, validate_controller, integrator_type
+   public :: start_state, hermite_dense, swap
    public :: method_names, is_method, beta_limit
 
    !> every value the &solver key `method` accepts, for validation messages
@@ -81,14 +80,6 @@ module pynet_integrator
       real(dp) :: atol_tail = 1.0e-6_dp
       !> state at t and at t_old
       real(dp), allocatable :: y(:), y_old(:)
-      !> adaptive methods: the last accepted error (for the PI term) and
-      !> whether the last trial was rejected (no growth right after one)
-      real(dp) :: err_old = 1.0e-4_dp
-      logical :: last_rejected = .false.
-      !> round-off bound of each component of f at the step's start (the
-      !> system's derivative_noise): error estimates below what it alone
-      !> produces are not asked of the step
-      real(dp), allocatable :: noise(:)
    contains
       !> allocate workspace and set the initial state
       procedure(init_interface), deferred :: init
@@ -218,124 +209,11 @@ contains
       self%atol_tail = atol_tail
       self%y = y0
       self%y_old = y0
-      if (allocated(self%noise)) deallocate(self%noise)
-      allocate(self%noise(size(y0)))
-      self%noise = 0.0_dp
       self%t = t0
       self%t_old = t0
       self%h_done = 0.0_dp
       self%h = controller%h_init
    end subroutine start_state
-
-   !> the PI controller starts afresh (a new run, or after an event)
-   subroutine forget_step_history(self)
-      class(integrator_type), intent(inout) :: self
-
-      self%err_old = 1.0e-4_dp
-      self%last_rejected = .false.
-   end subroutine forget_step_history
-
-   !> a step that t can no longer resolve
-   pure logical function below_resolution(self, h)
-      class(integrator_type), intent(in) :: self
-      real(dp), intent(in) :: h
-
-      below_resolution = h <= 10.0_dp*epsilon(1.0_dp)*max(abs(self%t), tiny(1.0_dp))
-   end function below_resolution
-
-   !> the next trial step: self%h capped at h_max and stretched onto t_stop
-   !> rather than leave a sliver before it (Hairer: 1 %); an error once it is
-   !> below the resolution of t
-   subroutine trial_step(self, h, error, cause)
-      class(integrator_type), intent(in) :: self
-      !> the step to try [s]
-      real(dp), intent(out) :: h
-      !> step-size underflow
-      type(error_type), allocatable, intent(out) :: error
-      !> the method's further possible causes, appended to the diagnosis
-      character(len=*), intent(in), optional :: cause
-      real(dp) :: h_max
-
-      h_max = self%controller%h_max
-      if (h_max <= 0.0_dp) h_max = huge(1.0_dp)
-      h = min(self%h, h_max)
-      if (self%t + 1.01_dp*h >= self%t_stop) h = self%t_stop - self%t
-      if (below_resolution(self, h)) then
-         if (present(cause)) then
-            call fatal_error(error, underflow_message(self%t, h)//cause, code_step_underflow)
-         else
-            call fatal_error(error, underflow_message(self%t, h), code_step_underflow)
-         end if
-      end if
-   end subroutine trial_step
-
-   function underflow_message(t, h) result(message)
-      real(dp), intent(in) :: t, h
-      character(len=:), allocatable :: message
-
-      message = "step size underflow at t = "//real_text(t)//" s: h = "//real_text(h)// &
-         & " s is below the resolution of t; the problem is too stiff or singular for this tolerance"
-   end function underflow_message
-
-   !> a trial step that gave no usable result (`what`: a NaN or Inf, an
-   !> unsolved linear system): shrink hard and retry; an error once no
-   !> smaller step is left
-   subroutine reject_unusable(self, h, what, error)
-      class(integrator_type), intent(inout) :: self
-      !> the step tried [s]
-      real(dp), intent(in) :: h
-      !> what went wrong, for the diagnosis
-      character(len=*), intent(in) :: what
-      !> the model diverged
-      type(error_type), allocatable, intent(out) :: error
-
-      self%stats%n_rejected = self%stats%n_rejected + 1
-      self%h = h*self%controller%fac_min
-      self%last_rejected = .true.
-      if (below_resolution(self, self%h)) call fatal_error(error, what//" at t = "//real_text(self%t)// &
-         & " s that no smaller step avoids: the model diverged", code_nonfinite)
-   end subroutine reject_unusable
-
-   !> exponent of the error in the step-change factor, alpha = 1/(q+1) - 0.75 beta
-   pure real(dp) function error_exponent(self, order)
-      class(integrator_type), intent(in) :: self
-      real(dp), intent(in) :: order
-
-      error_exponent = 1.0_dp/(order + 1.0_dp) - 0.75_dp*self%controller%beta
-   end function error_exponent
-
-   !> a step of scaled error err <= 1 is taken: advance t (the method moves
-   !> its state), count it and choose the next step by the PI rule
-   subroutine accept_step(self, h, err, order)
-      class(integrator_type), intent(inout) :: self
-      !> the step taken [s], its scaled error and the order of the estimate
-      real(dp), intent(in) :: h, err, order
-      real(dp) :: factor
-
-      factor = self%controller%safety*err**(-error_exponent(self, order))*self%err_old**self%controller%beta
-      factor = min(self%controller%fac_max, max(self%controller%fac_min, factor))
-      if (self%last_rejected) factor = min(factor, 1.0_dp)
-      self%err_old = max(err, 1.0e-4_dp)
-      self%stats%n_accepted = self%stats%n_accepted + 1
-      self%stats%h_last = h
-      self%t_old = self%t
-      self%t = self%t + h
-      if (self%t_stop - self%t <= 4.0_dp*epsilon(1.0_dp)*abs(self%t_stop)) self%t = self%t_stop
-      self%h_done = self%t - self%t_old
-      self%h = h*factor
-      self%last_rejected = .false.
-   end subroutine accept_step
-
-   !> a step of scaled error err > 1 is refused: a smaller one to try next
-   subroutine reject_step(self, h, err, order)
-      class(integrator_type), intent(inout) :: self
-      !> the step tried [s], its scaled error and the order of the estimate
-      real(dp), intent(in) :: h, err, order
-
-      self%h = h*max(self%controller%fac_min, self%controller%safety*err**(-error_exponent(self, order)))
-      self%stats%n_rejected = self%stats%n_rejected + 1
-      self%last_rejected = .true.
-   end subroutine reject_step
 
    !> the cubic Hermite interpolant of a step from its end values and
    !> derivatives (order 3; what a method without its own continuous
@@ -372,58 +250,6 @@ contains
       call move_alloc(b, a)
       call move_alloc(tmp, b)
    end subroutine swap
-
-   !> first step from the derivative and its change (Hairer, Norsett & Wanner
-   !> I, II.4, "starting step size"): h0 = 0.01 |y|/|f|, one explicit Euler
-   !> step to estimate |f'|, then h1 = (0.01/max(|f|, |f'|))**(1/(q+1))
-   function starting_step(self, system, f0, order, y_work, f_work) result(h)
-      class(integrator_type), intent(inout) :: self
-      class(ode_system), intent(inout) :: system
-      !> f(t, y)
-      real(dp), intent(in) :: f0(:)
-      !> order q of the error estimate
-      real(dp), intent(in) :: order
-      !> workspace of the state's length
-      real(dp), intent(inout) :: y_work(:), f_work(:)
-      real(dp) :: h
-      real(dp) :: norm_y, norm_f, norm_df, h0, h1, span, scale
-      integer :: i, n
-
-      n = self%n_error
-      norm_y = 0.0_dp
-      norm_f = 0.0_dp
-      do i = 1, n
-         scale = self%controller%atol + self%controller%rtol*abs(self%y(i))
-         norm_y = norm_y + (self%y(i)/scale)**2
-         norm_f = norm_f + (f0(i)/scale)**2
-      end do
-      norm_y = sqrt(norm_y/max(n, 1))
-      norm_f = sqrt(norm_f/max(n, 1))
-      span = self%t_stop - self%t
-      if (norm_y <= 1.0e-5_dp .or. norm_f <= 1.0e-5_dp) then
-         h0 = 1.0e-6_dp
-      else
-         h0 = 0.01_dp*norm_y/norm_f
-      end if
-      h0 = min(h0, span)
-      if (self%controller%h_max > 0.0_dp) h0 = min(h0, self%controller%h_max)
-      y_work = self%y + h0*f0
-      call system%rhs(self%t + h0, y_work, f_work)
-      self%stats%n_rhs = self%stats%n_rhs + 1
-      norm_df = 0.0_dp
-      do i = 1, n
-         scale = self%controller%atol + self%controller%rtol*abs(self%y(i))
-         norm_df = norm_df + ((f_work(i) - f0(i))/scale)**2
-      end do
-      norm_df = sqrt(norm_df/max(n, 1))/h0
-      if (max(norm_f, norm_df) <= 1.0e-15_dp) then
-         h1 = max(1.0e-6_dp, h0*1.0e-3_dp)
-      else
-         h1 = (0.01_dp/max(norm_f, norm_df))**(1.0_dp/(order + 1.0_dp))
-      end if
-      h = min(100.0_dp*h0, h1, span)
-      if (.not. (h > 0.0_dp .and. h < huge(1.0_dp))) h = h0
-   end function starting_step
 
    !> check every knob against its allowed range
    subroutine validate_controller(controller, method, error)

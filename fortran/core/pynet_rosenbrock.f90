@@ -26,30 +26,30 @@ module pynet_rosenbrock
    use pynet_kinds, only : dp
    use pynet_error, only : error_type
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_type, starting_step, &
-      & start_state, forget_step_history, trial_step, reject_unusable, accept_step, reject_step, hermite_dense
-   use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
+   use pynet_integrator, only : controller_type, hermite_dense, swap
+   use pynet_adaptive, only : adaptive_type, start_adaptive, forget_step_history, starting_step, whole_sum
    implicit none
    private
    public :: rosenbrock_type, ros2_gamma
 
    !> the diagonal coefficient 1 + 1/sqrt(2)
    real(dp), parameter :: ros2_gamma = 1.0_dp + 1.0_dp/sqrt(2.0_dp)
-   !> order of the error estimate, sets the controller exponent
-   real(dp), parameter :: estimate_order = 1.0_dp
 
    !> the integrator's state between steps
-   type, extends(integrator_type) :: rosenbrock_type
+   type, extends(adaptive_type) :: rosenbrock_type
       !> f at (t, y) and at (t_old, y_old)
       real(dp), allocatable :: f(:), f_old(:)
-      !> stage slopes, a right-hand side, the stage state
-      real(dp), allocatable :: k1(:), k2(:), r(:), y_stage(:)
+      !> stage slopes, a right-hand side
+      real(dp), allocatable :: k1(:), k2(:), r(:)
       !> f(t, y) must be evaluated before the next step
       logical, private :: need_f = .true.
    contains
       procedure :: init
       procedure :: restart
-      procedure :: step
+      procedure :: begin_step
+      procedure :: attempt
+      procedure :: end_step
+      procedure, nopass :: estimate_order
       procedure :: dense
       procedure :: name
    end type rosenbrock_type
@@ -76,9 +76,10 @@ contains
       integer :: n
 
       n = size(y0)
-      call start_state(self, controller, t0, y0, n_error, atol_tail)
-      if (allocated(self%f)) deallocate(self%f, self%f_old, self%k1, self%k2, self%r, self%y_stage)
-      allocate(self%f(n), self%f_old(n), self%k1(n), self%k2(n), self%r(n), self%y_stage(n))
+      call start_adaptive(self, controller, t0, y0, n_error, atol_tail)
+      self%solves_linear_systems = .true.
+      if (allocated(self%f)) deallocate(self%f, self%f_old, self%k1, self%k2, self%r)
+      allocate(self%f(n), self%f_old(n), self%k1(n), self%k2(n), self%r(n))
       self%f = 0.0_dp
       self%f_old = 0.0_dp
       call self%restart()
@@ -99,55 +100,44 @@ contains
       solve_tolerance = min(1.0e-6_dp, max(1.0e-12_dp, 1.0e-3_dp*self%controller%rtol))
    end function solve_tolerance
 
-   !> attempt steps until one is accepted; on return [t_old, t] is the new step
-   subroutine step(self, system, error)
+   !> order of the error estimate, sets the controller exponent
+   pure real(dp) function estimate_order()
+      estimate_order = 1.0_dp
+   end function estimate_order
+
+   !> f(t, y) after a start or a restart (else the last step made it), and the first step size
+   subroutine begin_step(self, system)
       class(rosenbrock_type), intent(inout) :: self
       class(ode_system), intent(inout) :: system
-      !> step-size underflow, a state that stays non-finite
-      type(error_type), allocatable, intent(out) :: error
-      real(dp) :: h, err
-      logical :: finite, solved
 
-      if (self%need_f) then
-         call system%rhs(self%t, self%y, self%f)
-         self%stats%n_rhs = self%stats%n_rhs + 1
-         if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%f, estimate_order, self%y_stage, self%k1)
-         self%need_f = .false.
-      end if
-      call system%derivative_noise(self%y, self%noise)
-      do
-         call trial_step(self, h, error, cause=", or its linear systems do not converge")
-         if (allocated(error)) return
-         call attempt(self, system, h, err, finite, solved)
-         if (.not. (finite .and. solved)) then
-            call reject_unusable(self, h, "non-finite state (NaN or Inf) or unsolvable linear system", error)
-            if (allocated(error)) return
-            cycle
-         end if
-         if (err <= 1.0_dp) then
-            call accept_step(self, h, err, estimate_order)
-            self%y_old = self%y
-            self%f_old = self%f
-            self%y = self%y_stage
-            ! f at the new point: the dense output's right end and the next step's k1 source
-            call system%rhs(self%t, self%y, self%f)
-            self%stats%n_rhs = self%stats%n_rhs + 1
-            return
-         end if
-         call reject_step(self, h, err, estimate_order)
-      end do
-   end subroutine step
+      if (.not. self%need_f) return
+      call system%rhs(self%t, self%y, self%f)
+      self%stats%n_rhs = self%stats%n_rhs + 1
+      if (self%h <= 0.0_dp) self%h = starting_step(self, system, self%f, estimate_order(), self%y_stage, self%k1)
+      self%need_f = .false.
+   end subroutine begin_step
+
+   !> f at the new point: the dense output's right end and the next step's
+   !> k1 source; the old one moves to f_old by exchange
+   subroutine end_step(self, system)
+      class(rosenbrock_type), intent(inout) :: self
+      class(ode_system), intent(inout) :: system
+
+      call swap(self%f_old, self%f)
+      call system%rhs(self%t, self%y, self%f)
+      self%stats%n_rhs = self%stats%n_rhs + 1
+   end subroutine end_step
 
    !> one trial step of size h; leaves y_new in y_stage
    subroutine attempt(self, system, h, err, finite, solved)
-      type(rosenbrock_type), intent(inout) :: self
+      class(rosenbrock_type), intent(inout) :: self
       class(ode_system), intent(inout) :: system
       real(dp), intent(in) :: h
       !> scaled error estimate [-]; <= 1 accepts
       real(dp), intent(out) :: err
       !> the trial state is finite; both linear solves converged
       logical, intent(out) :: finite, solved
-      integer :: iterations
+      integer :: iterations, i
       logical :: converged
 
       call system%linearise(self%t, self%y, ros2_gamma*h)
@@ -164,35 +154,15 @@ contains
       self%stats%n_linear = self%stats%n_linear + iterations
       solved = converged
       self%y_stage = self%y + (1.5_dp*h)*self%k1 + (0.5_dp*h)*self%k2
-      err = error_norm(self, h)
-      finite = ieee_is_finite(err) .and. all(ieee_is_finite(self%y_stage(self%n_error + 1:)))
+      associate (e => self%estimate)
+         ! y_new minus the first-order y + h k1
+         do i = 1, size(e)
+            e(i) = 0.5_dp*h*(self%k1(i) + self%k2(i))
+         end do
+         err = self%error_norm(e, h, whole_sum)
+         finite = self%trial_is_finite(e)
+      end associate
    end subroutine attempt
-
-   !> h (k1 + k2)/2 scaled by atol + rtol |y|: RMS over the state, or the
-   !> largest scaled error of a trailing quadrature if larger (as DOPRI5)
-   function error_norm(self, h) result(err)
-      type(rosenbrock_type), intent(in) :: self
-      real(dp), intent(in) :: h
-      real(dp) :: err
-      real(dp) :: local, scale
-      integer :: i
-
-      err = 0.0_dp
-      do i = 1, self%n_error
-         local = 0.5_dp*h*(self%k1(i) + self%k2(i))
-         ! what the right-hand side's own rounding makes is not asked of the step
-         local = max(0.0_dp, abs(local) - h*self%noise(i))
-         scale = self%controller%atol + self%controller%rtol*max(abs(self%y(i)), abs(self%y_stage(i)))
-         err = err + (local/scale)**2
-      end do
-      err = sqrt(err/max(self%n_error, 1))
-      do i = self%n_error + 1, size(self%y)
-         local = 0.5_dp*h*(self%k1(i) + self%k2(i))
-         scale = self%atol_tail + self%controller%rtol*max(abs(self%y(i)), abs(self%y_stage(i)))
-         if (.not. ieee_is_finite(local)) err = local
-         err = max(err, abs(local)/scale)
-      end do
-   end function error_norm
 
    !> cubic Hermite interpolation on [t_old, t] (order 3, above the method's 2)
    subroutine dense(self, t_out, y_out)
