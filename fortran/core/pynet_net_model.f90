@@ -143,6 +143,7 @@ module pynet_net_model
       procedure :: release_pulled
       procedure :: stable_step
       procedure :: derivative_noise => net_derivative_noise
+      procedure :: error_layout => net_error_layout
       procedure :: reference_orbit
       procedure :: enable_contact
       procedure :: watch_crossings
@@ -812,6 +813,35 @@ contains
             & self%stress_coefficients(4, e), tension(e), elastic)
       end do
    end subroutine tensions
+
+   !> the error layout of the net's state: positions and velocities
+   !> (6 n_node, RMS norm), then the energy quadratures with the tolerance
+   !> asked for or rtol times the kinetic + elastic energy at (t, y) (at least
+   !> rtol x 1 J), so that the budget is resolved relative to the energy in play
+   subroutine net_error_layout(self, t, y, rtol, quadrature_atol, n_error, atol_tail)
+      class(net_model), intent(inout) :: self
+      !> time [s]
+      real(dp), intent(in) :: t
+      !> initial state
+      real(dp), contiguous, intent(in) :: y(:)
+      !> the solver's relative tolerance [-]
+      real(dp), intent(in) :: rtol
+      !> the solver's energy_atol [J]; 0 = automatic
+      real(dp), intent(in) :: quadrature_atol
+      !> 6 n_node
+      integer, intent(out) :: n_error
+      !> absolute tolerance of the energy quadratures [J]
+      real(dp), intent(out) :: atol_tail
+      type(energy_type) :: energy
+
+      n_error = 6*self%n_node
+      if (quadrature_atol > 0.0_dp) then
+         atol_tail = quadrature_atol
+      else
+         energy = self%energies(t, y)
+         atol_tail = rtol*max(abs(energy%kinetic) + energy%elastic, 1.0_dp)
+      end if
+   end subroutine net_error_layout
 
    !> kinetic, elastic and gravitational energy of state y at time t, and the
    !> two quadratures (damping, air) carried in the state [J]

@@ -20,6 +20,9 @@ module pynet_ode
       procedure :: solve_linearised
       !> the round-off level of each component of f at y
       procedure :: derivative_noise
+      !> how the adaptive methods measure an error of y: the leading
+      !> components in the RMS norm, the trailing quadratures in the max norm
+      procedure :: error_layout
    end type ode_system
 
    abstract interface
@@ -63,6 +66,27 @@ contains
 
       noise = 0.0_dp
    end subroutine derivative_noise
+
+   !> the layout of a system that declares no quadratures: every component
+   !> is state, in the RMS norm (with the solver's atol)
+   subroutine error_layout(self, t, y, rtol, quadrature_atol, n_error, atol_tail)
+      class(ode_system), intent(inout) :: self
+      !> time of the initial state [s]
+      real(dp), intent(in) :: t
+      !> initial state
+      real(dp), contiguous, intent(in) :: y(:)
+      !> the solver's relative tolerance [-]
+      real(dp), intent(in) :: rtol
+      !> the absolute tolerance asked for the quadratures; 0 = the system's choice
+      real(dp), intent(in) :: quadrature_atol
+      !> leading components that are state (RMS norm); the rest are quadratures
+      integer, intent(out) :: n_error
+      !> absolute tolerance of the quadratures (max norm)
+      real(dp), intent(out) :: atol_tail
+
+      n_error = size(y)
+      atol_tail = quadrature_atol
+   end subroutine error_layout
 
    !> no stiff part: J = 0, k = r
    subroutine solve_linearised(self, r, k, tolerance, iterations, converged)

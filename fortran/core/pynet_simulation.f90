@@ -11,7 +11,7 @@ module pynet_simulation
    use pynet_dop853, only : dop853_type
    use pynet_rosenbrock, only : rosenbrock_type
    use pynet_verlet, only : verlet_type
-   use pynet_net_model, only : net_model, energy_type
+   use pynet_net_model, only : net_model
    use pynet_text, only : real_text, int_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
@@ -46,17 +46,22 @@ module pynet_simulation
       !> the stop time of the integrator while a step is shortened after a crossing
       real(dp), private :: t_stop_kept = -1.0_dp
    contains
+      !> copy a built model in and start
       procedure :: start
+      !> start on the model already built into `model` (no copy)
+      procedure :: start_built
       procedure :: advance_to
    end type simulation_type
 
 contains
 
-   !> take ownership of a built model and set up the integrator
+   !> copy a built model into the run and set up the integrator (a caller
+   !> that builds the model only to hand it over can build it into
+   !> self%model and call start_built instead)
    subroutine start(self, model, controller, method, y0, t_end, error)
       class(simulation_type), intent(inout) :: self
-      !> the model (moved in)
-      type(net_model), intent(inout) :: model
+      !> the model (copied in)
+      type(net_model), intent(in) :: model
       !> step-size controller knobs
       type(controller_type), intent(in) :: controller
       !> 'dopri5', 'dop853' (adaptive, explicit), 'rosenbrock' (adaptive, linearly implicit on the
@@ -69,56 +74,59 @@ contains
       !> invalid knobs or end time
       type(error_type), allocatable, intent(out) :: error
 
+      self%model = model
+      call self%start_built(controller, method, y0, t_end, error)
+   end subroutine start
+
+   !> set up the integrator on the model built into self%model
+   subroutine start_built(self, controller, method, y0, t_end, error)
+      class(simulation_type), intent(inout) :: self
+      !> step-size controller knobs
+      type(controller_type), intent(in) :: controller
+      !> 'dopri5', 'dop853' (adaptive, explicit), 'rosenbrock' (adaptive, linearly implicit on the
+      !> tethers) or 'verlet' (fixed step from the stability bound)
+      character(len=*), intent(in) :: method
+      !> initial state, from model%initial_state
+      real(dp), intent(in) :: y0(:)
+      !> end time [s]
+      real(dp), intent(in) :: t_end
+      !> invalid knobs or end time
+      type(error_type), allocatable, intent(out) :: error
+      type(controller_type) :: knobs
+      integer :: n_error
+      real(dp) :: atol_tail
+
       call validate_controller(controller, method, error); if (allocated(error)) return
       if (.not. (t_end > 0.0_dp .and. ieee_is_finite(t_end))) then
          call fatal_error(error, "output: t_end must be > 0 and finite, got "//real_text(t_end)); return
       end if
-      self%model = model
       self%t_end = t_end
+      knobs = controller
       if (allocated(self%integrator)) deallocate(self%integrator)
       select case (method)
       case ("dopri5")
          allocate(dopri5_type :: self%integrator)
-         call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
       case ("dop853")
          allocate(dop853_type :: self%integrator)
-         call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
       case ("rosenbrock")
          allocate(rosenbrock_type :: self%integrator)
-         call self%integrator%init(controller, 0.0_dp, y0, 6*model%n_node, energy_tolerance(model, controller, y0))
       case ("verlet")
          allocate(verlet_type :: self%integrator)
-         call self%integrator%init(verlet_controller(model, controller, t_end), 0.0_dp, y0, 6*model%n_node, &
-            & energy_tolerance(model, controller, y0))
+         knobs = verlet_controller(self%model, controller, t_end)
       case default
          call fatal_error(error, "solver: method must be "//method_names//", got '"//method//"'"); return
       end select
+      ! which components are state and which quadratures: the model's knowledge
+      call self%model%error_layout(0.0_dp, y0, controller%rtol, controller%energy_atol, n_error, atol_tail)
+      call self%integrator%init(knobs, 0.0_dp, y0, n_error, atol_tail)
       self%integrator%t_stop = t_end
       if (allocated(self%fired)) deallocate(self%fired, self%fired_time)
-      allocate(self%fired(size(model%trigger)), self%fired_time(size(model%trigger)))
+      allocate(self%fired(size(self%model%trigger)), self%fired_time(size(self%model%trigger)))
       self%fired = .false.
       self%fired_time = -1.0_dp
       self%y_event = y0
       self%pending = 0
-   end subroutine start
-
-   !> absolute tolerance of the energy quadratures [J]: the user's, or rtol times
-   !> the initial kinetic + elastic energy (at least 1 J), so that the budget is
-   !> resolved relative to the energy in play
-   function energy_tolerance(model, controller, y0) result(tolerance)
-      type(net_model), intent(in) :: model
-      type(controller_type), intent(in) :: controller
-      real(dp), intent(in) :: y0(:)
-      real(dp) :: tolerance
-      type(energy_type) :: energy
-
-      if (controller%energy_atol > 0.0_dp) then
-         tolerance = controller%energy_atol
-         return
-      end if
-      energy = model%energies(0.0_dp, y0)
-      tolerance = controller%rtol*max(abs(energy%kinetic) + energy%elastic, 1.0_dp)
-   end function energy_tolerance
+   end subroutine start_built
 
    !> the knobs of a Verlet run: its fixed step is h_init if given, else the
    !> model's stability bound with the solver's safety factor (capped by h_max
