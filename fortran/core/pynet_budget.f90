@@ -88,7 +88,7 @@ contains
          text = "the energy budget is open by "//real_text(self%relative_closure())// &
             & " of the largest kinetic + elastic energy (at t = "//real_text(self%time_of_max)// &
             & " s): the integrator does not resolve the motion (a snap stepped over?); "// &
-            & "use a smaller rtol (dopri5) or safety (verlet)"
+            & "use a smaller rtol (an adaptive method) or safety (the fixed step)"
       end if
    end function warning
 end module pynet_budget
