@@ -142,12 +142,12 @@ contains
       n = size(self%y)
       associate (y => self%y, ys => self%y_stage, k1 => self%k1, k2 => self%k2, k3 => self%k3, &
          & k4 => self%k4, k5 => self%k5, k6 => self%k6, k7 => self%k7)
-         ! stage updates: one vectorised loop each, on one thread. OpenMP
-         ! teams here bought nothing at 10^4 nodes (2,648 RHS at 2 threads:
-         ! 1.201-1.210 s with, 1.211-1.213 s without; 1 thread 1.95 s with,
-         ! 1.88-1.90 s without) and cost a third of the step on a 50-element
-         ! tether (team set-up, allocation and futex calls even when
-         ! inactive); the right-hand side is where threads pay
+         ! stage updates: one vectorised loop each, on one thread. An OpenMP
+         ! team here buys nothing on a large net (memory-bound loops) and
+         ! costs much of the step on a small one (team set-up, allocation
+         ! and futex calls even when inactive); the right-hand side is where
+         ! threads pay (measured: docs/performance.md, section 1, "Small
+         ! nets stay out of OpenMP")
          !$omp simd
          do i = 1, n
             ys(i) = y(i) + h*(a21*k1(i))

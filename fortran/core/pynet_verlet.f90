@@ -87,8 +87,8 @@ contains
    !> for any count).
    !> The kick's pass also makes the next step's drift and predicted velocity
    !> (for the full step h): one pass over the state a step instead of two, which
-   !> on a 10^4-node net is a tenth of the step (the loops are memory-bound);
-   !> a shortened step, a restart or a failed step makes them again.
+   !> matters on a large net (the loops are memory-bound; docs/performance.md,
+   !> section 1); a shortened step, a restart or a failed step makes them again.
    subroutine step(self, system, error)
       class(verlet_type), intent(inout) :: self
       class(ode_system), intent(inout) :: system
@@ -118,8 +118,9 @@ contains
          ! the new point is the new velocity; quadratures by the trapezoidal rule.
          ! Then the next step's drift and predicted velocity, as in predict.
          ! A small net stays out of OpenMP: even an inactive region sets up a
-         ! team (allocation, futex calls), a fifth of the step on a 50-element
-         ! tether; on 10^4 nodes the second thread speeds this pass up 1.4x.
+         ! team (allocation, futex calls), a large part of a small net's step;
+         ! on a large net the second thread speeds this pass up (measured:
+         ! docs/performance.md, section 1, "Small nets stay out of OpenMP").
          finite = .true.
          if (n3 >= parallel_min_components) then
             !$omp parallel default(shared) num_threads(max_threads())
