@@ -1,13 +1,17 @@
 !> Unit tests of the integrators on systems with exact solutions: the order
 !> of convergence of each method at fixed steps, the stability functions of
 !> DOPRI5 and ROS2, adaptive error control on x' = -x, a stiff linear
-!> problem (Prothero-Robinson), and the leapfrog stability limit of Verlet.
+!> problem (Prothero-Robinson), the leapfrog stability limit of Verlet, and
+!> the adaptive methods' shared pieces: the scaled error norm against a hand
+!> computation, the default error layout, and the rule that no non-finite
+!> trial is accepted.
 module test_integrator_systems
    use pynet_kinds, only : dp
    use pynet_ode, only : ode_system
+   use, intrinsic :: ieee_arithmetic, only : ieee_value, ieee_quiet_nan
    implicit none
    private
-   public :: oscillator_system, linear_system
+   public :: oscillator_system, linear_system, blow_up_system
 
    !> x'' = -x in three dimensions plus the quadrature q' = x_1^2, laid out
    !> as the net's state: positions, velocities, quadrature
@@ -29,7 +33,23 @@ module test_integrator_systems
       procedure :: solve_linearised => linear_solve
    end type linear_system
 
+   !> y' = y until t = 1/2, NaN after: a divergence that no step avoids
+   type, extends(ode_system) :: blow_up_system
+   contains
+      procedure :: rhs => blow_up_rhs
+   end type blow_up_system
+
 contains
+
+   subroutine blow_up_rhs(self, t, y, dydt)
+      class(blow_up_system), intent(inout) :: self
+      real(dp), intent(in) :: t
+      real(dp), contiguous, intent(in) :: y(:)
+      real(dp), contiguous, intent(out) :: dydt(:)
+
+      dydt = y
+      if (t > 0.5_dp) dydt = ieee_value(1.0_dp, ieee_quiet_nan)
+   end subroutine blow_up_rhs
 
    subroutine oscillator_rhs(self, t, y, dydt)
       class(oscillator_system), intent(inout) :: self
@@ -83,12 +103,14 @@ program test_integrators
    use pynet_error, only : error_type
    use pynet_ode, only : ode_system
    use pynet_integrator, only : integrator_type, controller_type
+   use pynet_adaptive, only : adaptive_type, whole_sum
    use pynet_dopri5, only : dopri5_type
    use pynet_dop853, only : dop853_type
    use pynet_rosenbrock, only : rosenbrock_type, ros2_gamma
    use pynet_verlet, only : verlet_type
    use pynet_check, only : check, check_close, check_range, finish
-   use test_integrator_systems, only : oscillator_system, linear_system
+   use test_integrator_systems, only : oscillator_system, linear_system, blow_up_system
+   use, intrinsic :: ieee_arithmetic, only : ieee_value, ieee_quiet_nan, ieee_positive_inf
    implicit none
 
    character(len=*), parameter :: methods(4) = [character(len=10) :: "dopri5", "dop853", "rosenbrock", "verlet"]
@@ -108,6 +130,11 @@ program test_integrators
    call check_adaptive_decay("rosenbrock")
    call check_stiff_problem()
    call check_leapfrog_limit()
+   call check_error_norm()
+   call check_default_error_layout()
+   call check_divergence_rejected("dopri5")
+   call check_divergence_rejected("dop853")
+   call check_divergence_rejected("rosenbrock")
    call finish()
 
 contains
@@ -361,4 +388,80 @@ contains
          verlet_amplitude = max(verlet_amplitude, maxval(abs(integrator%y(1:3))))
       end do
    end function verlet_amplitude
+   !> the shared scaled error norm against a hand computation: scales
+   !> atol + rtol max(|y|, |y_new|) on the state and atol_tail + rtol ... on the
+   !> quadratures, the round-off floor taken off the state's estimate only,
+   !> RMS over the state, max over the quadratures; the block sums agree with
+   !> one running sum; a NaN or Inf in the estimate or the trial state is unusable
+   subroutine check_error_norm()
+      class(integrator_type), allocatable :: integrator
+      type(controller_type) :: controller
+      real(dp) :: estimate(5)
+
+      controller%rtol = 0.1_dp
+      controller%atol = 1.0_dp
+      call make("dopri5", integrator)
+      call integrator%init(controller, 0.0_dp, [1.0_dp, -2.0_dp, 3.0_dp, 10.0_dp, -20.0_dp], 3, 5.0_dp)
+      select type (adaptive => integrator)
+      class is (adaptive_type)
+         adaptive%y_stage = [2.0_dp, -1.0_dp, 3.0_dp, 12.0_dp, -10.0_dp]
+         adaptive%noise = [0.1_dp, 0.0_dp, 0.5_dp, 9.0_dp, 9.0_dp]
+         ! scales 1.2, 1.2, 1.3 | 6.2, 7; floor 2 x noise: 0.3, 0.6, 0 over the scales
+         estimate = [0.5_dp, -0.6_dp, 0.4_dp, 1.24_dp, -2.1_dp]
+         call check_close(adaptive%state_error_sum(estimate, 2.0_dp, whole_sum), 0.3125_dp, 1.0e-15_dp, &
+            & "error norm: sum of squares over the state, noise floor taken off")
+         call check_close(adaptive%state_error_sum(estimate, 2.0_dp, 2), &
+            & adaptive%state_error_sum(estimate, 2.0_dp, whole_sum), 1.0e-15_dp, &
+            & "error norm: blocks of 2 sum as one running sum")
+         call check_close(adaptive%tail_error(estimate), 0.3_dp, 1.0e-15_dp, &
+            & "error norm: max over the quadratures with atol_tail, no noise floor")
+         call check_close(adaptive%error_norm(estimate, 2.0_dp, whole_sum), sqrt(0.3125_dp/3), 1.0e-15_dp, &
+            & "error norm: RMS over the state when above the quadratures' max")
+         estimate(5) = -7.0_dp
+         call check_close(adaptive%error_norm(estimate, 2.0_dp, whole_sum), 1.0_dp, 1.0e-15_dp, &
+            & "error norm: the quadratures' max when above the state's RMS")
+         call check(adaptive%trial_is_finite(estimate), "error norm: a finite trial is usable")
+         estimate(4) = ieee_value(1.0_dp, ieee_quiet_nan)
+         call check(.not. adaptive%trial_is_finite(estimate), "error norm: a NaN in a quadrature's estimate is not")
+         estimate(4) = 0.0_dp
+         adaptive%y_stage(2) = ieee_value(1.0_dp, ieee_positive_inf)
+         call check(.not. adaptive%trial_is_finite(estimate), "error norm: an Inf in the trial state is not")
+      class default
+         call check(.false., "dopri5 is an adaptive_type")
+      end select
+   end subroutine check_error_norm
+
+   !> a system that declares no quadratures puts every component in the RMS norm
+   subroutine check_default_error_layout()
+      type(linear_system) :: system
+      integer :: n_error
+      real(dp) :: atol_tail
+
+      call system%error_layout(0.0_dp, [1.0_dp, 2.0_dp, 3.0_dp], 1.0e-6_dp, 0.25_dp, n_error, atol_tail)
+      call check(n_error == 3, "error layout: by default every component is state")
+      call check_close(atol_tail, 0.25_dp, 0.0_dp, "error layout: by default the quadrature tolerance asked for")
+   end subroutine check_default_error_layout
+
+   !> a right-hand side that turns NaN at t = 1/2: the shared step loop never
+   !> accepts a non-finite trial, and ends with an error instead of a state
+   subroutine check_divergence_rejected(method)
+      character(len=*), intent(in) :: method
+      class(integrator_type), allocatable :: integrator
+      type(blow_up_system) :: system
+      type(controller_type) :: controller
+      type(error_type), allocatable :: error
+      integer :: steps
+
+      controller%h_init = 0.1_dp
+      call make(method, integrator)
+      call integrator%init(controller, 0.0_dp, [1.0_dp, 2.0_dp], 2, 1.0_dp)
+      integrator%t_stop = 2.0_dp
+      do steps = 1, 100000
+         call integrator%step(system, error)
+         if (allocated(error)) exit
+      end do
+      call check(allocated(error), method//": a divergence no step avoids ends in an error")
+      call check(integrator%t <= 0.5_dp .and. all(integrator%y == integrator%y), &
+         & method//": no non-finite trial was accepted")
+   end subroutine check_divergence_rejected
 end program test_integrators
