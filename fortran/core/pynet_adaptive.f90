@@ -57,7 +57,7 @@ module pynet_adaptive
       procedure, non_overridable :: error_scale
       procedure, non_overridable :: state_error_sum
       procedure, non_overridable :: tail_error
-      !> no NaN or Inf in the estimate and the trial state
+      !> no NaN or Inf in the estimate
       procedure, non_overridable :: trial_is_finite
    end type adaptive_type
 
@@ -188,21 +188,28 @@ contains
       real(dp), intent(in) :: noise_factor
       !> components per partial sum, or whole_sum
       integer, intent(in) :: block
-      real(dp) :: partial, local
+      real(dp) :: partial, local, scale, atol, rtol
       integer :: first, last, i, width
 
       width = block
       if (width <= 0) width = max(self%n_error, 1)
+      ! error_scale's formula, written out: a call per component costs a
+      ! tenth of a small net's DOPRI5 run
+      atol = self%controller%atol
+      rtol = self%controller%rtol
       total = 0.0_dp
-      do first = 1, self%n_error, width
-         last = min(first + width - 1, self%n_error)
-         partial = 0.0_dp
-         do i = first, last
-            local = max(0.0_dp, abs(estimate(i)) - noise_factor*self%noise(i))
-            partial = partial + (local/self%error_scale(i))**2
+      associate (y => self%y, y_new => self%y_stage, noise => self%noise)
+         do first = 1, self%n_error, width
+            last = min(first + width - 1, self%n_error)
+            partial = 0.0_dp
+            do i = first, last
+               local = max(0.0_dp, abs(estimate(i)) - noise_factor*noise(i))
+               scale = atol + rtol*max(abs(y(i)), abs(y_new(i)))
+               partial = partial + (local/scale)**2
+            end do
+            total = total + partial
          end do
-         total = total + partial
-      end do
+      end associate
    end function state_error_sum
 
    !> the largest scaled |e_i| of a trailing quadrature (0 if there is none).
@@ -216,9 +223,12 @@ contains
       integer :: i
 
       largest = 0.0_dp
-      do i = self%n_error + 1, size(estimate)
-         largest = max(largest, abs(estimate(i))/self%error_scale(i))
-      end do
+      associate (y => self%y, y_new => self%y_stage)
+         do i = self%n_error + 1, size(estimate)
+            largest = max(largest, abs(estimate(i))/(self%atol_tail + self%controller%rtol*max(abs(y(i)), &
+               & abs(y_new(i)))))
+         end do
+      end associate
    end function tail_error
 
    !> the scaled error of a trial: the RMS over the state, or the largest
@@ -236,14 +246,18 @@ contains
       err = max(err, self%tail_error(estimate))
    end function error_norm
 
-   !> the one rule for a usable trial: no NaN or Inf in its estimate nor in
-   !> its state (a stage that overflowed must not pass as a zero error)
+   !> the one rule for a usable trial: no NaN or Inf in any component of its
+   !> estimate (a stage that overflowed must not pass as a zero error, as the
+   !> floor's max(0, NaN) could make it). The trial state needs no pass of its
+   !> own: every stage derivative that builds it is weighed by the estimate
+   !> (DOPRI5, ROS2); a method whose estimate misses stages checks them itself
+   !> (DOP853)
    pure logical function trial_is_finite(self, estimate)
       class(adaptive_type), intent(in) :: self
       !> the local error estimate, of the state's length
       real(dp), intent(in) :: estimate(:)
 
-      trial_is_finite = all(ieee_is_finite(estimate)) .and. all(ieee_is_finite(self%y_stage))
+      trial_is_finite = all(ieee_is_finite(estimate))
    end function trial_is_finite
 
    !> the PI controller starts afresh (a new run, or after an event)

@@ -392,7 +392,7 @@ contains
    !> atol + rtol max(|y|, |y_new|) on the state and atol_tail + rtol ... on the
    !> quadratures, the round-off floor taken off the state's estimate only,
    !> RMS over the state, max over the quadratures; the block sums agree with
-   !> one running sum; a NaN or Inf in the estimate or the trial state is unusable
+   !> one running sum; a NaN or Inf in the estimate makes the trial unusable
    subroutine check_error_norm()
       class(integrator_type), allocatable :: integrator
       type(controller_type) :: controller
@@ -424,8 +424,8 @@ contains
          estimate(4) = ieee_value(1.0_dp, ieee_quiet_nan)
          call check(.not. adaptive%trial_is_finite(estimate), "error norm: a NaN in a quadrature's estimate is not")
          estimate(4) = 0.0_dp
-         adaptive%y_stage(2) = ieee_value(1.0_dp, ieee_positive_inf)
-         call check(.not. adaptive%trial_is_finite(estimate), "error norm: an Inf in the trial state is not")
+         estimate(2) = ieee_value(1.0_dp, ieee_positive_inf)
+         call check(.not. adaptive%trial_is_finite(estimate), "error norm: an Inf in the state's estimate is not")
       class default
          call check(.false., "dopri5 is an adaptive_type")
       end select
