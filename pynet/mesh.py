@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core, _validate
+from .schema import key as _schema_key
 from .exceptions import InputError, OutputError
 
 __all__ = ["Mesh", "Material", "KEVLAR_49", "write_mesh", "read_mesh",
@@ -33,12 +34,12 @@ class Material:
     ball-falling test (its S2) that we do not have.
     """
 
-    #: density [kg/m^3]
-    density: float = 1440.0
+    #: density [kg/m^3] (the defaults are &tether's, from pynet/schema.py)
+    density: float = _schema_key("tether", "density").default
     #: Young's modulus, used in the damping term and as c1 when no polynomial is given [Pa]
-    modulus: float = 200.0e9
+    modulus: float = _schema_key("tether", "modulus").default
     #: damping ratio zeta of each element, relative to its own mass [-]
-    damping_ratio: float = 0.1
+    damping_ratio: float = _schema_key("tether", "damping_ratio").default
     #: stress polynomial c1..c4 [Pa]; None = linear, c1 = modulus
     stress_coefficients: tuple[float, float, float, float] | None = None
 

@@ -120,7 +120,7 @@ def test_the_python_option_classes_are_the_schema_groups():
 
 
 def test_the_python_material_defaults_are_the_tether_defaults():
-    """pynet.Material keeps its own defaults (it also sizes nets): they must be &tether's."""
+    """pynet.Material's defaults (it also sizes nets) are &tether's, taken from the table."""
     material = pynet.Material()
     for name in ("density", "modulus", "damping_ratio"):
         assert getattr(material, name) == schema.key("tether", name).default, name

@@ -13,20 +13,24 @@ module pynet_mesh_file
    use pynet_error, only : error_type, fatal_error, code_io
    use pynet_mesh, only : mesh_type
    use pynet_text, only : int_text, real_text
+   use pynet_case_keys, only : tether_keys
    implicit none
    private
    public :: read_mesh_file, material_type
 
+   !> &tether's defaults, from the case schema (pynet/schema.py)
+   type(tether_keys), parameter :: tether_defaults = tether_keys()
+
    !> material of the elements a mesh file leaves unset
    type :: material_type
       !> density [kg/m^3]
-      real(dp) :: density = 1440.0_dp
+      real(dp) :: density = tether_defaults%density
       !> modulus in the damping term [Pa]
-      real(dp) :: modulus = 200.0e9_dp
+      real(dp) :: modulus = tether_defaults%modulus
       !> damping ratio [-]
-      real(dp) :: damping_ratio = 0.1_dp
-      !> stress polynomial [Pa]
-      real(dp) :: stress_coefficients(4) = [200.0e9_dp, 0.0_dp, 0.0_dp, 0.0_dp]
+      real(dp) :: damping_ratio = tether_defaults%damping_ratio
+      !> stress polynomial [Pa]; the linear law c1 = modulus (the table's all-zero default)
+      real(dp) :: stress_coefficients(4) = [tether_defaults%modulus, 0.0_dp, 0.0_dp, 0.0_dp]
       !> the polynomial is the linear law c1 = modulus (&tether gave none): an
       !> element's own modulus is then its own c1 too
       logical :: linear_from_modulus = .true.
