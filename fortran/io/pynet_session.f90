@@ -52,9 +52,6 @@ contains
       logical, intent(in) :: overwrite
       !> bad case, bad mesh, file not creatable
       type(error_type), allocatable, intent(out) :: error
-      !> built here and copied by `start` into the simulation, which owns its
-      !> model from then on; this one is freed on return
-      type(net_model) :: model
       integer(int64) :: count, rate
 
       call system_clock(count, rate)
@@ -64,12 +61,14 @@ contains
       call read_case(namelist_path, session%case, error); if (allocated(error)) return
       if (len(output_path) > 0) session%case%output%file = output_path
       associate (c => session%case)
-         call build_net_model(c%mesh, c%scene, c%trigger, model, error); if (allocated(error)) return
-         ! before start, which takes its own copy of the model
-         call add_contact(c, model)
-         allocate(session%y(model%n_state()), session%tension(model%n_element))
-         call model%initial_state(c%mesh%position, c%mesh%velocity, session%y)
-         call session%simulation%start(model, c%controller, c%method, session%y, c%output%t_end, error)
+         ! the model is built where the simulation keeps it: no copy
+         associate (model => session%simulation%model)
+            call build_net_model(c%mesh, c%scene, c%trigger, model, error); if (allocated(error)) return
+            call add_contact(c, model)
+            allocate(session%y(model%n_state()), session%tension(model%n_element))
+            call model%initial_state(c%mesh%position, c%mesh%velocity, session%y)
+         end associate
+         call session%simulation%start_built(c%controller, c%method, session%y, c%output%t_end, error)
          if (allocated(error)) return
          session%n_records = nint(c%output%t_end/c%output%interval) + 1
          if (c%output%interval*(session%n_records - 1) < c%output%t_end*(1.0_dp - 1.0e-12_dp)) &
