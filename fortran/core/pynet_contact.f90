@@ -39,8 +39,6 @@ module pynet_contact
       real(dp) :: skin = 0.0_dp
       !> end nodes of each element, (2, n_element)
       integer, allocatable :: element_node(:, :)
-      !> elements that take part (false: still packed in the canister)
-      logical, allocatable :: element_active(:)
       !> the candidate pairs
       type(contact_pairs) :: pairs
       !> each candidate pair's forces on its four ends [N], (3, 4, capacity)
@@ -78,8 +76,6 @@ contains
       self%skin = skin
       self%pairs = contact_pairs()
       self%adjacency_build = -1
-      allocate(self%element_active(size(element_node, 2)))
-      self%element_active = .true.
    end subroutine setup
 
    !> which elements take part; the list is rebuilt at the next use
@@ -88,8 +84,7 @@ contains
       !> one per element
       logical, intent(in) :: active(:)
 
-      self%element_active = active
-      call self%pairs%invalidate()
+      call self%pairs%set_active(active)
    end subroutine set_active
 
    !> add the contact forces at positions x, velocities v to force, and
@@ -108,7 +103,7 @@ contains
       real(dp) :: ends_x(3, 4), ends_v(3, 4)
 
       if (self%pairs%needs_rebuild(x)) &
-         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin, self%element_active)
+         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin)
       n_pairs = self%pairs%n_pairs
       call ensure_capacity(self, size(self%pairs%pair, 2))
       if (self%adjacency_build /= self%pairs%n_builds) call build_adjacency(self, size(x, 2))
@@ -233,7 +228,8 @@ contains
       type(contact_pairs), intent(out) :: pairs
 
       if (self%pairs%needs_rebuild(x)) then
-         call pairs%build(x, self%element_node, self%law%thickness, self%skin, self%element_active)
+         if (allocated(self%pairs%active)) pairs%active = self%pairs%active
+         call pairs%build(x, self%element_node, self%law%thickness, self%skin)
       else
          pairs = self%pairs
       end if

@@ -37,6 +37,8 @@ module pynet_contact_pairs
       real(dp), allocatable :: position_at_build(:, :)
       !> builds so far
       integer :: n_builds = 0
+      !> elements that may be in a pair (set_active); all when not allocated
+      logical, allocatable :: active(:)
       !> workspace: per element its cell and hash bucket; the buckets' CSR
       integer, allocatable, private :: cell(:, :), bucket(:), bucket_start(:), bucket_fill(:), bucket_item(:)
       !> workspace: one element's partners
@@ -45,12 +47,13 @@ module pynet_contact_pairs
       procedure :: build
       procedure :: needs_rebuild
       procedure :: invalidate
+      procedure :: set_active
    end type contact_pairs
 
 contains
 
    !> make the list from the current positions
-   pure subroutine build(self, position, element_node, reach, skin, active)
+   pure subroutine build(self, position, element_node, reach, skin)
       class(contact_pairs), intent(inout) :: self
       !> node positions [m], (3, n_node)
       real(dp), intent(in) :: position(:, :)
@@ -58,8 +61,6 @@ contains
       integer, intent(in) :: element_node(:, :)
       !> contact reach and Verlet skin [m], >= 0
       real(dp), intent(in) :: reach, skin
-      !> elements that may be in a pair; all when absent
-      logical, intent(in), optional :: active(:)
       real(dp) :: cell_size, cutoff, longest, midpoint(3), s, u, distance
       integer :: m, e, f, k, i, n_buckets, offset(3), neighbour(3), slot, n_partner
 
@@ -118,8 +119,8 @@ contains
                f = self%bucket_item(k)
                if (f <= e) cycle
                if (any(self%cell(:, f) /= neighbour)) cycle
-               if (present(active)) then
-                  if (.not. (active(e) .and. active(f))) cycle
+               if (allocated(self%active)) then
+                  if (.not. (self%active(e) .and. self%active(f))) cycle
                end if
                if (shares_node(element_node(:, e), element_node(:, f))) cycle
                call closest_points(position(:, element_node(1, e)), position(:, element_node(2, e)), &
@@ -156,6 +157,16 @@ contains
       end do
       needs_rebuild = .false.
    end function needs_rebuild
+
+   !> which elements may be in a pair (one per element); the list is rebuilt
+   !> at its next use (elements still packed in the canister take no part)
+   pure subroutine set_active(self, active)
+      class(contact_pairs), intent(inout) :: self
+      logical, intent(in) :: active(:)
+
+      self%active = active
+      call self%invalidate()
+   end subroutine set_active
 
    !> the next needs_rebuild is true, whatever the positions
    pure subroutine invalidate(self)

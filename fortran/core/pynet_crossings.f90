@@ -24,8 +24,6 @@ module pynet_crossings
    type :: crossing_detector
       !> end nodes of each element, (2, n_element)
       integer, allocatable :: element_node(:, :)
-      !> elements that take part (false: still packed in the canister)
-      logical, allocatable :: element_active(:)
       !> the candidate pairs
       type(contact_pairs) :: pairs
       !> crossings counted since the start of the run
@@ -46,8 +44,6 @@ contains
       self%element_node = element_node
       self%pairs = contact_pairs()
       self%total = 0
-      allocate(self%element_active(size(element_node, 2)))
-      self%element_active = .true.
    end subroutine setup
 
    !> which elements take part; the list is rebuilt at the next step
@@ -56,8 +52,7 @@ contains
       !> one per element
       logical, intent(in) :: active(:)
 
-      self%element_active = active
-      call self%pairs%invalidate()
+      call self%pairs%set_active(active)
    end subroutine set_active
 
    !> the crossings of the step from x_start to x_end; added to the total
@@ -78,8 +73,7 @@ contains
          do i = 1, n
             motion = max(motion, norm2(x_end(:, i) - x_start(:, i)))
          end do
-         call self%pairs%build(x_start, self%element_node, 0.0_dp, max(skin_steps*motion, tiny(1.0_dp)), &
-            & self%element_active)
+         call self%pairs%build(x_start, self%element_node, 0.0_dp, max(skin_steps*motion, tiny(1.0_dp)))
       end if
       crossings = 0
       do p = 1, self%pairs%n_pairs

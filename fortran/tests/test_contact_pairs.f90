@@ -16,6 +16,7 @@ program test_contact_pairs
    type(contact_pairs) :: pairs
    integer :: n_brute, k, seed_size
    integer, allocatable :: seed(:), first_list(:, :)
+   logical, allocatable :: active(:)
    character(len=80) :: line
 
    call random_seed(size=seed_size)
@@ -52,6 +53,18 @@ program test_contact_pairs
    call pairs%build(position, element_node, reach, skin)
    call check(same_pairs(pairs%pair(:, 1:pairs%n_pairs), first_list), "a rebuild gives the same list")
    call check(pairs%n_builds == 2, "builds are counted")
+
+   ! elements left out (still packed in the canister) are in no pair
+   allocate(active(n_element))
+   active = .true.
+   active(1:n_element:2) = .false.
+   call pairs%set_active(active)
+   call check(pairs%needs_rebuild(position), "a new set of active elements asks for a rebuild")
+   call pairs%build(position, element_node, reach, skin)
+   call check(pairs%n_pairs > 0 .and. all(mod(pairs%pair(:, 1:pairs%n_pairs), 2) == 0), &
+      & "with the odd elements left out, every pair is of even elements")
+   call check(pairs%n_pairs == count(mod(first_list(1, :), 2) == 0 .and. mod(first_list(2, :), 2) == 0), &
+      & "and they are the full list's pairs of even elements")
    call finish()
 
 contains
