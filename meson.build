@@ -54,6 +54,13 @@ version_source = configure_file(
   output : 'pynet_version.f90',
   configuration : {'VERSION' : meson.project_version()},
 )
+# the defaults of the &scene and &solver keys, from the case schema, for the
+# core's own scene_type and controller_type (the core reads no case file)
+case_defaults_source = custom_target('pynet_case_defaults.f90',
+  input : ['fortran/io/generate_case_keys.py', 'pynet/schema.py'],
+  output : 'pynet_case_defaults.f90',
+  command : [py, '@INPUT0@', '@INPUT1@', '@OUTPUT@', '--defaults'],
+)
 
 # the core: physics and integrators, no I/O, no NetCDF (fortran/core)
 core_sources = files(
@@ -108,7 +115,7 @@ io_sources = files(
 )
 
 pynet_core_lib = static_library('pynet_core',
-  core_sources, version_source,
+  core_sources, version_source, case_defaults_source,
   fortran_args : fortran_args,
   dependencies : openmp,
   pic : true,

@@ -2,6 +2,9 @@
 !> step statistics.
 module pynet_integrator
    use pynet_kinds, only : dp
+   use pynet_case_defaults, only : solver_rtol_default, solver_atol_default, solver_safety_default, &
+      & solver_fac_min_default, solver_fac_max_default, solver_beta_default, solver_h_init_default, &
+      & solver_h_max_default, solver_max_steps_default, solver_energy_atol_default
    use pynet_error, only : error_type, fatal_error
    use pynet_text, only : real_text
    use pynet_ode, only : ode_system
@@ -14,33 +17,34 @@ module pynet_integrator
    !> every value the &solver key `method` accepts, for validation messages
    character(len=*), parameter :: method_names = "'dopri5', 'dop853', 'rosenbrock' or 'verlet'"
 
-   !> knobs of the error-per-step controller (Hairer, Norsett & Wanner, II.4)
+   !> knobs of the error-per-step controller (Hairer, Norsett & Wanner, II.4);
+   !> their defaults are &solver's, from the case schema (pynet_case_defaults)
    !>
    !> After a step with scaled error err, the next step is
    !> h_new = h * clamp(safety * err**(-alpha) * err_old**beta, fac_min, fac_max),
    !> alpha = 1/(q+1) - 0.75 beta, q the order of the error estimate.
    type :: controller_type
       !> relative tolerance per component [-]
-      real(dp) :: rtol = 1.0e-6_dp
+      real(dp) :: rtol = solver_rtol_default
       !> absolute tolerance per component [m for positions, m/s for velocities]
-      real(dp) :: atol = 1.0e-6_dp
+      real(dp) :: atol = solver_atol_default
       !> safety factor on the optimal step [-], in (0, 1)
-      real(dp) :: safety = 0.9_dp
+      real(dp) :: safety = solver_safety_default
       !> smallest step-change factor [-], in (0, 1)
-      real(dp) :: fac_min = 0.2_dp
+      real(dp) :: fac_min = solver_fac_min_default
       !> largest step-change factor [-], > 1
-      real(dp) :: fac_max = 10.0_dp
+      real(dp) :: fac_max = solver_fac_max_default
       !> PI-control exponent on the previous error [-], in [0, beta_limit(method)]; 0 = plain I control
-      real(dp) :: beta = 0.04_dp
+      real(dp) :: beta = solver_beta_default
       !> first step [s]; 0 = chosen automatically
-      real(dp) :: h_init = 0.0_dp
+      real(dp) :: h_init = solver_h_init_default
       !> largest step [s]; 0 = no limit
-      real(dp) :: h_max = 0.0_dp
+      real(dp) :: h_max = solver_h_max_default
       !> most steps (accepted + rejected) in one run
-      integer :: max_steps = 10000000
+      integer :: max_steps = solver_max_steps_default
       !> absolute tolerance on the energy quadratures [J]; 0 = automatic
       !> (rtol times the initial kinetic + elastic energy, at least rtol x 1 J)
-      real(dp) :: energy_atol = 0.0_dp
+      real(dp) :: energy_atol = solver_energy_atol_default
    end type controller_type
 
    !> counters kept by every integrator

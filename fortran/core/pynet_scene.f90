@@ -2,6 +2,8 @@
 !> triggers that release held nodes.
 module pynet_scene
    use pynet_kinds, only : dp
+   use pynet_case_defaults, only : scene_gravity_default, scene_air_density_default, scene_wind_default, &
+      & scene_mu_default, scene_orbit_radius_default
    use pynet_error, only : error_type, fatal_error
    use pynet_text, only : real_text, int_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
@@ -18,23 +20,23 @@ module pynet_scene
    !> central gravity relative to a circular reference orbit, no air
    integer, parameter :: scene_orbit = 2
 
-   !> standard acceleration of gravity [m/s^2]
-   real(dp), parameter :: standard_gravity = 9.80665_dp
+   !> standard acceleration of gravity [m/s^2] (&scene's default gravity is -z of it)
+   real(dp), parameter :: standard_gravity = -scene_gravity_default(3)
    !> Earth's gravitational parameter G M_e [m^3/s^2]
-   real(dp), parameter :: earth_mu = 3.986004418e14_dp
+   real(dp), parameter :: earth_mu = scene_mu_default
    !> WGS-84 equatorial radius + 500 km [m]
-   real(dp), parameter :: default_orbit_radius = 6378137.0_dp + 500.0e3_dp
+   real(dp), parameter :: default_orbit_radius = scene_orbit_radius_default
 
-   !> the environment of a run
+   !> the environment of a run; the defaults are &scene's, from the case schema
    type :: scene_type
       !> one of scene_vacuum, scene_ground, scene_orbit
       integer :: kind = scene_vacuum
       !> uniform gravity vector (ground) [m/s^2]
-      real(dp) :: gravity(3) = [0.0_dp, 0.0_dp, -standard_gravity]
+      real(dp) :: gravity(3) = scene_gravity_default
       !> air density (ground); 0 switches air off [kg/m^3]
-      real(dp) :: air_density = 1.225_dp
+      real(dp) :: air_density = scene_air_density_default
       !> wind velocity (ground) [m/s]
-      real(dp) :: wind(3) = 0.0_dp
+      real(dp) :: wind(3) = scene_wind_default
       !> gravitational parameter (orbit) [m^3/s^2]
       real(dp) :: mu = earth_mu
       !> radius of the circular reference orbit (orbit) [m]

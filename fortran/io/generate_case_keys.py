@@ -2,6 +2,12 @@
 """Write the Fortran module pynet_case_keys from the case schema (pynet/schema.py).
 
     generate_case_keys.py SCHEMA OUTPUT
+    generate_case_keys.py SCHEMA OUTPUT --defaults
+
+With --defaults it writes the core's module pynet_case_defaults instead: the
+default of every number and logical of the groups the core's own types
+carry (&scene, &solver) as named constants, so that those types take their
+defaults from the table too.
 
 The module holds, per namelist group, a derived type with every key at its
 default, the namelist statement and its read, the checks of the keys' own
@@ -353,9 +359,39 @@ def wrap(line: str, width: int = 110) -> list[str]:
     return pieces
 
 
+#: groups whose keys the core's own types hold (scene_type, controller_type)
+CORE_GROUPS = ("scene", "solver")
+
+
+def generate_defaults(schema) -> str:
+    """pynet_case_defaults: <group>_<key>_default for every number and logical
+    of CORE_GROUPS (the core has no I/O and no other view of the table)."""
+    lines = ["!> The defaults of the case schema's &scene and &solver keys, generated from",
+             "!> pynet/schema.py by fortran/io/generate_case_keys.py --defaults: do not",
+             "!> edit; edit the schema. The core's scene_type and controller_type take",
+             "!> their defaults from here.",
+             "module pynet_case_defaults",
+             "   use pynet_kinds, only : dp",
+             "   implicit none",
+             "   public"]
+    for group_name in CORE_GROUPS:
+        for key in schema.group(group_name).keys:
+            if key.type == "string":
+                continue
+            name = f"{group_name}_{key.name}_default"
+            kind = {"real": "real(dp)", "integer": "integer", "logical": "logical"}[key.type]
+            shape = f"({len(key.default)})" if isinstance(key.default, tuple) else ""
+            unit = f" [{key.units}]" if key.units and key.units != "-" else ""
+            lines.append(f"   !> &{group_name} {key.name}{unit}")
+            lines.extend(wrap(f"   {kind}, parameter :: {name}{shape} = {literal(key, key.default)}"))
+    lines.append("end module pynet_case_defaults")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv):
     schema_path, output_path = argv[1:3]
-    text = generate(load_schema(schema_path))
+    schema = load_schema(schema_path)
+    text = generate_defaults(schema) if "--defaults" in argv[3:] else generate(schema)
     with open(output_path, "w", encoding="utf-8") as handle:
         handle.write(text)
 
