@@ -1,6 +1,6 @@
 !> Building the net's data from a mesh, a scene and triggers: lumped masses,
-!> damping coefficients, which force terms exist, the node -> element-end
-!> adjacency, the workspace of the right-hand side (a step allocates nothing).
+!> damping coefficients, which force terms exist, the order in which the
+!> right-hand side visits the elements, its workspace (a step allocates nothing).
 module pynet_net_build
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error
@@ -10,6 +10,7 @@ module pynet_net_build
    use pynet_text, only : int_text
    use pynet_net_data, only : net_data, block_size, share_air
    use pynet_net_stability, only : node_stiffness_per_mass
+   use pynet_element_runs, only : build_runs
    implicit none
    private
    public :: build_net_data
@@ -97,19 +98,19 @@ contains
       model%orbit_radius = scene%orbit_radius
       model%mean_motion = sqrt(scene%mu/scene%orbit_radius**3)
 
-      call build_adjacency(model)
+      call order_elements(model)
       allocate(model%drag_slot(n))
       model%drag_slot = 0
       do k = 1, size(model%drag_node)
          model%drag_slot(model%drag_node(k)) = k
       end do
       call share_air(model)
-      allocate(model%end_force(3, 2*m), &
-         & model%block_damping_power((m + block_size - 1)/block_size), &
-         & model%block_air_power((m + block_size - 1)/block_size), &
+      allocate(model%node_force(n, 3), &
+         & model%block_damping_power(model%runs%n_chunk), &
+         & model%block_air_power(model%runs%n_chunk), &
          & model%block_frame_power((n + block_size - 1)/block_size), &
          & model%drag_power(size(model%drag_node)))
-      model%end_force = 0.0_dp
+      model%node_force = 0.0_dp
       model%block_damping_power = 0.0_dp
       model%block_air_power = 0.0_dp
       model%block_frame_power = 0.0_dp
@@ -127,36 +128,25 @@ contains
       end do
    end subroutine build_net_data
 
-   !> the node -> element-end adjacency (CSR), each node's ends in ascending
-   !> element order: a node adds its forces in the order the former serial
-   !> scatter did, so the sum does not depend on the thread count
-   pure subroutine build_adjacency(model)
+   !> the run order of the elements (pynet_element_runs) and their constants
+   !> in it; each slot's air shares follow with share_air
+   pure subroutine order_elements(model)
       !> the model
       class(net_data), intent(inout) :: model
-      integer, allocatable :: fill(:)
-      integer :: e, k, i
 
-      allocate(model%node_end_start(model%n_node + 1), fill(model%n_node))
-      fill = 0
-      do e = 1, model%n_element
-         do k = 1, 2
-            i = model%element_node(k, e)
-            fill(i) = fill(i) + 1
-         end do
-      end do
-      model%node_end_start(1) = 1
-      do i = 1, model%n_node
-         model%node_end_start(i + 1) = model%node_end_start(i) + fill(i)
-      end do
-      allocate(model%node_end(2*model%n_element))
-      fill = model%node_end_start(1:model%n_node)
-      do e = 1, model%n_element
-         do k = 1, 2
-            i = model%element_node(k, e)
-            model%node_end(fill(i)) = 2*(e - 1) + k
-            fill(i) = fill(i) + 1
-         end do
-      end do
-   end subroutine build_adjacency
+      call build_runs(model%n_node, model%element_node, block_size, model%runs)
+      associate (runs => model%runs, slot_element => model%runs%element)
+         runs%rest_length = model%rest_length(slot_element)
+         runs%inverse_rest_length = model%inverse_rest_length(slot_element)
+         runs%area = model%area(slot_element)
+         runs%damping_coefficient = model%damping_coefficient(slot_element)
+         runs%stress_coefficients = transpose(model%stress_coefficients(:, slot_element))
+         if (model%has_air) then
+            runs%air_factor = model%air_factor(slot_element)
+         else
+            allocate(runs%air_factor(0))
+         end if
+      end associate
+   end subroutine order_elements
 
 end module pynet_net_build

@@ -18,6 +18,7 @@ module pynet_net_data
    use pynet_tether_jacobian, only : tether_jacobian
    use pynet_contact, only : contact_model
    use pynet_crossings, only : crossing_detector
+   use pynet_element_runs, only : element_runs
    implicit none
    private
    public :: net_data, block_size, share_air, out_of_canister, length_of
@@ -72,23 +73,18 @@ module pynet_net_data
       logical :: has_air = .false.
       real(dp) :: gravity(3) = 0.0_dp, wind(3) = 0.0_dp
       real(dp) :: mu = 0.0_dp, orbit_radius = 1.0_dp, mean_motion = 0.0_dp
-      !> node -> incident element ends, built once (CSR, ascending element order):
-      !> node i's ends are node_end(node_end_start(i):node_end_start(i + 1) - 1),
-      !> each the column 2 (e - 1) + k of end_force for end k of element e.
-      !> Each node sums its own ends' forces (a gather): no two threads write
-      !> the same node, and the order of the sum is fixed (no atomics, deterministic).
-      integer, allocatable :: node_end_start(:), node_end(:)
-      !> share of an element's air force that each end receives, (2, n_element):
-      !> 1/2, or 0 at a stowed end, which the canister shields [-]
-      real(dp), allocatable :: air_share(:, :)
+      !> the elements in the order the right-hand side visits them (runs of
+      !> consecutive nodes), with their constants and the end-force workspace
+      type(element_runs) :: runs
       !> index of each node in drag_node, 0 for a node without bluff drag
       integer, allocatable :: drag_slot(:)
       !> compute the energy quadratures' powers (off only to measure their cost)
       logical :: quadratures = .true.
       !> right-hand-side workspace, allocated at build (a step allocates nothing):
-      !> the tension and air force on each end of each element [N], (3, 2 n_element)
-      !> (columns 2 e - 1 and 2 e); power partial sums per block [W]
-      real(dp), allocatable :: end_force(:, :)
+      !> the force on each node [N], (n_node, 3), one contiguous column per
+      !> axis (the element pass adds along runs); power partial sums per chunk
+      !> of elements and per block of nodes [W]
+      real(dp), allocatable :: node_force(:, :)
       real(dp), allocatable :: block_damping_power(:), block_air_power(:), block_frame_power(:)
       real(dp), allocatable :: drag_power(:)
       !> the tethers' Jacobian at the last linearisation (linearly implicit methods)
@@ -106,19 +102,21 @@ module pynet_net_data
 contains
 
    !> each element end's share of the element's air force: half, none at a
-   !> stowed end (the canister shields it); kept per element so that the
-   !> element pass needs no load through the node index for it
+   !> stowed end (the canister shields it); kept per slot of the run order so
+   !> that the element pass needs no load through the node index for it
    pure subroutine share_air(model)
       !> the model
       class(net_data), intent(inout) :: model
-      integer :: e, k
+      integer :: s, e
 
-      if (.not. allocated(model%air_share)) allocate(model%air_share(2, model%n_element))
-      do e = 1, model%n_element
-         do k = 1, 2
-            model%air_share(k, e) = 0.5_dp*model%support(model%element_node(k, e))
+      associate (runs => model%runs)
+         if (.not. allocated(runs%air_share)) allocate(runs%air_share(2, model%n_element))
+         do s = 1, model%n_element
+            e = runs%element(s)
+            runs%air_share(1, s) = 0.5_dp*model%support(minval(model%element_node(:, e)))
+            runs%air_share(2, s) = 0.5_dp*model%support(maxval(model%element_node(:, e)))
          end do
-      end do
+      end associate
    end subroutine share_air
 
    !> elements with neither end stowed

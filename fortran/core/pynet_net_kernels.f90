@@ -1,20 +1,22 @@
 !> The net's right-hand side (paper §3, SPEC §2): the element pass (tension
-!> law and cross-flow air force per block of elements) and the node pass
-!> (body forces, the gather of element-end forces through the CSR adjacency,
-!> bluff drag), in one OpenMP team, and the powers of the energy quadratures.
+!> law and cross-flow air force per chunk of a run of elements,
+!> pynet_element_runs), the node pass (body forces, bluff drag) and the
+!> adding of element-end forces to their nodes along the runs, in one OpenMP
+!> team, and the powers of the energy quadratures.
 !>
 !> Which force terms exist is decided once, when the model is built, and no
 !> loop over elements or nodes tests it per element: the scene's kind is
-!> tested once per block of 64 nodes (body forces), air once per block of 64
-!> elements (its gather and law) and once per node (bluff drag, where a node
-!> looks up its slot); each test goes the same way for the whole run.
+!> tested once per block of 64 nodes (body forces), air once per chunk of at
+!> most 64 elements (its gather and law) and once per node (bluff drag, where
+!> a node looks up its slot); each test goes the same way for the whole run.
 module pynet_net_kernels
    use pynet_kinds, only : dp
-   use pynet_threads, only : max_threads
+   use pynet_threads, only : max_threads, team_share
    use pynet_scene, only : scene_ground, scene_orbit
    use pynet_orbit_field, only : tidal_accelerations, circular_orbit
    use pynet_net_data, only : net_data, block_size, length_of
    use pynet_net_contact, only : add_contact
+   use pynet_element_runs, only : element_runs
    implicit none
    private
    public :: net_derivative, crossflow_skin_friction, crossflow_normal
@@ -31,12 +33,13 @@ contains
 
    !> forces on every node, then accelerations; held nodes get zero.
    !>
-   !> Two passes in one OpenMP team, each conflict-free: the element pass
+   !> Three passes in one OpenMP team, each conflict-free: the element pass
    !> (tension and air together) writes the force on each end of each element,
-   !> then the node pass gathers each node's body force, its element ends'
-   !> forces (in the CSR's fixed order) and its bluff drag. Powers are summed
-   !> per block of 64 inside the passes and the block sums in order after
-   !> them, so the result is the same to the bit for every thread count.
+   !> the node pass each node's body force and bluff drag; then each thread
+   !> adds the element-end forces to the nodes it owns, in the run order,
+   !> and divides by the mass. Powers are summed per chunk or block of 64
+   !> inside the passes and those sums in order after them, so the result is
+   !> the same to the bit for every thread count.
    subroutine net_derivative(self, t, n, position, velocity, dposition, acceleration, &
          & damping_power, air_power, frame_power)
       !> the model; inout only for its workspace (end forces, partial sums)
@@ -92,8 +95,8 @@ contains
       end if
    end subroutine net_derivative
 
-   !> the element pass, then the node pass; inside a parallel region or not
-   !> (orphaned worksharing: outside one, a single thread does all blocks)
+   !> the three passes; inside a parallel region or not (orphaned
+   !> worksharing: outside one, a single thread does everything)
    subroutine both_passes(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
       !> the model
       class(net_data), intent(inout) :: self
@@ -102,193 +105,277 @@ contains
       real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
 
       call element_forces(self, n, position, velocity)
-      ! every element force is stored before any node gathers it
-      !$omp barrier
-      call gather_forces(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+      ! the body pass's implicit barrier: every element's and every node's
+      ! own force is stored before any node adds its elements' forces
+      call body_forces(self, n, position, velocity, reference, velocity_ref, dposition)
+      call add_element_forces(self, n, acceleration)
    end subroutine both_passes
 
    !> the node pass: per block of nodes, the body forces (gravity on every
-   !> node's whole mass, the sum of half element weights, eq. 1); then each
-   !> node adds its element ends' tension and air forces and its bluff drag, and
-   !> divides by its mass. In orbit also the power of the tidal field's time
-   !> dependence: at fixed rho, dU/dt = m (-(g(r) - g(R)).V - mu (V.rho)/R^3)
-   !> (first orders cancel). Called inside a parallel region (orphaned loop).
-   subroutine gather_forces(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+   !> node's whole mass, the sum of half element weights, eq. 1) and the bluff
+   !> drag of the nodes that have one, into node_force. In orbit also the
+   !> power of the tidal field's time dependence: at fixed rho,
+   !> dU/dt = m (-(g(r) - g(R)).V - mu (V.rho)/R^3) (first orders cancel).
+   !> Called inside a parallel region (orphaned loop, with its barrier).
+   subroutine body_forces(self, n, position, velocity, reference, velocity_ref, dposition)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
       !> the orbit's reference point and its velocity [m, m/s]
       real(dp), intent(in) :: reference(3), velocity_ref(3)
-      real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
-      real(dp) :: body(3, block_size), tidal(3, block_size), f(3), relative(3), r3, s
-      integer :: b, first, last, count, i, k, p, slot
+      real(dp), intent(out) :: dposition(3, n)
+      real(dp) :: tidal(3, block_size), relative(3), r3, s, weight
+      integer :: b, first, last, count, i, k, slot
 
       r3 = self%orbit_radius**3
-      !$omp do schedule(static)
-      do b = 1, (n + block_size - 1)/block_size
-         first = (b - 1)*block_size + 1
-         last = min(first + block_size - 1, n)
-         count = last - first + 1
-         select case (self%scene)
-         case (scene_ground)
-            do k = 1, count
-               i = first + k - 1
-               body(:, k) = (self%node_mass(i)*self%support(i))*self%gravity
-            end do
-         case (scene_orbit)
-            call tidal_accelerations(self%mu, reference, count, position(:, first:last), tidal)
-            do k = 1, count
-               i = first + k - 1
-               body(:, k) = (self%node_mass(i)*self%support(i))*tidal(:, k)
-            end do
-            if (self%quadratures) then
-               s = 0.0_dp
+      associate (force => self%node_force)
+         !$omp do schedule(static)
+         do b = 1, (n + block_size - 1)/block_size
+            first = (b - 1)*block_size + 1
+            last = min(first + block_size - 1, n)
+            count = last - first + 1
+            select case (self%scene)
+            case (scene_ground)
+               do i = first, last
+                  weight = self%node_mass(i)*self%support(i)
+                  force(i, 1) = weight*self%gravity(1)
+                  force(i, 2) = weight*self%gravity(2)
+                  force(i, 3) = weight*self%gravity(3)
+               end do
+            case (scene_orbit)
+               call tidal_accelerations(self%mu, reference, count, position(:, first:last), tidal)
                do k = 1, count
                   i = first + k - 1
-                  s = s - self%node_mass(i)*(dot_product(tidal(:, k), velocity_ref) &
-                     & + self%mu*dot_product(velocity_ref, position(:, i))/r3)
+                  weight = self%node_mass(i)*self%support(i)
+                  force(i, 1) = weight*tidal(1, k)
+                  force(i, 2) = weight*tidal(2, k)
+                  force(i, 3) = weight*tidal(3, k)
                end do
-               self%block_frame_power(b) = s
-            end if
-         case default
-            body(:, 1:count) = 0.0_dp
-         end select
-         do k = 1, count
-            i = first + k - 1
-            dposition(:, i) = velocity(:, i)
-            f = body(:, k)
-            do p = self%node_end_start(i), self%node_end_start(i + 1) - 1
-               f = f + self%end_force(:, self%node_end(p))
-            end do
-            if (self%has_air) then
-               slot = self%drag_slot(i)
-               if (slot > 0) then
-                  ! bluff-body drag 1/2 rho Cd A |w - v| (w - v) on a point mass that has one
-                  relative = self%wind - velocity(:, i)
-                  relative = (self%drag_factor(slot)*self%support(i))*length_of(relative)*relative
-                  self%drag_power(slot) = dot_product(relative, velocity(:, i))
-                  f = f + relative
+               if (self%quadratures) then
+                  s = 0.0_dp
+                  do k = 1, count
+                     i = first + k - 1
+                     s = s - self%node_mass(i)*(dot_product(tidal(:, k), velocity_ref) &
+                        & + self%mu*dot_product(velocity_ref, position(:, i))/r3)
+                  end do
+                  self%block_frame_power(b) = s
                end if
+            case default
+               force(first:last, :) = 0.0_dp
+            end select
+            dposition(:, first:last) = velocity(:, first:last)
+            if (self%has_air) then
+               do i = first, last
+                  slot = self%drag_slot(i)
+                  if (slot > 0) then
+                     ! bluff-body drag 1/2 rho Cd A |w - v| (w - v) on a point mass that has one
+                     relative = self%wind - velocity(:, i)
+                     relative = (self%drag_factor(slot)*self%support(i))*length_of(relative)*relative
+                     self%drag_power(slot) = dot_product(relative, velocity(:, i))
+                     force(i, :) = force(i, :) + relative
+                  end if
+               end do
             end if
-            acceleration(:, i) = f*self%inverse_mass_free(i)
          end do
-      end do
-      !$omp end do nowait
-   end subroutine gather_forces
+         !$omp end do
+      end associate
+   end subroutine body_forces
 
-   !> the element pass: per block of elements, gather the ends' relative
-   !> positions and velocities into short structure-of-arrays buffers, evaluate
-   !> the tension law (and, with air, the cross-flow force) on the whole block
-   !> in loops the compiler vectorises, then store the force on each end.
+   !> each thread adds, to the nodes it owns (its team_share), the forces of
+   !> every element end on them, chunk after chunk in the run order, first
+   !> ends before second ends within a chunk, then divides by the mass.
+   !> Every node's sum has that one order whatever the thread count, and no
+   !> two threads write one node. Along a chunk both ends are consecutive
+   !> nodes, so the adds are contiguous loops; a thread clips each chunk to
+   !> its nodes. Called inside a parallel region (or by a single thread).
+   subroutine add_element_forces(self, n, acceleration)
+      !> the model
+      class(net_data), intent(inout) :: self
+      integer, intent(in) :: n
+      real(dp), intent(out) :: acceleration(3, n)
+      integer :: own_first, own_last, c, s0, count, i0, lo, hi, k, i
+
+      call team_share(n, own_first, own_last)
+      associate (force => self%node_force, runs => self%runs)
+         do c = 1, runs%n_chunk
+            s0 = runs%chunk_start(c)
+            count = runs%chunk_start(c + 1) - s0
+            ! first ends: nodes i0 .. i0 + count - 1, clipped to this thread's
+            i0 = runs%chunk_node(1, c)
+            lo = max(0, own_first - i0)
+            hi = min(count - 1, own_last - i0)
+            !$omp simd
+            do k = lo, hi
+               force(i0 + k, 1) = force(i0 + k, 1) + runs%first_force(s0 + k, 1)
+               force(i0 + k, 2) = force(i0 + k, 2) + runs%first_force(s0 + k, 2)
+               force(i0 + k, 3) = force(i0 + k, 3) + runs%first_force(s0 + k, 3)
+            end do
+            i0 = runs%chunk_node(2, c)
+            lo = max(0, own_first - i0)
+            hi = min(count - 1, own_last - i0)
+            if (self%has_air) then
+               !$omp simd
+               do k = lo, hi
+                  force(i0 + k, 1) = force(i0 + k, 1) + runs%second_force(s0 + k, 1)
+                  force(i0 + k, 2) = force(i0 + k, 2) + runs%second_force(s0 + k, 2)
+                  force(i0 + k, 3) = force(i0 + k, 3) + runs%second_force(s0 + k, 3)
+               end do
+            else
+               ! without air the second end's force is the first's opposite
+               !$omp simd
+               do k = lo, hi
+                  force(i0 + k, 1) = force(i0 + k, 1) - runs%first_force(s0 + k, 1)
+                  force(i0 + k, 2) = force(i0 + k, 2) - runs%first_force(s0 + k, 2)
+                  force(i0 + k, 3) = force(i0 + k, 3) - runs%first_force(s0 + k, 3)
+               end do
+            end if
+         end do
+         do i = own_first, own_last
+            acceleration(1, i) = force(i, 1)*self%inverse_mass_free(i)
+            acceleration(2, i) = force(i, 2)*self%inverse_mass_free(i)
+            acceleration(3, i) = force(i, 3)*self%inverse_mass_free(i)
+         end do
+      end associate
+   end subroutine add_element_forces
+
+   !> the element pass: per chunk of a run, gather the ends' relative
+   !> positions and velocities (consecutive nodes: two strided streams) into
+   !> short structure-of-arrays buffers, evaluate the tension law (and, with
+   !> air, the cross-flow force) on the whole chunk in loops the compiler
+   !> vectorises, then store the force on each end per slot.
    !> One gather serves both laws: the air force needs the same axis and the
    !> mean velocity, and its power needs the end velocities, which the
    !> buffers give back as mean -/+ half the difference (no second load).
-   !> Called inside a parallel region (orphaned loop).
+   !> Called inside a parallel region (orphaned loop, no barrier).
    subroutine element_forces(self, n, position, velocity)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
-      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz
+      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz, inverse_length
       real(dp) :: damping_power, air_power
-      integer :: b, first, last, count, k, e, i, j, end_1, end_2
+      integer :: c, s0, last, count, k, i, j
 
-      !$omp do schedule(static)
-      do b = 1, (self%n_element + block_size - 1)/block_size
-         first = (b - 1)*block_size + 1
-         last = min(first + block_size - 1, self%n_element)
-         count = last - first + 1
-         do k = 1, count
-            e = first + k - 1
-            i = self%element_node(1, e)
-            j = self%element_node(2, e)
-            dx(k) = position(1, j) - position(1, i)
-            dy(k) = position(2, j) - position(2, i)
-            dz(k) = position(3, j) - position(3, i)
-            du(k) = velocity(1, j) - velocity(1, i)
-            dv(k) = velocity(2, j) - velocity(2, i)
-            dw(k) = velocity(3, j) - velocity(3, i)
+      associate (runs => self%runs)
+         !$omp do schedule(static)
+         do c = 1, runs%n_chunk
+            s0 = runs%chunk_start(c)
+            last = runs%chunk_start(c + 1) - 1
+            count = last - s0 + 1
+            i = runs%chunk_node(1, c)
+            j = runs%chunk_node(2, c)
+            do k = 1, count
+               dx(k) = position(1, j + k - 1) - position(1, i + k - 1)
+               dy(k) = position(2, j + k - 1) - position(2, i + k - 1)
+               dz(k) = position(3, j + k - 1) - position(3, i + k - 1)
+               du(k) = velocity(1, j + k - 1) - velocity(1, i + k - 1)
+               dv(k) = velocity(2, j + k - 1) - velocity(2, i + k - 1)
+               dw(k) = velocity(3, j + k - 1) - velocity(3, i + k - 1)
+            end do
+            if (self%has_air) then
+               do k = 1, count
+                  mx(k) = 0.5_dp*(velocity(1, i + k - 1) + velocity(1, j + k - 1))
+                  my(k) = 0.5_dp*(velocity(2, i + k - 1) + velocity(2, j + k - 1))
+                  mz(k) = 0.5_dp*(velocity(3, i + k - 1) + velocity(3, j + k - 1))
+               end do
+            end if
+            call tension_block(runs, self%quadratures, s0, count, dx, dy, dz, du, dv, dw, tx, ty, tz, &
+               & inverse_length, damping_power)
+            self%block_damping_power(c) = damping_power
+            if (self%has_air) then
+               call air_block(runs, self%wind, self%quadratures, s0, count, dx, dy, dz, du, dv, dw, mx, my, mz, &
+                  & inverse_length, fx, fy, fz, air_power)
+               self%block_air_power(c) = air_power
+               call store_end_forces(count, tx, ty, tz, runs%air_share(:, s0:last), fx, fy, fz, &
+                  & runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), runs%first_force(s0:last, 3), &
+                  & runs%second_force(s0:last, 1), runs%second_force(s0:last, 2), runs%second_force(s0:last, 3))
+            else
+               call store_tension(count, tx, ty, tz, &
+                  & runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), runs%first_force(s0:last, 3))
+            end if
          end do
-         if (self%has_air) then
-            do k = 1, count
-               e = first + k - 1
-               i = self%element_node(1, e)
-               j = self%element_node(2, e)
-               mx(k) = 0.5_dp*(velocity(1, i) + velocity(1, j))
-               my(k) = 0.5_dp*(velocity(2, i) + velocity(2, j))
-               mz(k) = 0.5_dp*(velocity(3, i) + velocity(3, j))
-            end do
-         end if
-         ! the block's powers go through locals: self is intent(in) in the block laws
-         call tension_block(self, first, count, dx, dy, dz, du, dv, dw, tx, ty, tz, damping_power)
-         self%block_damping_power(b) = damping_power
-         if (self%has_air) then
-            call air_block(self, first, count, dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, air_power)
-            self%block_air_power(b) = air_power
-            do k = 1, count
-               e = first + k - 1
-               end_1 = 2*e - 1
-               end_2 = 2*e
-               self%end_force(1, end_1) = tx(k) + self%air_share(1, e)*fx(k)
-               self%end_force(2, end_1) = ty(k) + self%air_share(1, e)*fy(k)
-               self%end_force(3, end_1) = tz(k) + self%air_share(1, e)*fz(k)
-               self%end_force(1, end_2) = self%air_share(2, e)*fx(k) - tx(k)
-               self%end_force(2, end_2) = self%air_share(2, e)*fy(k) - ty(k)
-               self%end_force(3, end_2) = self%air_share(2, e)*fz(k) - tz(k)
-            end do
-         else
-            do k = 1, count
-               e = first + k - 1
-               end_1 = 2*e - 1
-               end_2 = 2*e
-               self%end_force(1, end_1) = tx(k)
-               self%end_force(2, end_1) = ty(k)
-               self%end_force(3, end_1) = tz(k)
-               self%end_force(1, end_2) = -tx(k)
-               self%end_force(2, end_2) = -ty(k)
-               self%end_force(3, end_2) = -tz(k)
-            end do
-         end if
-      end do
-      !$omp end do nowait
+         !$omp end do nowait
+      end associate
    end subroutine element_forces
 
-   !> the tension law (eq. 2) on one block: the tension force on each
+   !> the force on the first end of a chunk's elements, the tension [N] (the
+   !> second end's is its opposite), one contiguous column per axis.
+   !> Explicit-shape dummies: on the derived type's components gfortran left
+   !> these stores scalar.
+   pure subroutine store_tension(count, tx, ty, tz, first_x, first_y, first_z)
+      integer, intent(in) :: count
+      real(dp), intent(in) :: tx(count), ty(count), tz(count)
+      real(dp), intent(out), dimension(count) :: first_x, first_y, first_z
+      integer :: k
+
+      do k = 1, count
+         first_x(k) = tx(k)
+         first_y(k) = ty(k)
+         first_z(k) = tz(k)
+      end do
+   end subroutine store_tension
+
+   !> the forces on both ends of a chunk's elements with air: the tension
+   !> plus the end's share of the air force f on the first end, the share
+   !> minus the tension on the second [N]
+   pure subroutine store_end_forces(count, tx, ty, tz, share, fx, fy, fz, first_x, first_y, first_z, &
+         & second_x, second_y, second_z)
+      integer, intent(in) :: count
+      real(dp), intent(in) :: tx(count), ty(count), tz(count), share(2, count), fx(count), fy(count), fz(count)
+      real(dp), intent(out), dimension(count) :: first_x, first_y, first_z, second_x, second_y, second_z
+      integer :: k
+
+      do k = 1, count
+         first_x(k) = tx(k) + share(1, k)*fx(k)
+         first_y(k) = ty(k) + share(1, k)*fy(k)
+         first_z(k) = tz(k) + share(1, k)*fz(k)
+         second_x(k) = share(2, k)*fx(k) - tx(k)
+         second_y(k) = share(2, k)*fy(k) - ty(k)
+         second_z(k) = share(2, k)*fz(k) - tz(k)
+      end do
+   end subroutine store_end_forces
+
+   !> the tension law (eq. 2) on one block of slots: the tension force on each
    !> element's first end (the second gets its opposite) [N] and the block's
    !> power dissipated by damping [W]
-   subroutine tension_block(self, first, count, dx, dy, dz, du, dv, dw, tx, ty, tz, damping_power)
-      !> the model
-      class(net_data), intent(in) :: self
-      !> first element of the block and the block's size
+   subroutine tension_block(runs, quadratures, first, count, dx, dy, dz, du, dv, dw, tx, ty, tz, &
+         & inverse_length, damping_power)
+      !> the elements' constants in run order
+      type(element_runs), intent(in) :: runs
+      !> the power is wanted
+      logical, intent(in) :: quadratures
+      !> first slot of the block and the block's size
       integer, intent(in) :: first, count
       !> second end minus first: position [m] and velocity [m/s]
       real(dp), intent(in) :: dx(count), dy(count), dz(count), du(count), dv(count), dw(count)
       real(dp), intent(out) :: tx(count), ty(count), tz(count)
+      !> 1 / length of each element, 0 for a zero length (no axis) [1/m]
+      real(dp), intent(out) :: inverse_length(count)
       !> 0 when the quadratures are off
       real(dp), intent(out) :: damping_power
       real(dp), dimension(block_size) :: tension, elastic, rate, power
-      real(dp) :: length, inverse_length, strain, scale
+      real(dp) :: length, strain, scale
       integer :: e, k
 
       do k = 1, count
          e = first + k - 1
          length = sqrt(dx(k)**2 + dy(k)**2 + dz(k)**2)
-         inverse_length = 1.0_dp/merge(length, tiny(1.0_dp), length > tiny(1.0_dp))
-         rate(k) = (du(k)*dx(k) + dv(k)*dy(k) + dw(k)*dz(k))*inverse_length
-         strain = (length - self%rest_length(e))*self%inverse_rest_length(e)
-         elastic(k) = elastic_tension(self%area(e), strain, self%stress_coefficients(1, e), &
-            & self%stress_coefficients(2, e), self%stress_coefficients(3, e), self%stress_coefficients(4, e))
+         inverse_length(k) = merge(1.0_dp/max(length, tiny(1.0_dp)), 0.0_dp, length > tiny(1.0_dp))
+         rate(k) = (du(k)*dx(k) + dv(k)*dy(k) + dw(k)*dz(k))*inverse_length(k)
+         strain = (length - runs%rest_length(e))*runs%inverse_rest_length(e)
+         elastic(k) = elastic_tension(runs%area(e), strain, runs%stress_coefficients(e, 1), &
+            & runs%stress_coefficients(e, 2), runs%stress_coefficients(e, 3), runs%stress_coefficients(e, 4))
          ! a tether never pushes: clamp also when damping would make T negative
-         tension(k) = elastic(k) + self%damping_coefficient(e)*rate(k)
+         tension(k) = elastic(k) + runs%damping_coefficient(e)*rate(k)
          tension(k) = merge(tension(k), 0.0_dp, tension(k) > 0.0_dp .and. strain > 0.0_dp)
          elastic(k) = merge(elastic(k), 0.0_dp, strain > 0.0_dp)
-         scale = tension(k)*inverse_length
+         scale = tension(k)*inverse_length(k)
          tx(k) = scale*dx(k)
          ty(k) = scale*dy(k)
          tz(k) = scale*dz(k)
       end do
-      if (self%quadratures) then
+      if (quadratures) then
          ! power of the force actually applied minus its elastic part (SPEC §2)
          do k = 1, count
             power(k) = (tension(k) - elastic(k))*rate(k)
@@ -306,47 +393,54 @@ contains
    !> receives its air_share of it (the element pass applies the shares). A
    !> zero-length element has no axis: it is taken as fully cross-flow
    !> (a = 90 deg). Also the block's power of the applied shares [W].
-   subroutine air_block(self, first, count, dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, air_power)
-      !> the model
-      class(net_data), intent(in) :: self
+   subroutine air_block(runs, wind, quadratures, first, count, dx, dy, dz, du, dv, dw, mx, my, mz, &
+         & inverse_length, fx, fy, fz, air_power)
+      !> the elements' constants in run order
+      type(element_runs), intent(in) :: runs
+      !> the wind [m/s]
+      real(dp), intent(in) :: wind(3)
+      !> the power is wanted
+      logical, intent(in) :: quadratures
+      !> first slot of the block and the block's size
       integer, intent(in) :: first, count
       !> second end minus first: position [m] and velocity [m/s]
       real(dp), intent(in) :: dx(count), dy(count), dz(count), du(count), dv(count), dw(count)
       !> mean velocity of the two ends [m/s]
       real(dp), intent(in) :: mx(count), my(count), mz(count)
+      !> 1 / length of each element, 0 for a zero length (tension_block's) [1/m]
+      real(dp), intent(in) :: inverse_length(count)
       real(dp), intent(out) :: fx(count), fy(count), fz(count)
       !> 0 when the quadratures are off
       real(dp), intent(out) :: air_power
       real(dp), dimension(block_size) :: power
-      real(dp) :: rx, ry, rz, nx, ny, nz, length2, along, speed, normal_speed, q
+      real(dp) :: rx, ry, rz, nx, ny, nz, along, speed, normal_speed, q
       integer :: e, k
 
       do k = 1, count
          e = first + k - 1
-         rx = self%wind(1) - mx(k)
-         ry = self%wind(2) - my(k)
-         rz = self%wind(3) - mz(k)
-         length2 = dx(k)**2 + dy(k)**2 + dz(k)**2
-         ! zero length: no axis, so no axial part (fully cross-flow)
-         along = merge((rx*dx(k) + ry*dy(k) + rz*dz(k))/merge(length2, 1.0_dp, length2 > 0.0_dp), &
-            & 0.0_dp, length2 > 0.0_dp)
+         rx = wind(1) - mx(k)
+         ry = wind(2) - my(k)
+         rz = wind(3) - mz(k)
+         ! the tension law's 1/length, no second division; zero length: no
+         ! axis, so no axial part (fully cross-flow)
+         along = (rx*dx(k) + ry*dy(k) + rz*dz(k))*inverse_length(k)**2
          nx = rx - along*dx(k)
          ny = ry - along*dy(k)
          nz = rz - along*dz(k)
          speed = sqrt(rx**2 + ry**2 + rz**2)
          normal_speed = sqrt(nx**2 + ny**2 + nz**2)
-         q = self%air_factor(e)
+         q = runs%air_factor(e)
          fx(k) = q*(crossflow_skin_friction*speed*rx + crossflow_normal*normal_speed*nx)
          fy(k) = q*(crossflow_skin_friction*speed*ry + crossflow_normal*normal_speed*ny)
          fz(k) = q*(crossflow_skin_friction*speed*rz + crossflow_normal*normal_speed*nz)
       end do
-      if (self%quadratures) then
+      if (quadratures) then
          ! power of the shares applied: end velocities v_i = m - dv/2, v_j = m + dv/2
          do k = 1, count
             e = first + k - 1
-            power(k) = self%air_share(1, e)*(fx(k)*(mx(k) - 0.5_dp*du(k)) + fy(k)*(my(k) - 0.5_dp*dv(k)) &
+            power(k) = runs%air_share(1, e)*(fx(k)*(mx(k) - 0.5_dp*du(k)) + fy(k)*(my(k) - 0.5_dp*dv(k)) &
                & + fz(k)*(mz(k) - 0.5_dp*dw(k))) &
-               & + self%air_share(2, e)*(fx(k)*(mx(k) + 0.5_dp*du(k)) + fy(k)*(my(k) + 0.5_dp*dv(k)) &
+               & + runs%air_share(2, e)*(fx(k)*(mx(k) + 0.5_dp*du(k)) + fy(k)*(my(k) + 0.5_dp*dv(k)) &
                & + fz(k)*(mz(k) + 0.5_dp*dw(k)))
          end do
          air_power = sum(power(1:count))
