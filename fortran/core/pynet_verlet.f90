@@ -15,7 +15,7 @@ module pynet_verlet
    use pynet_threads, only : max_threads
    use pynet_error, only : error_type, fatal_error, code_nonfinite
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_type, start_state, hermite_dense, swap
+   use pynet_integrator, only : controller_type, integrator_type, start_state, swap
    use pynet_text, only : real_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
@@ -111,9 +111,12 @@ contains
       h_next = self%h
       call swap(self%y, self%y_old)
       call swap(self%f, self%f_old)
+      call system%rhs(self%t + h, self%y_stage, self%f)
+      self%stats%n_rhs = self%stats%n_rhs + 1
+      ! the trial state's positions are the new ones: it becomes the state by
+      ! exchange, and the kick overwrites its velocities (no copy of positions)
+      call swap(self%y, self%y_stage)
       associate (y => self%y, yo => self%y_old, ys => self%y_stage, f => self%f, fo => self%f_old)
-         call system%rhs(self%t + h, ys, f)
-         self%stats%n_rhs = self%stats%n_rhs + 1
          ! kick: v(t + h) = v + h (a_old + a_new)/2; the position derivative at
          ! the new point is the new velocity; quadratures by the trapezoidal rule.
          ! Then the next step's drift and predicted velocity, as in predict.
@@ -173,37 +176,55 @@ contains
       end associate
    end subroutine predict
 
-   !> the kick v(t + h) = v + h (a_old + a_new)/2 over positions and velocities,
-   !> the new position derivative (the new velocity), and the next step's
-   !> drift and predicted velocity for a step of h_next (as in predict); an
-   !> orphaned loop: shared among an enclosing parallel region's threads
-   !> (each component on one thread: the same numbers for any count), on one
-   !> thread without one. finite turns false on a NaN or Inf.
+   !> the kick v(t + h) = v + h (a_old + a_new)/2 of the velocities (y holds
+   !> the new positions already), and the next step's drift and predicted
+   !> velocity for a step of h_next (as in predict); an orphaned loop: shared
+   !> among an enclosing parallel region's threads (each component on one
+   !> thread: the same numbers for any count), on one thread without one.
+   !> finite turns false on a NaN or Inf. The position half of f is left as
+   !> the right-hand side wrote it: dense output takes the position rates from
+   !> the velocities, which they equal (one stream less through memory).
    subroutine kick(n3, h, h_next, y, yo, ys, f, fo, finite)
       integer, intent(in) :: n3
       real(dp), intent(in) :: h, h_next
-      real(dp), intent(inout) :: y(2*n3), ys(2*n3), f(2*n3)
-      real(dp), intent(in) :: yo(2*n3), fo(2*n3)
+      real(dp), intent(inout) :: y(2*n3), ys(2*n3)
+      real(dp), intent(in) :: yo(2*n3), f(2*n3), fo(2*n3)
       logical, intent(inout) :: finite
       integer :: k
 
       !$omp do simd schedule(static) reduction(.and.: finite)
       do k = 1, n3
-         y(k) = ys(k)
          y(n3 + k) = yo(n3 + k) + 0.5_dp*h*(fo(n3 + k) + f(n3 + k))
-         f(k) = y(n3 + k)
          finite = finite .and. ieee_is_finite(y(k)) .and. ieee_is_finite(y(n3 + k))
          ys(k) = y(k) + h_next*(y(n3 + k) + 0.5_dp*h_next*f(n3 + k))
          ys(n3 + k) = y(n3 + k) + h_next*f(n3 + k)
       end do
    end subroutine kick
 
-   !> cubic Hermite interpolation on [t_old, t]
+   !> cubic Hermite interpolation on [t_old, t] from the states and their
+   !> derivatives at both ends, the positions' derivatives being the
+   !> velocities (the kick does not copy them into f)
    subroutine dense(self, t_out, y_out)
       class(verlet_type), intent(in) :: self
       real(dp), intent(in) :: t_out
       real(dp), intent(out) :: y_out(:)
+      real(dp) :: h, s, h00, h10, h01, h11
+      integer :: n3
 
-      call hermite_dense(self, self%f_old, self%f, t_out, y_out)
+      h = self%h_done
+      if (h <= 0.0_dp) then
+         y_out = self%y
+         return
+      end if
+      n3 = self%n_error/2
+      s = (t_out - self%t_old)/h
+      h00 = (1.0_dp + 2.0_dp*s)*(1.0_dp - s)**2
+      h10 = s*(1.0_dp - s)**2
+      h01 = s*s*(3.0_dp - 2.0_dp*s)
+      h11 = s*s*(s - 1.0_dp)
+      associate (y => self%y, yo => self%y_old, f => self%f, fo => self%f_old)
+         y_out(1:n3) = h00*yo(1:n3) + (h10*h)*yo(n3 + 1:2*n3) + h01*y(1:n3) + (h11*h)*y(n3 + 1:2*n3)
+         y_out(n3 + 1:) = h00*yo(n3 + 1:) + (h10*h)*fo(n3 + 1:) + h01*y(n3 + 1:) + (h11*h)*f(n3 + 1:)
+      end associate
    end subroutine dense
 end module pynet_verlet
