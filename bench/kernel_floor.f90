@@ -21,9 +21,13 @@
 !>             structure-of-arrays state on the structured grid: each element's
 !>             ends are found by index arithmetic (no index arrays), forces
 !>             are added by contiguous loops. No energy quadrature, no air,
-!>             no triggers, no output: the fastest complete step we can write.
+!>             no triggers, no output: the fastest complete step we can write;
+!>   lattice_fused - the same with the kick and the next drift in one pass
+!>             over the nodes, as pynet's Verlet kick makes them.
 !>
-!> Prints one line per kernel: "name ns_per_element ns_per_node_step".
+!> Prints one line per kernel: "name ns_per_element ns_per_node_step", each
+!> the median of 5 trials of process CPU time (the statistic pynet's side
+!> of bench/kernel_floor.py uses).
 !> Built and run by bench/kernel_floor.py with the project's own flags.
 
 !> the gather's output buffers, global so that the compiler keeps every store
@@ -34,7 +38,7 @@ module kernel_floor_buffers
 end module kernel_floor_buffers
 
 program kernel_floor
-   use, intrinsic :: iso_fortran_env, only : dp => real64, int64
+   use, intrinsic :: iso_fortran_env, only : dp => real64
    use kernel_floor_buffers, only : gathered
    implicit none
    integer :: nx, n, m, repeats
@@ -50,15 +54,34 @@ program kernel_floor
    call run_law()
    call run_gather()
    call run_lattice()
+   call run_lattice_fused()
 
 contains
 
+   !> the process's CPU time [s]: the statistic pynet's side is timed by too
+   !> (process CPU time, not wall: on a loaded 2-core machine the wall clock
+   !> counts other processes' time slices)
    real(dp) function seconds()
-      integer(int64) :: count, rate
-
-      call system_clock(count, rate)
-      seconds = real(count, dp)/real(rate, dp)
+      call cpu_time(seconds)
    end function seconds
+
+   !> the median of five trials (pynet's side takes the median of its rounds)
+   pure real(dp) function median_of(trials)
+      real(dp), intent(in) :: trials(5)
+      real(dp) :: sorted(5), swap
+      integer :: i, j
+
+      sorted = trials
+      do i = 2, 5
+         do j = i, 2, -1
+            if (sorted(j) >= sorted(j - 1)) exit
+            swap = sorted(j)
+            sorted(j) = sorted(j - 1)
+            sorted(j - 1) = swap
+         end do
+      end do
+      median_of = sorted(3)
+   end function median_of
 
    subroutine report(name, elapsed, evaluations)
       character(len=*), intent(in) :: name
@@ -69,7 +92,7 @@ contains
          & 1e9_dp*elapsed/(real(evaluations, dp)*n)
    end subroutine report
 
-   ! Each run_ routine times its kernel in its own best-of-5 loop, on its own
+   ! Each run_ routine times its kernel in its own loop of 5 trials (median), on its own
    ! local arrays passed to explicit-shape dummies. A shared timer taking the
    ! kernel as an argument would need the data in module variables, and
    ! through those gfortran's code for the law and the lattice step ran at
@@ -77,13 +100,13 @@ contains
    ! not the floor.
    subroutine run_divide()
       real(dp), allocatable :: l2(:), inverse(:)
-      real(dp) :: t0, best, s
+      real(dp) :: t0, trials(5), s
       integer :: r, e, trial
 
       allocate(l2(m), inverse(m))
       call random_number(l2)
       l2 = 0.16_dp*(1.0_dp + 1e-3_dp*l2)
-      best = huge(1.0_dp)
+      trials = 0.0_dp
       s = 0.0_dp
       do trial = 1, 5
          t0 = seconds()
@@ -94,16 +117,16 @@ contains
             s = s + inverse(1 + mod(r, m))
             l2(1) = l2(1) + 1e-300_dp*s
          end do
-         best = min(best, seconds() - t0)
+         trials(trial) = seconds() - t0
       end do
       if (s < 0.0_dp) print *, s
-      call report("divide", best, repeats)
+      call report("divide", median_of(trials), repeats)
    end subroutine run_divide
 
    subroutine run_law()
       real(dp), allocatable :: dx(:), dy(:), dz(:), du(:), dv(:), dw(:), tx(:), ty(:), tz(:)
       real(dp), allocatable :: rest(:), inverse_rest(:), area(:), damping(:), c(:, :)
-      real(dp) :: t0, best, s
+      real(dp) :: t0, trials(5), s
       integer :: r, trial
 
       allocate(dx(m), dy(m), dz(m), du(m), dv(m), dw(m), tx(m), ty(m), tz(m))
@@ -113,7 +136,7 @@ contains
       dy = 1e-3_dp*dy
       dz = 1e-3_dp*dz
       call element_data(rest, inverse_rest, area, damping, c)
-      best = huge(1.0_dp)
+      trials = 0.0_dp
       s = 0.0_dp
       do trial = 1, 5
          t0 = seconds()
@@ -122,10 +145,10 @@ contains
             s = s + tx(1 + mod(r, m))
             dx(1) = dx(1) + 1e-300_dp*s
          end do
-         best = min(best, seconds() - t0)
+         trials(trial) = seconds() - t0
       end do
       if (s < 0.0_dp) print *, s
-      call report("law", best, repeats)
+      call report("law", median_of(trials), repeats)
    end subroutine run_law
 
    !> the benchmark net's element data: 0.4 m rest length, 1 mm diameter,
@@ -174,7 +197,7 @@ contains
    subroutine run_gather()
       real(dp), allocatable :: x(:, :), v(:, :)
       integer, allocatable :: ends(:, :), sorted(:, :), run_first(:), run_length(:)
-      real(dp) :: t0, best, s
+      real(dp) :: t0, trials(5), s
       integer :: i, j, p, e, r, trial, n_run
 
       allocate(x(3, n), v(3, n), ends(2, m), sorted(2, m))
@@ -212,7 +235,7 @@ contains
          sorted(:, e) = [p, p + nx]
       end do
 
-      best = huge(1.0_dp)
+      trials = 0.0_dp
       s = 0.0_dp
       do trial = 1, 5
          t0 = seconds()
@@ -220,21 +243,21 @@ contains
             call gather_index(x, v, ends)
             s = s + gathered(64, 6)
          end do
-         best = min(best, seconds() - t0)
+         trials(trial) = seconds() - t0
       end do
-      call report("gather_index", best, repeats)
-      best = huge(1.0_dp)
+      call report("gather_index", median_of(trials), repeats)
+      trials = 0.0_dp
       do trial = 1, 5
          t0 = seconds()
          do r = 1, repeats
             call gather_runs(x, v, sorted, run_first(1:n_run), run_length(1:n_run))
             s = s + gathered(64, 6)
          end do
-         best = min(best, seconds() - t0)
+         trials(trial) = seconds() - t0
       end do
       ! a use of s the compiler cannot drop; it never prints (|s| is finite)
       if (.not. abs(s) < huge(s)) print *, s
-      call report("gather_runs", best, repeats)
+      call report("gather_runs", median_of(trials), repeats)
    end subroutine run_gather
 
    !> pynet's gather (element_forces): each block's ends through the index
@@ -289,7 +312,7 @@ contains
    subroutine run_lattice()
       real(dp), allocatable :: x(:, :), v(:, :), a(:, :), a_old(:, :), f(:, :), inverse_mass(:)
       real(dp), allocatable :: rest(:), inverse_rest(:), area(:), damping(:), c(:, :)
-      real(dp) :: t0, best, h
+      real(dp) :: t0, trials(5), h
       integer :: r, trial, i, j, p
 
       allocate(x(n, 3), v(n, 3), a(n, 3), a_old(n, 3), f(n, 3), inverse_mass(n))
@@ -309,7 +332,7 @@ contains
       do i = 1, 3
          a(:, i) = f(:, i)*inverse_mass
       end do
-      best = huge(1.0_dp)
+      trials = 0.0_dp
       do trial = 1, 5
          t0 = seconds()
          do r = 1, repeats
@@ -328,11 +351,57 @@ contains
                end do
             end do
          end do
-         best = min(best, seconds() - t0)
+         trials(trial) = seconds() - t0
       end do
       if (.not. all(abs(x) < 1e3_dp)) print *, "unstable"
-      call report("lattice", best, repeats)
+      call report("lattice", median_of(trials), repeats)
    end subroutine run_lattice
+
+   !> the lattice step with its kick and the next step's drift fused into
+   !> one pass over the nodes (the update pynet's Verlet path makes): after
+   !> the forces, a = f/m, v += h (a_old + a)/2, x += h (v + h a/2) in one loop
+   subroutine run_lattice_fused()
+      real(dp), allocatable :: x(:, :), v(:, :), a(:, :), f(:, :), inverse_mass(:)
+      real(dp), allocatable :: rest(:), inverse_rest(:), area(:), damping(:), c(:, :)
+      real(dp) :: t0, trials(5), h, a_new
+      integer :: r, trial, i, j, p
+
+      allocate(x(n, 3), v(n, 3), a(n, 3), f(n, 3), inverse_mass(n))
+      do j = 1, nx
+         do i = 1, nx
+            p = i + (j - 1)*nx
+            x(p, :) = [0.4004_dp*i, 0.4004_dp*j, 0.0_dp]
+         end do
+      end do
+      call random_number(v)
+      v = 1e-3_dp*(v - 0.5_dp)
+      inverse_mass = 1.0_dp/3.1e-4_dp
+      call element_data(rest, inverse_rest, area, damping, c)
+      h = 1e-7_dp
+      call lattice_forces(x, v, rest, inverse_rest, area, damping, c, f)
+      do i = 1, 3
+         a(:, i) = f(:, i)*inverse_mass
+         x(:, i) = x(:, i) + h*(v(:, i) + 0.5_dp*h*a(:, i))
+      end do
+      trials = 0.0_dp
+      do trial = 1, 5
+         t0 = seconds()
+         do r = 1, repeats
+            call lattice_forces(x, v, rest, inverse_rest, area, damping, c, f)
+            do i = 1, 3
+               do p = 1, n
+                  a_new = f(p, i)*inverse_mass(p)
+                  v(p, i) = v(p, i) + 0.5_dp*h*(a(p, i) + a_new)
+                  x(p, i) = x(p, i) + h*(v(p, i) + 0.5_dp*h*a_new)
+                  a(p, i) = a_new
+               end do
+            end do
+         end do
+         trials(trial) = seconds() - t0
+      end do
+      if (.not. all(abs(x) < 1e3_dp)) print *, "unstable"
+      call report("lattice_fused", median_of(trials), repeats)
+   end subroutine run_lattice_fused
 
    !> the lattice's forces against a plain loop over an element list (the
    !> same law, one element at a time): prints the largest difference

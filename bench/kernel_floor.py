@@ -20,15 +20,23 @@ what pynet's general kernel must do, on a square net of the same size:
 - ``lattice``: a complete vacuum velocity-Verlet step, structure-of-arrays,
   elements found by index arithmetic on the structured grid (no index
   arrays), no energy quadrature, no output: the fastest complete step we can
-  write; its forces are checked against a plain element loop (printed).
+  write; its forces are checked against a plain element loop (printed);
+- ``lattice_fused``: the same step with the kick and the next drift in one
+  pass over the nodes (the update pynet's Verlet kick makes).
 
 In the same run, interleaved, it times pynet itself at one thread: the
 vacuum right-hand side (``Session.rhs``) on bench_core's stretched net and
-the vacuum Verlet deployment path (``Case.run``, bench_core's launch over
-0.02 s, integrator and output included).
+the Verlet deployment path (``Case.run``, bench_core's launch over 0.1 s,
+in vacuum and on the ground with air; set-up, integrator and output
+included).
 
-Prints a table (ns per element, ns per node-step, node-steps/s, the ratio
-to the lattice step) and writes (with the share of the 10 ns target too) ``<out>/kernel_floor_<mode>_<UTC>.json``
+Like with like: every number is process CPU time (not wall: on a loaded
+2-core machine the wall clock counts others' time slices), and the same
+statistic on both sides, the median (the floor's of 5 trials a round,
+pynet's of the rounds).
+
+Prints a table (ns per element, ns per node-step, node-steps/s, the ratios
+to the lattice step and to the fused one) and writes (with the share of the 10 ns target too) ``<out>/kernel_floor_<mode>_<UTC>.json``
 and ``.csv``.
 """
 
@@ -66,11 +74,13 @@ LABELS = {
     "gather_index": "gather of both ends, by index",
     "gather_runs": "gather of both ends, by runs",
     "lattice": "lattice Verlet step, vacuum, SoA",
+    "lattice_fused": "lattice step, kick+drift fused",
     "pynet_rhs": "pynet vacuum RHS (Session.rhs)",
     "pynet_verlet": "pynet vacuum Verlet run (Case.run)",
+    "pynet_verlet_ground": "pynet ground Verlet run (Case.run)",
 }
-MODES = {"full": dict(bench_mode="full", nx=99, repeats=2000, rounds=3),
-         "quick": dict(bench_mode="quick", nx=25, repeats=20000, rounds=3)}
+MODES = {"full": dict(bench_mode="full", nx=99, repeats=2000, rounds=3, window=0.1),
+         "quick": dict(bench_mode="quick", nx=25, repeats=20000, rounds=3, window=0.02)}
 
 
 def build_floor(workdir: Path) -> Path:
@@ -93,9 +103,19 @@ def run_floor(exe: Path, nx: int, repeats: int) -> dict:
 
 
 def pynet_rhs_ns(session, y, count: int, n_element: int) -> float:
-    """ns per element per RHS of ``count`` evaluations inside the Fortran."""
-    wall, _, _ = bench_core.timed(lambda: session.rhs(0.0, y, repeat=count))
-    return wall / count / n_element * 1e9
+    """ns per element per RHS of ``count`` evaluations inside the Fortran, by
+    process CPU time (the floor's statistic too)."""
+    _, cpu, _ = bench_core.timed(lambda: session.rhs(0.0, y, repeat=count))
+    return cpu / count / n_element * 1e9
+
+
+def verlet_sample(pynet, case, n: int, m: int) -> dict:
+    """One whole Verlet run by process CPU time per node-step (its set-up,
+    output and integrator included: the cost a user pays)."""
+    run = bench_core.run_case(pynet, case, 1)
+    per_node = run["cpu_own_s"] / (n * run["steps_accepted"]) * 1e9
+    return {"ns_per_element": per_node * n / m, "ns_per_node_step": per_node,
+            "steps": run["steps_accepted"], "cpu_own_s": run["cpu_own_s"], "wall_core_s": run["wall_core_s"]}
 
 
 def main(argv=None) -> int:
@@ -114,8 +134,8 @@ def main(argv=None) -> int:
     if n != mode["nx"] ** 2:
         raise SystemExit(f"kernel_floor: bench_core's net has {n} nodes, not {mode['nx']}^2")
     y = bench_core.stretched_state(mesh, np.random.default_rng(20240601))
-    verlet_case = bench_core.window_case(pynet, bench_mode, 0.02, pynet.Solver(method="verlet"))
-    verlet_case = verlet_case.replace(scene=pynet.Scene(kind="vacuum"))
+    ground_case = bench_core.window_case(pynet, bench_mode, mode["window"], pynet.Solver(method="verlet"))
+    verlet_case = ground_case.replace(scene=pynet.Scene(kind="vacuum"))
     pynet.threads(1)
     raw = {name: [] for name in LABELS}
     checks = []
@@ -133,10 +153,8 @@ def main(argv=None) -> int:
                     raw[name].append({"ns_per_element": per_element, "ns_per_node_step": per_node})
                 per_element = pynet_rhs_ns(session, y, count, m)
                 raw["pynet_rhs"].append({"ns_per_element": per_element, "ns_per_node_step": per_element * m / n})
-                run = bench_core.run_case(pynet, verlet_case, 1)
-                per_node = run["wall_core_s"] / (n * run["steps_accepted"]) * 1e9
-                raw["pynet_verlet"].append({"ns_per_element": per_node * n / m, "ns_per_node_step": per_node,
-                                            "steps": run["steps_accepted"], "wall_core_s": run["wall_core_s"]})
+                raw["pynet_verlet"].append(verlet_sample(pynet, verlet_case, n, m))
+                raw["pynet_verlet_ground"].append(verlet_sample(pynet, ground_case, n, m))
                 print(f"  round {round_ + 1}/{mode['rounds']} done", flush=True)
 
     rows = []
@@ -149,16 +167,21 @@ def main(argv=None) -> int:
     if not max(checks) <= 1e-12:  # a wrong kernel's time says nothing
         raise SystemExit(f"kernel_floor: the lattice forces differ from the element loop by {max(checks):.1e}")
     lattice = next(r for r in rows if r["kernel"] == "lattice")["ns_per_node_step"]
+    fused = next(r for r in rows if r["kernel"] == "lattice_fused")["ns_per_node_step"]
     for row in rows:
         row["over_lattice"] = row["ns_per_node_step"] / lattice
+        row["over_fused"] = row["ns_per_node_step"] / fused
 
-    head = f"{'kernel':<38} {'ns/element':>10} {'ns/node-step':>12} {'node-steps/s':>12} {'x lattice':>9}"
-    lines = [f"kernel floor ({mode_name}): {n} nodes, {m} elements, 1 thread | {info['cpu_model']}",
+    head = (f"{'kernel':<38} {'ns/element':>10} {'ns/node-step':>12} {'node-steps/s':>12} {'x lattice':>9} "
+            f"{'x fused':>8}")
+    lines = [f"kernel floor ({mode_name}): {n} nodes, {m} elements, 1 thread | {info['cpu_model']} | "
+             f"load {os.getloadavg()[0]:.1f}",
+             "every row: median over rounds of process CPU time (the floor: median of 5 trials a round)",
              f"target 1e8 node-steps/s per core = {1e9 / TARGET_NODE_STEPS_PER_S:.0f} ns per node-step", "",
              head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['label']:<38} {r['ns_per_element']:10.2f} {r['ns_per_node_step']:12.2f} "
-                     f"{r['node_steps_per_s']:12.3e} {r['over_lattice']:9.2f}")
+                     f"{r['node_steps_per_s']:12.3e} {r['over_lattice']:9.2f} {r['over_fused']:8.2f}")
     lines.append("")
     lines.append(f"lattice forces against a plain element loop: max rel diff {max(checks):.1e}")
     print("\n".join(lines))
