@@ -413,7 +413,8 @@ def run_case(pynet, case, threads: int) -> dict:
     if ds.attrs.get("status") != "completed":
         raise SystemExit(f"bench_core: run {ds.attrs.get('status')}: {ds.attrs.get('status_message')}")
     return {"final": ds.position.values[-1], "wall_own_s": wall, "cpu_own_s": cpu,
-            "wall_core_s": float(ds.attrs["wall_time_s"]), "steps_accepted": int(ds.attrs["steps_accepted"]),
+            "wall_core_s": float(ds.attrs["wall_time_s"]), "cpu_core_s": float(ds.attrs["cpu_time_s"]),
+            "steps_accepted": int(ds.attrs["steps_accepted"]),
             "steps_rejected": int(ds.attrs["steps_rejected"]), "rhs_evaluations": int(ds.attrs["rhs_evaluations"]),
             "threads": threads}
 

@@ -110,12 +110,15 @@ def pynet_rhs_ns(session, y, count: int, n_element: int) -> float:
 
 
 def verlet_sample(pynet, case, n: int, m: int) -> dict:
-    """One whole Verlet run by process CPU time per node-step (its set-up,
-    output and integrator included: the cost a user pays)."""
+    """One whole Verlet run by process CPU time per node-step: the core's
+    (the file's cpu_time_s: model set-up, integrator, events, output) and,
+    for the record, the whole call's (Python's case files and reading back)."""
     run = bench_core.run_case(pynet, case, 1)
-    per_node = run["cpu_own_s"] / (n * run["steps_accepted"]) * 1e9
+    per_node = run["cpu_core_s"] / (n * run["steps_accepted"]) * 1e9
     return {"ns_per_element": per_node * n / m, "ns_per_node_step": per_node,
-            "steps": run["steps_accepted"], "cpu_own_s": run["cpu_own_s"], "wall_core_s": run["wall_core_s"]}
+            "ns_per_node_step_whole_call": run["cpu_own_s"] / (n * run["steps_accepted"]) * 1e9,
+            "steps": run["steps_accepted"], "cpu_core_s": run["cpu_core_s"], "cpu_own_s": run["cpu_own_s"],
+            "wall_core_s": run["wall_core_s"]}
 
 
 def main(argv=None) -> int:

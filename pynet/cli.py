@@ -34,7 +34,8 @@ def summarise(dataset, wall_time=None) -> str:
         f"records {dataset.sizes['time']} to t = {float(dataset.time[-1]):.4g} s ({dataset.attrs.get('status')})",
         f"steps accepted {dataset.attrs.get('steps_accepted')}, rejected {dataset.attrs.get('steps_rejected')}, "
         f"rhs evaluations {dataset.attrs.get('rhs_evaluations')}, wall time "
-        f"{dataset.attrs.get('wall_time_s', float('nan')):.3f} s",
+        f"{dataset.attrs.get('wall_time_s', float('nan')):.3f} s, CPU time "
+        f"{dataset.attrs.get('cpu_time_s', float('nan')):.3f} s",
     ]
     if "tension" in dataset:
         lines.append(f"max tension {float(dataset.tension.max()):.4g} N")

@@ -9,8 +9,8 @@ statistics; arrays from the extension are float64. (3) ``to_namelist`` ->
 ``from_namelist`` gives the case back. (4) CLI smoke tests.
 """
 
-import re
 import os
+import re
 import subprocess
 import sys
 
@@ -155,6 +155,9 @@ def test_global_attributes(both_doors):
         assert accepted == int(ds.steps_accepted[-1]) and rejected == int(ds.steps_rejected[-1])
         assert rhs == int(ds.rhs_evaluations[-1])
         assert float(attrs["wall_time_s"]) >= 0
+        # the process's CPU time over the run: positive (it took steps) and
+        # no more than every core busy for the whole wall time (clock ticks aside)
+        assert 0 < float(attrs["cpu_time_s"]) <= os.cpu_count() * float(attrs["wall_time_s"]) + 0.02
         assert "input_namelist" in attrs
 
 

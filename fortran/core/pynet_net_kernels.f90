@@ -11,7 +11,7 @@
 !> a node looks up its slot); each test goes the same way for the whole run.
 module pynet_net_kernels
    use pynet_kinds, only : dp
-   use pynet_threads, only : max_threads, team_share
+   use pynet_threads, only : max_threads, team_share, team_size
    use pynet_scene, only : scene_ground, scene_orbit
    use pynet_orbit_field, only : tidal_accelerations, circular_orbit
    use pynet_net_data, only : net_data, block_size, length_of
@@ -96,19 +96,30 @@ contains
    end subroutine net_derivative
 
    !> the three passes; inside a parallel region or not (orphaned
-   !> worksharing: outside one, a single thread does everything)
+   !> worksharing: outside one, a single thread does everything). A single
+   !> thread adds each chunk's end forces to the nodes as soon as the chunk
+   !> is done (from buffers still in L1), after the body forces: the same
+   !> operations in the same order as a team's, so the same numbers.
    subroutine both_passes(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n), reference(3), velocity_ref(3)
       real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
+      logical :: alone
 
-      call element_forces(self, n, position, velocity)
-      ! the body pass's implicit barrier: every element's and every node's
-      ! own force is stored before any node adds its elements' forces
-      call body_forces(self, n, position, velocity, reference, velocity_ref, dposition)
-      call add_element_forces(self, n, acceleration)
+      alone = team_size() == 1
+      if (alone) then
+         call body_forces(self, n, position, velocity, reference, velocity_ref, dposition)
+         call element_forces(self, n, position, velocity, alone)
+      else
+         call element_forces(self, n, position, velocity, alone)
+         ! the body pass's implicit barrier: every element's and every node's
+         ! own force is stored before any node adds its elements' forces
+         call body_forces(self, n, position, velocity, reference, velocity_ref, dposition)
+         call add_element_forces(self, n)
+      end if
+      call divide_by_mass(self, n, acceleration)
    end subroutine both_passes
 
    !> the node pass: per block of nodes, the body forces (gravity on every
@@ -184,76 +195,103 @@ contains
 
    !> each thread adds, to the nodes it owns (its team_share), the forces of
    !> every element end on them, chunk after chunk in the run order, first
-   !> ends before second ends within a chunk, then divides by the mass.
-   !> Every node's sum has that one order whatever the thread count, and no
-   !> two threads write one node. Along a chunk both ends are consecutive
-   !> nodes, so the adds are contiguous loops; a thread clips each chunk to
-   !> its nodes. Called inside a parallel region (or by a single thread).
-   subroutine add_element_forces(self, n, acceleration)
+   !> ends before second ends within a chunk. Every node's sum has that one
+   !> order whatever the thread count, and no two threads write one node.
+   !> Called inside a parallel region.
+   subroutine add_element_forces(self, n)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
-      real(dp), intent(out) :: acceleration(3, n)
-      integer :: own_first, own_last, c, s0, count, i0, lo, hi, k, i
+      integer :: own_first, own_last, c, s0, last
 
       call team_share(n, own_first, own_last)
-      associate (force => self%node_force, runs => self%runs)
+      associate (runs => self%runs)
          do c = 1, runs%n_chunk
             s0 = runs%chunk_start(c)
-            count = runs%chunk_start(c + 1) - s0
-            ! first ends: nodes i0 .. i0 + count - 1, clipped to this thread's
-            i0 = runs%chunk_node(1, c)
-            lo = max(0, own_first - i0)
-            hi = min(count - 1, own_last - i0)
-            !$omp simd
-            do k = lo, hi
-               force(i0 + k, 1) = force(i0 + k, 1) + runs%first_force(s0 + k, 1)
-               force(i0 + k, 2) = force(i0 + k, 2) + runs%first_force(s0 + k, 2)
-               force(i0 + k, 3) = force(i0 + k, 3) + runs%first_force(s0 + k, 3)
-            end do
-            i0 = runs%chunk_node(2, c)
-            lo = max(0, own_first - i0)
-            hi = min(count - 1, own_last - i0)
-            if (self%has_air) then
-               !$omp simd
-               do k = lo, hi
-                  force(i0 + k, 1) = force(i0 + k, 1) + runs%second_force(s0 + k, 1)
-                  force(i0 + k, 2) = force(i0 + k, 2) + runs%second_force(s0 + k, 2)
-                  force(i0 + k, 3) = force(i0 + k, 3) + runs%second_force(s0 + k, 3)
-               end do
-            else
-               ! without air the second end's force is the first's opposite
-               !$omp simd
-               do k = lo, hi
-                  force(i0 + k, 1) = force(i0 + k, 1) - runs%first_force(s0 + k, 1)
-                  force(i0 + k, 2) = force(i0 + k, 2) - runs%first_force(s0 + k, 2)
-                  force(i0 + k, 3) = force(i0 + k, 3) - runs%first_force(s0 + k, 3)
-               end do
-            end if
-         end do
-         do i = own_first, own_last
-            acceleration(1, i) = force(i, 1)*self%inverse_mass_free(i)
-            acceleration(2, i) = force(i, 2)*self%inverse_mass_free(i)
-            acceleration(3, i) = force(i, 3)*self%inverse_mass_free(i)
+            last = runs%chunk_start(c + 1) - 1
+            call add_chunk(n, self%node_force, runs%chunk_node(:, c), last - s0 + 1, own_first, own_last, &
+               & self%has_air, runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), &
+               & runs%first_force(s0:last, 3), runs%second_force(s0:last, 1), runs%second_force(s0:last, 2), &
+               & runs%second_force(s0:last, 3))
          end do
       end associate
    end subroutine add_element_forces
+
+   !> one chunk's end forces added to the nodes own_first..own_last of force:
+   !> its elements join nodes ends(1) + k and ends(2) + k (k from 0), so both
+   !> adds are contiguous loops, clipped to the owned nodes. Without air the
+   !> second end's force is the first's opposite (second_* are not read).
+   pure subroutine add_chunk(n, force, ends, count, own_first, own_last, has_second, &
+         & first_x, first_y, first_z, second_x, second_y, second_z)
+      integer, intent(in) :: n
+      !> the force on each node [N], (n, 3)
+      real(dp), intent(inout) :: force(n, 3)
+      integer, intent(in) :: ends(2), count, own_first, own_last
+      logical, intent(in) :: has_second
+      real(dp), intent(in), dimension(count) :: first_x, first_y, first_z, second_x, second_y, second_z
+      integer :: i0, lo, hi, k
+
+      i0 = ends(1)
+      lo = max(0, own_first - i0)
+      hi = min(count - 1, own_last - i0)
+      do k = lo, hi
+         force(i0 + k, 1) = force(i0 + k, 1) + first_x(k + 1)
+         force(i0 + k, 2) = force(i0 + k, 2) + first_y(k + 1)
+         force(i0 + k, 3) = force(i0 + k, 3) + first_z(k + 1)
+      end do
+      i0 = ends(2)
+      lo = max(0, own_first - i0)
+      hi = min(count - 1, own_last - i0)
+      if (has_second) then
+         do k = lo, hi
+            force(i0 + k, 1) = force(i0 + k, 1) + second_x(k + 1)
+            force(i0 + k, 2) = force(i0 + k, 2) + second_y(k + 1)
+            force(i0 + k, 3) = force(i0 + k, 3) + second_z(k + 1)
+         end do
+      else
+         do k = lo, hi
+            force(i0 + k, 1) = force(i0 + k, 1) - first_x(k + 1)
+            force(i0 + k, 2) = force(i0 + k, 2) - first_y(k + 1)
+            force(i0 + k, 3) = force(i0 + k, 3) - first_z(k + 1)
+         end do
+      end if
+   end subroutine add_chunk
+
+   !> accelerations of the calling thread's own nodes (its team_share): force / mass, 0 if held
+   subroutine divide_by_mass(self, n, acceleration)
+      !> the model
+      class(net_data), intent(in) :: self
+      integer, intent(in) :: n
+      real(dp), intent(out) :: acceleration(3, n)
+      integer :: own_first, own_last, i
+
+      call team_share(n, own_first, own_last)
+      do i = own_first, own_last
+         acceleration(1, i) = self%node_force(i, 1)*self%inverse_mass_free(i)
+         acceleration(2, i) = self%node_force(i, 2)*self%inverse_mass_free(i)
+         acceleration(3, i) = self%node_force(i, 3)*self%inverse_mass_free(i)
+      end do
+   end subroutine divide_by_mass
 
    !> the element pass: per chunk of a run, gather the ends' relative
    !> positions and velocities (consecutive nodes: two strided streams) into
    !> short structure-of-arrays buffers, evaluate the tension law (and, with
    !> air, the cross-flow force) on the whole chunk in loops the compiler
-   !> vectorises, then store the force on each end per slot.
+   !> vectorises, then the force on each end: stored per slot for the team's
+   !> add pass, or, by a thread alone, added to the nodes at once.
    !> One gather serves both laws: the air force needs the same axis and the
    !> mean velocity, and its power needs the end velocities, which the
    !> buffers give back as mean -/+ half the difference (no second load).
-   !> Called inside a parallel region (orphaned loop, no barrier).
-   subroutine element_forces(self, n, position, velocity)
+   !> Called inside a parallel region (orphaned loop, no barrier) or alone.
+   subroutine element_forces(self, n, position, velocity, alone)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
+      !> no team: add to the nodes at once (node_force holds the body forces)
+      logical, intent(in) :: alone
       real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz, inverse_length
+      real(dp), dimension(block_size) :: first_x, first_y, first_z, second_x, second_y, second_z
       real(dp) :: damping_power, air_power
       integer :: c, s0, last, count, k, i, j
 
@@ -287,39 +325,35 @@ contains
                call air_block(runs, self%wind, self%quadratures, s0, count, dx, dy, dz, du, dv, dw, mx, my, mz, &
                   & inverse_length, fx, fy, fz, air_power)
                self%block_air_power(c) = air_power
-               call store_end_forces(count, tx, ty, tz, runs%air_share(:, s0:last), fx, fy, fz, &
-                  & runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), runs%first_force(s0:last, 3), &
-                  & runs%second_force(s0:last, 1), runs%second_force(s0:last, 2), runs%second_force(s0:last, 3))
+               call end_forces(count, tx, ty, tz, runs%air_share(:, s0:last), fx, fy, fz, &
+                  & first_x, first_y, first_z, second_x, second_y, second_z)
             else
-               call store_tension(count, tx, ty, tz, &
-                  & runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), runs%first_force(s0:last, 3))
+               first_x(1:count) = tx(1:count)
+               first_y(1:count) = ty(1:count)
+               first_z(1:count) = tz(1:count)
+            end if
+            if (alone) then
+               call add_chunk(n, self%node_force, runs%chunk_node(:, c), count, 1, n, self%has_air, &
+                  & first_x, first_y, first_z, second_x, second_y, second_z)
+            else
+               runs%first_force(s0:last, 1) = first_x(1:count)
+               runs%first_force(s0:last, 2) = first_y(1:count)
+               runs%first_force(s0:last, 3) = first_z(1:count)
+               if (self%has_air) then
+                  runs%second_force(s0:last, 1) = second_x(1:count)
+                  runs%second_force(s0:last, 2) = second_y(1:count)
+                  runs%second_force(s0:last, 3) = second_z(1:count)
+               end if
             end if
          end do
          !$omp end do nowait
       end associate
    end subroutine element_forces
 
-   !> the force on the first end of a chunk's elements, the tension [N] (the
-   !> second end's is its opposite), one contiguous column per axis.
-   !> Explicit-shape dummies: on the derived type's components gfortran left
-   !> these stores scalar.
-   pure subroutine store_tension(count, tx, ty, tz, first_x, first_y, first_z)
-      integer, intent(in) :: count
-      real(dp), intent(in) :: tx(count), ty(count), tz(count)
-      real(dp), intent(out), dimension(count) :: first_x, first_y, first_z
-      integer :: k
-
-      do k = 1, count
-         first_x(k) = tx(k)
-         first_y(k) = ty(k)
-         first_z(k) = tz(k)
-      end do
-   end subroutine store_tension
-
    !> the forces on both ends of a chunk's elements with air: the tension
    !> plus the end's share of the air force f on the first end, the share
    !> minus the tension on the second [N]
-   pure subroutine store_end_forces(count, tx, ty, tz, share, fx, fy, fz, first_x, first_y, first_z, &
+   pure subroutine end_forces(count, tx, ty, tz, share, fx, fy, fz, first_x, first_y, first_z, &
          & second_x, second_y, second_z)
       integer, intent(in) :: count
       real(dp), intent(in) :: tx(count), ty(count), tz(count), share(2, count), fx(count), fy(count), fz(count)
@@ -334,7 +368,7 @@ contains
          second_y(k) = share(2, k)*fy(k) - ty(k)
          second_z(k) = share(2, k)*fz(k) - tz(k)
       end do
-   end subroutine store_end_forces
+   end subroutine end_forces
 
    !> the tension law (eq. 2) on one block of slots: the tension force on each
    !> element's first end (the second gets its opposite) [N] and the block's

@@ -93,7 +93,7 @@ contains
       class(verlet_type), intent(inout) :: self
       class(ode_system), intent(inout) :: system
       type(error_type), allocatable, intent(out) :: error
-      real(dp) :: h, h_next
+      real(dp) :: h, h_next, probe
       integer :: n3, n6
       logical :: finite
 
@@ -124,16 +124,16 @@ contains
          ! team (allocation, futex calls), a large part of a small net's step;
          ! on a large net the second thread speeds this pass up (measured:
          ! docs/performance.md, section 1, "Small nets stay out of OpenMP").
-         finite = .true.
+         probe = 0.0_dp
          if (n3 >= parallel_min_components) then
             !$omp parallel default(shared) num_threads(max_threads())
-            call kick(n3, h, h_next, y, yo, ys, f, fo, finite)
+            call kick(n3, h, h_next, y, yo, ys, f, fo, probe)
             !$omp end parallel
          else
-            call kick(n3, h, h_next, y, yo, ys, f, fo, finite)
+            call kick(n3, h, h_next, y, yo, ys, f, fo, probe)
          end if
          y(n6 + 1:) = yo(n6 + 1:) + 0.5_dp*h*(fo(n6 + 1:) + f(n6 + 1:))
-         finite = finite .and. all(ieee_is_finite(y(n6 + 1:)))
+         finite = probe == 0.0_dp .and. all(ieee_is_finite(y(n6 + 1:)))
          ys(n6 + 1:) = y(n6 + 1:)
       end associate
       self%predicted = finite
@@ -181,24 +181,31 @@ contains
    !> velocity for a step of h_next (as in predict); an orphaned loop: shared
    !> among an enclosing parallel region's threads (each component on one
    !> thread: the same numbers for any count), on one thread without one.
-   !> finite turns false on a NaN or Inf. The position half of f is left as
+   !> probe turns non-zero (NaN) on a NaN or Inf. The position half of f is left as
    !> the right-hand side wrote it: dense output takes the position rates from
    !> the velocities, which they equal (one stream less through memory).
-   subroutine kick(n3, h, h_next, y, yo, ys, f, fo, finite)
+   subroutine kick(n3, h, h_next, y, yo, ys, f, fo, probe)
       integer, intent(in) :: n3
       real(dp), intent(in) :: h, h_next
       real(dp), intent(inout) :: y(2*n3), ys(2*n3)
       real(dp), intent(in) :: yo(2*n3), f(2*n3), fo(2*n3)
-      logical, intent(inout) :: finite
+      !> the finiteness probe: 0 on entry, stays 0 exactly when every new
+      !> component is finite (shared by the team: the loop's reduction)
+      real(dp), intent(inout) :: probe
       integer :: k
 
-      !$omp do simd schedule(static) reduction(.and.: finite)
+      ! x - x is 0 for a finite x and NaN for NaN or Inf: a sum of them is
+      ! 0 exactly when every component is finite. Unlike a logical test per
+      ! component (which gfortran left scalar, with a branch each), the sum
+      ! vectorises; its order does not matter, only whether it is 0.
+      !$omp do simd schedule(static) reduction(+: probe)
       do k = 1, n3
          y(n3 + k) = yo(n3 + k) + 0.5_dp*h*(fo(n3 + k) + f(n3 + k))
-         finite = finite .and. ieee_is_finite(y(k)) .and. ieee_is_finite(y(n3 + k))
+         probe = probe + ((y(k) - y(k)) + (y(n3 + k) - y(n3 + k)))
          ys(k) = y(k) + h_next*(y(n3 + k) + 0.5_dp*h_next*f(n3 + k))
          ys(n3 + k) = y(n3 + k) + h_next*f(n3 + k)
       end do
+      !$omp end do simd
    end subroutine kick
 
    !> cubic Hermite interpolation on [t_old, t] from the states and their

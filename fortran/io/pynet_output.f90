@@ -419,7 +419,7 @@ contains
    end subroutine write_trigger_times
 
    !> write how the run ended and its statistics, then close
-   subroutine finish(self, status, message, stats, wall_time, t_reached, energy_closure, warning, error)
+   subroutine finish(self, status, message, stats, wall_time, cpu_time, t_reached, energy_closure, warning, error)
       class(output_file_type), intent(inout) :: self
       !> 'completed' or 'failed'
       character(len=*), intent(in) :: status
@@ -429,6 +429,8 @@ contains
       type(integrator_stats), intent(in) :: stats
       !> wall time of the run [s]
       real(dp), intent(in) :: wall_time
+      !> CPU time of the process (all its threads) while the run was open [s]
+      real(dp), intent(in) :: cpu_time
       !> time reached by the integrator [s]
       real(dp), intent(in) :: t_reached
       !> worst energy-budget drift relative to the largest kinetic + elastic energy
@@ -452,6 +454,7 @@ contains
       call check(nf90_put_att(self%ncid, nf90_global, "linear_iterations", stats%n_linear))
       call check(nf90_put_att(self%ncid, nf90_global, "last_step_s", stats%h_last))
       call check(nf90_put_att(self%ncid, nf90_global, "wall_time_s", wall_time))
+      call check(nf90_put_att(self%ncid, nf90_global, "cpu_time_s", cpu_time))
       call check(nf90_put_att(self%ncid, nf90_global, "t_reached_s", t_reached))
       call check(nf90_put_att(self%ncid, nf90_global, "energy_closure", energy_closure))
       if (len(warning) > 0) call check(nf90_put_att(self%ncid, nf90_global, "warning", warning))

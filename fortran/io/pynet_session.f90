@@ -28,8 +28,8 @@ module pynet_session
       integer :: n_records = 0, records_done = 0
       !> the state and tensions at the last record
       real(dp), allocatable :: y(:), tension(:)
-      !> wall-clock start [s]
-      real(dp) :: wall_start = 0.0_dp
+      !> wall-clock start [s] and the process's CPU time then [s]
+      real(dp) :: wall_start = 0.0_dp, cpu_start = 0.0_dp
       !> 'running', 'completed' or 'failed'
       character(len=:), allocatable :: status
       !> diagnosis of a failed run
@@ -56,6 +56,7 @@ contains
 
       call system_clock(count, rate)
       session%wall_start = real(count, dp)/real(rate, dp)
+      call cpu_time(session%cpu_start)
       session%status = "running"
       session%message = ""
       call read_case(namelist_path, session%case, error); if (allocated(error)) return
@@ -146,6 +147,7 @@ contains
       type(error_type), allocatable, intent(out) :: error
       type(error_type), allocatable :: trigger_error
       integer(int64) :: count, rate
+      real(dp) :: cpu_now
 
       if (session%status /= "running") return
       if (len(message) > 0) then
@@ -158,11 +160,13 @@ contains
          session%message = "the run was stopped before t_end"
       end if
       call system_clock(count, rate)
+      call cpu_time(cpu_now)
       ! the file is finished and closed even if the trigger times failed: the
       ! first failure is reported
       call session%output%write_trigger_times(session%simulation%fired_time, trigger_error)
       call session%output%finish(session%status, session%message, session%simulation%integrator%stats, &
-         & real(count, dp)/real(rate, dp) - session%wall_start, session%simulation%integrator%t, &
+         & real(count, dp)/real(rate, dp) - session%wall_start, cpu_now - session%cpu_start, &
+         & session%simulation%integrator%t, &
          & session%budget%relative_closure(), session%budget%warning(), error)
       if (allocated(trigger_error)) call move_alloc(trigger_error, error)
    end subroutine close_session
