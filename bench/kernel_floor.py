@@ -27,8 +27,8 @@ what pynet's general kernel must do, on a square net of the same size:
 In the same run, interleaved, it times pynet itself at one thread: the
 vacuum right-hand side (``Session.rhs``) on bench_core's stretched net and
 the Verlet deployment path (``Case.run``, bench_core's launch over 0.1 s,
-in vacuum and on the ground with air; set-up, integrator and output
-included).
+in vacuum and on the ground with air, evaluated every step and every 8
+steps; set-up, integrator and output included: the file's cpu_time_s).
 
 Like with like: every number is process CPU time (not wall: on a loaded
 2-core machine the wall clock counts others' time slices), and the same
@@ -78,7 +78,10 @@ LABELS = {
     "pynet_rhs": "pynet vacuum RHS (Session.rhs)",
     "pynet_verlet": "pynet vacuum Verlet run (Case.run)",
     "pynet_verlet_ground": "pynet ground Verlet run (Case.run)",
+    "pynet_verlet_ground_air8": "  the same, air every 8 steps",
 }
+#: the multirate air setting timed (studies/multirate_air.py measures its error)
+AIR_INTERVAL = 8
 MODES = {"full": dict(bench_mode="full", nx=99, repeats=2000, rounds=3, window=0.1),
          "quick": dict(bench_mode="quick", nx=25, repeats=20000, rounds=3, window=0.02)}
 
@@ -139,6 +142,7 @@ def main(argv=None) -> int:
     y = bench_core.stretched_state(mesh, np.random.default_rng(20240601))
     ground_case = bench_core.window_case(pynet, bench_mode, mode["window"], pynet.Solver(method="verlet"))
     verlet_case = ground_case.replace(scene=pynet.Scene(kind="vacuum"))
+    air_case = ground_case.replace(solver=pynet.Solver(method="verlet", air_interval=AIR_INTERVAL))
     pynet.threads(1)
     raw = {name: [] for name in LABELS}
     checks = []
@@ -158,6 +162,7 @@ def main(argv=None) -> int:
                 raw["pynet_rhs"].append({"ns_per_element": per_element, "ns_per_node_step": per_element * m / n})
                 raw["pynet_verlet"].append(verlet_sample(pynet, verlet_case, n, m))
                 raw["pynet_verlet_ground"].append(verlet_sample(pynet, ground_case, n, m))
+                raw["pynet_verlet_ground_air8"].append(verlet_sample(pynet, air_case, n, m))
                 print(f"  round {round_ + 1}/{mode['rounds']} done", flush=True)
 
     rows = []
@@ -185,7 +190,13 @@ def main(argv=None) -> int:
     for r in rows:
         lines.append(f"{r['label']:<38} {r['ns_per_element']:10.2f} {r['ns_per_node_step']:12.2f} "
                      f"{r['node_steps_per_s']:12.3e} {r['over_lattice']:9.2f} {r['over_fused']:8.2f}")
+    per = {r["kernel"]: r["ns_per_node_step"] for r in rows}
     lines.append("")
+    lines.append(f"targets (issue 16): vacuum Verlet <= 1.3x fused: {per['pynet_verlet'] / fused:.2f}x; ground "
+                 f"<= 1.6x fused: {per['pynet_verlet_ground'] / fused:.2f}x (air every {AIR_INTERVAL} steps: "
+                 f"{per['pynet_verlet_ground_air8'] / fused:.2f}x); ground <= 1.25x vacuum: "
+                 f"{per['pynet_verlet_ground'] / per['pynet_verlet']:.2f}x "
+                 f"({per['pynet_verlet_ground_air8'] / per['pynet_verlet']:.2f}x)")
     lines.append(f"lattice forces against a plain element loop: max rel diff {max(checks):.1e}")
     print("\n".join(lines))
 

@@ -126,6 +126,12 @@ GROUPS: tuple[Group, ...] = (
         Key("energy_atol", "real", 0.0, "J", ">= 0",
             meaning="absolute tolerance of the energy quadratures; 0 = `rtol` × (initial kinetic + elastic "
                     "energy), at least `rtol` × 1 J"),
+        Key("air_interval", "integer", 1, "-", ">= 1",
+            meaning="with `'verlet'`: the air forces (cross-flow on elements, bluff drag on nodes) are evaluated "
+                    "every `air_interval` steps and held in between (multirate: air changes on a slower clock "
+                    "than the tethers); 1 = every step. Only `'verlet'` may hold them (an adaptive method's "
+                    "right-hand side must be a function of the state); docs/performance.md gives the error "
+                    "this adds against an ensemble's spread"),
     )),
     Group("output", (
         Key("file", "string", "pynet.nc",

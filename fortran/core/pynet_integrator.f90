@@ -4,9 +4,9 @@ module pynet_integrator
    use pynet_kinds, only : dp
    use pynet_case_defaults, only : solver_rtol_default, solver_atol_default, solver_safety_default, &
       & solver_fac_min_default, solver_fac_max_default, solver_beta_default, solver_h_init_default, &
-      & solver_h_max_default, solver_max_steps_default, solver_energy_atol_default
+      & solver_h_max_default, solver_max_steps_default, solver_energy_atol_default, solver_air_interval_default
    use pynet_error, only : error_type, fatal_error
-   use pynet_text, only : real_text
+   use pynet_text, only : real_text, int_text
    use pynet_ode, only : ode_system
    implicit none
    private
@@ -45,6 +45,8 @@ module pynet_integrator
       !> absolute tolerance on the energy quadratures [J]; 0 = automatic
       !> (rtol times the initial kinetic + elastic energy, at least rtol x 1 J)
       real(dp) :: energy_atol = solver_energy_atol_default
+      !> steps between evaluations of the air forces (held in between); 1 = every step, > 1 Verlet only
+      integer :: air_interval = solver_air_interval_default
    end type controller_type
 
    !> counters kept by every integrator
@@ -298,6 +300,14 @@ contains
          end if
          if (c%max_steps < 1) then
             call fatal_error(error, "solver: max_steps must be >= 1"); return
+         end if
+         if (c%air_interval < 1) then
+            call fatal_error(error, "solver: air_interval must be >= 1, got "//int_text(c%air_interval)); return
+         end if
+         if (c%air_interval > 1 .and. method /= "verlet") then
+            call fatal_error(error, "solver: air_interval must be 1 with method '"//method//"' (got "// &
+               & int_text(c%air_interval)//"): only 'verlet' may hold the air forces between steps, an "// &
+               & "adaptive method's right-hand side must be a function of the state"); return
          end if
       end associate
    end subroutine validate_controller

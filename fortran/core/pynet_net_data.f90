@@ -87,6 +87,15 @@ module pynet_net_data
       real(dp), allocatable :: node_force(:, :)
       real(dp), allocatable :: block_damping_power(:), block_air_power(:), block_frame_power(:)
       real(dp), allocatable :: drag_power(:)
+      !> multirate air (Verlet's solver air_interval): the air forces are
+      !> evaluated on every air_interval-th call of the right-hand side and
+      !> held in between; calls since the start
+      integer :: air_interval = 1, air_calls = 0
+      !> the held air force on each node: its elements' shares of their
+      !> cross-flow forces plus its bluff drag [N], (n_node, 3); only when held
+      real(dp), allocatable :: held_air(:, :)
+      !> power of the held air force per block of nodes [W]; only when held
+      real(dp), allocatable :: block_held_air_power(:)
       !> the tethers' Jacobian at the last linearisation (linearly implicit methods)
       type(tether_jacobian) :: jacobian
       !> self-contact between elements (off unless enable_contact was called)

@@ -19,7 +19,7 @@ module pynet_net_kernels
    use pynet_element_runs, only : element_runs
    implicit none
    private
-   public :: net_derivative, crossflow_skin_friction, crossflow_normal
+   public :: net_derivative, hold_air, crossflow_skin_friction, crossflow_normal
 
    !> smallest net (elements) whose right-hand side runs in an OpenMP team:
    !> below it, starting the team costs more than the second thread gains
@@ -56,7 +56,15 @@ contains
       real(dp), intent(out) :: damping_power, air_power, frame_power
       real(dp) :: reference(3), velocity_ref(3)
       integer :: b, k
+      logical :: held, refresh
 
+      ! multirate air: evaluated on every air_interval-th call, held between
+      held = self%has_air .and. self%air_interval > 1
+      refresh = .false.
+      if (held) then
+         refresh = mod(self%air_calls, self%air_interval) == 0
+         self%air_calls = self%air_calls + 1
+      end if
       reference = 0.0_dp
       velocity_ref = 0.0_dp
       if (self%scene == scene_orbit) call circular_orbit(self%orbit_radius, self%mean_motion, t, reference, &
@@ -66,10 +74,12 @@ contains
       ! on a 50-element tether was a fifth of the step
       if (self%n_element >= parallel_min_elements) then
          !$omp parallel default(shared) num_threads(max_threads())
-         call both_passes(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+         call both_passes(self, n, position, velocity, reference, velocity_ref, held, refresh, dposition, &
+            & acceleration)
          !$omp end parallel
       else
-         call both_passes(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+         call both_passes(self, n, position, velocity, reference, velocity_ref, held, refresh, dposition, &
+            & acceleration)
       end if
 
       damping_power = 0.0_dp
@@ -80,7 +90,12 @@ contains
       do b = 1, size(self%block_damping_power)
          damping_power = damping_power + self%block_damping_power(b)
       end do
-      if (self%has_air) then
+      if (held) then
+         ! the power of the force applied: the held one, at these velocities
+         do b = 1, size(self%block_held_air_power)
+            air_power = air_power + self%block_held_air_power(b)
+         end do
+      else if (self%has_air) then
          do b = 1, size(self%block_air_power)
             air_power = air_power + self%block_air_power(b)
          end do
@@ -95,32 +110,153 @@ contains
       end if
    end subroutine net_derivative
 
+   !> evaluate the air forces on every interval-th call of the right-hand
+   !> side and hold them in between (Verlet's multirate air; 1 = every call).
+   !> The caller checks the interval (>= 1, > 1 only for a fixed-step method).
+   subroutine hold_air(self, interval)
+      !> the model
+      class(net_data), intent(inout) :: self
+      integer, intent(in) :: interval
+
+      self%air_interval = max(1, interval)
+      self%air_calls = 0
+      if (allocated(self%held_air)) deallocate(self%held_air, self%block_held_air_power)
+      if (self%has_air .and. self%air_interval > 1) then
+         allocate(self%held_air(self%n_node, 3), &
+            & self%block_held_air_power((self%n_node + block_size - 1)/block_size))
+         self%held_air = 0.0_dp
+         self%block_held_air_power = 0.0_dp
+      end if
+   end subroutine hold_air
+
    !> the three passes; inside a parallel region or not (orphaned
    !> worksharing: outside one, a single thread does everything). A single
    !> thread adds each chunk's end forces to the nodes as soon as the chunk
    !> is done (from buffers still in L1), after the body forces: the same
    !> operations in the same order as a team's, so the same numbers.
-   subroutine both_passes(self, n, position, velocity, reference, velocity_ref, dposition, acceleration)
+   !> With held air the element pass is the vacuum one and the node pass adds
+   !> the held air forces; on a refresh they are evaluated first (air_pass).
+   subroutine both_passes(self, n, position, velocity, reference, velocity_ref, held, refresh, dposition, &
+         & acceleration)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n), reference(3), velocity_ref(3)
+      !> the air forces are held; they are evaluated anew in this call
+      logical, intent(in) :: held, refresh
       real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
-      logical :: alone
+      logical :: alone, with_air
 
       alone = team_size() == 1
+      with_air = self%has_air .and. .not. held
+      if (refresh) call air_pass(self, n, position, velocity, alone)
       if (alone) then
-         call body_forces(self, n, position, velocity, reference, velocity_ref, dposition)
-         call element_forces(self, n, position, velocity, alone)
+         call body_forces(self, n, position, velocity, reference, velocity_ref, held, dposition)
+         call element_forces(self, n, position, velocity, with_air, alone)
       else
-         call element_forces(self, n, position, velocity, alone)
+         call element_forces(self, n, position, velocity, with_air, alone)
          ! the body pass's implicit barrier: every element's and every node's
          ! own force is stored before any node adds its elements' forces
-         call body_forces(self, n, position, velocity, reference, velocity_ref, dposition)
-         call add_element_forces(self, n)
+         call body_forces(self, n, position, velocity, reference, velocity_ref, held, dposition)
+         call add_element_forces(self, n, with_air)
       end if
       call divide_by_mass(self, n, acceleration)
    end subroutine both_passes
+
+   !> the held air force of every node, evaluated anew: per chunk the
+   !> cross-flow force of each element (the laws of air_block) split by its
+   !> ends' shares, added to the nodes in the run order as the tension is
+   !> (add_chunk), onto each node's bluff drag. Called inside a parallel
+   !> region (it ends with a barrier: the end-force workspace is the
+   !> element pass's next) or alone.
+   subroutine air_pass(self, n, position, velocity, alone)
+      !> the model
+      class(net_data), intent(inout) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      logical, intent(in) :: alone
+      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, inverse_length, zero
+      real(dp), dimension(block_size) :: first_x, first_y, first_z, second_x, second_y, second_z
+      real(dp) :: length, unused_power
+      integer :: c, s0, last, count, k, i, j, own_first, own_last
+
+      zero = 0.0_dp
+      call team_share(n, own_first, own_last)
+      ! each node's own part first: its bluff drag (0 without one)
+      do i = own_first, own_last
+         self%held_air(i, :) = bluff_drag(self, i, velocity(:, i))
+      end do
+      if (.not. alone) then
+         !$omp barrier
+      end if
+      associate (runs => self%runs)
+         !$omp do schedule(static)
+         do c = 1, runs%n_chunk
+            s0 = runs%chunk_start(c)
+            last = runs%chunk_start(c + 1) - 1
+            count = last - s0 + 1
+            i = runs%chunk_node(1, c)
+            j = runs%chunk_node(2, c)
+            do k = 1, count
+               dx(k) = position(1, j + k - 1) - position(1, i + k - 1)
+               dy(k) = position(2, j + k - 1) - position(2, i + k - 1)
+               dz(k) = position(3, j + k - 1) - position(3, i + k - 1)
+               du(k) = velocity(1, j + k - 1) - velocity(1, i + k - 1)
+               dv(k) = velocity(2, j + k - 1) - velocity(2, i + k - 1)
+               dw(k) = velocity(3, j + k - 1) - velocity(3, i + k - 1)
+               mx(k) = 0.5_dp*(velocity(1, i + k - 1) + velocity(1, j + k - 1))
+               my(k) = 0.5_dp*(velocity(2, i + k - 1) + velocity(2, j + k - 1))
+               mz(k) = 0.5_dp*(velocity(3, i + k - 1) + velocity(3, j + k - 1))
+               length = sqrt(dx(k)**2 + dy(k)**2 + dz(k)**2)
+               inverse_length(k) = merge(1.0_dp/max(length, tiny(1.0_dp)), 0.0_dp, length > tiny(1.0_dp))
+            end do
+            ! its power is the node pass's, of the held force at each call's velocities
+            call air_block(runs, self%wind, .false., s0, count, dx, dy, dz, du, dv, dw, mx, my, mz, &
+               & inverse_length, fx, fy, fz, unused_power)
+            call end_forces(count, zero, zero, zero, runs%air_share(:, s0:last), fx, fy, fz, &
+               & first_x, first_y, first_z, second_x, second_y, second_z)
+            if (alone) then
+               call add_chunk(n, self%held_air, runs%chunk_node(:, c), count, 1, n, .true., &
+                  & first_x, first_y, first_z, second_x, second_y, second_z)
+            else
+               runs%first_force(s0:last, 1) = first_x(1:count)
+               runs%first_force(s0:last, 2) = first_y(1:count)
+               runs%first_force(s0:last, 3) = first_z(1:count)
+               runs%second_force(s0:last, 1) = second_x(1:count)
+               runs%second_force(s0:last, 2) = second_y(1:count)
+               runs%second_force(s0:last, 3) = second_z(1:count)
+            end if
+         end do
+         !$omp end do
+         if (.not. alone) then
+            do c = 1, runs%n_chunk
+               s0 = runs%chunk_start(c)
+               last = runs%chunk_start(c + 1) - 1
+               call add_chunk(n, self%held_air, runs%chunk_node(:, c), last - s0 + 1, own_first, own_last, &
+                  & .true., runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), &
+                  & runs%first_force(s0:last, 3), runs%second_force(s0:last, 1), runs%second_force(s0:last, 2), &
+                  & runs%second_force(s0:last, 3))
+            end do
+            !$omp barrier
+         end if
+      end associate
+   end subroutine air_pass
+
+   !> the bluff-body drag 1/2 rho Cd A |w - v| (w - v) of node i at velocity
+   !> v, for a point mass that has one (none at a stowed node) [N]
+   pure function bluff_drag(self, i, velocity) result(drag)
+      class(net_data), intent(in) :: self
+      integer, intent(in) :: i
+      real(dp), intent(in) :: velocity(3)
+      real(dp) :: drag(3), relative(3)
+      integer :: slot
+
+      drag = 0.0_dp
+      slot = self%drag_slot(i)
+      if (slot == 0) return
+      relative = self%wind - velocity
+      drag = (self%drag_factor(slot)*self%support(i))*length_of(relative)*relative
+   end function bluff_drag
 
    !> the node pass: per block of nodes, the body forces (gravity on every
    !> node's whole mass, the sum of half element weights, eq. 1) and the bluff
@@ -128,15 +264,17 @@ contains
    !> power of the tidal field's time dependence: at fixed rho,
    !> dU/dt = m (-(g(r) - g(R)).V - mu (V.rho)/R^3) (first orders cancel).
    !> Called inside a parallel region (orphaned loop, with its barrier).
-   subroutine body_forces(self, n, position, velocity, reference, velocity_ref, dposition)
+   subroutine body_forces(self, n, position, velocity, reference, velocity_ref, held, dposition)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
       !> the orbit's reference point and its velocity [m, m/s]
       real(dp), intent(in) :: reference(3), velocity_ref(3)
+      !> add the held air forces (and their power), not the bluff drag
+      logical, intent(in) :: held
       real(dp), intent(out) :: dposition(3, n)
-      real(dp) :: tidal(3, block_size), relative(3), r3, s, weight
+      real(dp) :: tidal(3, block_size), drag(3), r3, s, weight
       integer :: b, first, last, count, i, k, slot
 
       r3 = self%orbit_radius**3
@@ -176,15 +314,20 @@ contains
                force(first:last, :) = 0.0_dp
             end select
             dposition(:, first:last) = velocity(:, first:last)
-            if (self%has_air) then
+            if (held) then
+               s = 0.0_dp
+               do i = first, last
+                  force(i, :) = force(i, :) + self%held_air(i, :)
+                  s = s + dot_product(self%held_air(i, :), velocity(:, i))
+               end do
+               self%block_held_air_power(b) = s
+            else if (self%has_air) then
                do i = first, last
                   slot = self%drag_slot(i)
                   if (slot > 0) then
-                     ! bluff-body drag 1/2 rho Cd A |w - v| (w - v) on a point mass that has one
-                     relative = self%wind - velocity(:, i)
-                     relative = (self%drag_factor(slot)*self%support(i))*length_of(relative)*relative
-                     self%drag_power(slot) = dot_product(relative, velocity(:, i))
-                     force(i, :) = force(i, :) + relative
+                     drag = bluff_drag(self, i, velocity(:, i))
+                     self%drag_power(slot) = dot_product(drag, velocity(:, i))
+                     force(i, :) = force(i, :) + drag
                   end if
                end do
             end if
@@ -198,10 +341,12 @@ contains
    !> ends before second ends within a chunk. Every node's sum has that one
    !> order whatever the thread count, and no two threads write one node.
    !> Called inside a parallel region.
-   subroutine add_element_forces(self, n)
+   subroutine add_element_forces(self, n, with_air)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
+      !> the ends' forces include the cross-flow force (both ends stored)
+      logical, intent(in) :: with_air
       integer :: own_first, own_last, c, s0, last
 
       call team_share(n, own_first, own_last)
@@ -210,7 +355,7 @@ contains
             s0 = runs%chunk_start(c)
             last = runs%chunk_start(c + 1) - 1
             call add_chunk(n, self%node_force, runs%chunk_node(:, c), last - s0 + 1, own_first, own_last, &
-               & self%has_air, runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), &
+               & with_air, runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), &
                & runs%first_force(s0:last, 3), runs%second_force(s0:last, 1), runs%second_force(s0:last, 2), &
                & runs%second_force(s0:last, 3))
          end do
@@ -283,11 +428,13 @@ contains
    !> mean velocity, and its power needs the end velocities, which the
    !> buffers give back as mean -/+ half the difference (no second load).
    !> Called inside a parallel region (orphaned loop, no barrier) or alone.
-   subroutine element_forces(self, n, position, velocity, alone)
+   subroutine element_forces(self, n, position, velocity, with_air, alone)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
+      !> the cross-flow force too (not when held: the node pass adds it)
+      logical, intent(in) :: with_air
       !> no team: add to the nodes at once (node_force holds the body forces)
       logical, intent(in) :: alone
       real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz, inverse_length
@@ -311,7 +458,7 @@ contains
                dv(k) = velocity(2, j + k - 1) - velocity(2, i + k - 1)
                dw(k) = velocity(3, j + k - 1) - velocity(3, i + k - 1)
             end do
-            if (self%has_air) then
+            if (with_air) then
                do k = 1, count
                   mx(k) = 0.5_dp*(velocity(1, i + k - 1) + velocity(1, j + k - 1))
                   my(k) = 0.5_dp*(velocity(2, i + k - 1) + velocity(2, j + k - 1))
@@ -321,7 +468,7 @@ contains
             call tension_block(runs, self%quadratures, s0, count, dx, dy, dz, du, dv, dw, tx, ty, tz, &
                & inverse_length, damping_power)
             self%block_damping_power(c) = damping_power
-            if (self%has_air) then
+            if (with_air) then
                call air_block(runs, self%wind, self%quadratures, s0, count, dx, dy, dz, du, dv, dw, mx, my, mz, &
                   & inverse_length, fx, fy, fz, air_power)
                self%block_air_power(c) = air_power
@@ -333,13 +480,13 @@ contains
                first_z(1:count) = tz(1:count)
             end if
             if (alone) then
-               call add_chunk(n, self%node_force, runs%chunk_node(:, c), count, 1, n, self%has_air, &
+               call add_chunk(n, self%node_force, runs%chunk_node(:, c), count, 1, n, with_air, &
                   & first_x, first_y, first_z, second_x, second_y, second_z)
             else
                runs%first_force(s0:last, 1) = first_x(1:count)
                runs%first_force(s0:last, 2) = first_y(1:count)
                runs%first_force(s0:last, 3) = first_z(1:count)
-               if (self%has_air) then
+               if (with_air) then
                   runs%second_force(s0:last, 1) = second_x(1:count)
                   runs%second_force(s0:last, 2) = second_y(1:count)
                   runs%second_force(s0:last, 3) = second_z(1:count)

@@ -17,7 +17,7 @@ module pynet_net_model
    use pynet_orbit_field, only : circular_orbit
    use pynet_net_data, only : net_data
    use pynet_net_build, only : build_net_data
-   use pynet_net_kernels, only : net_derivative, crossflow_skin_friction, crossflow_normal
+   use pynet_net_kernels, only : net_derivative, net_hold_air => hold_air, crossflow_skin_friction, crossflow_normal
    use pynet_net_energies, only : net_tensions => tensions, net_energies => energies
    use pynet_net_events, only : net_trigger_value => trigger_value, net_fire_trigger => fire_trigger, &
       & net_release_pulled => release_pulled
@@ -47,6 +47,7 @@ module pynet_net_model
       procedure :: stable_step
       procedure :: reference_orbit
       procedure :: enable_contact
+      procedure :: hold_air
       procedure :: watch_crossings
       procedure :: count_crossings
    end type net_model
@@ -237,6 +238,15 @@ contains
 
       call circular_orbit(self%orbit_radius, self%mean_motion, t, position, velocity)
    end subroutine reference_orbit
+
+   !> hold the air forces for interval calls of the right-hand side (pynet_net_kernels)
+   subroutine hold_air(self, interval)
+      class(net_model), intent(inout) :: self
+      !> calls between evaluations, >= 1 (validated by the caller)
+      integer, intent(in) :: interval
+
+      call net_hold_air(self, interval)
+   end subroutine hold_air
 
    !> switch self-contact on with the given law and Verlet skin (pynet_net_contact)
    subroutine enable_contact(self, law, skin)

@@ -116,6 +116,7 @@ contains
       case default
          call fatal_error(error, "solver: method must be "//method_names//", got '"//method//"'"); return
       end select
+      call self%model%hold_air(controller%air_interval)
       ! which components are state and which quadratures: the model's knowledge
       call self%model%error_layout(0.0_dp, y0, controller%rtol, controller%energy_atol, n_error, atol_tail)
       call self%integrator%init(knobs, 0.0_dp, y0, n_error, atol_tail)

@@ -129,6 +129,7 @@ contains
          case%controller%h_max = solver%h_max
          case%controller%max_steps = solver%max_steps
          case%controller%energy_atol = solver%energy_atol
+         case%controller%air_interval = solver%air_interval
 
          ! output
          case%output%file = trim(output%file)
