@@ -206,6 +206,9 @@ PARAMETER_REFUSALS = {
     "safety one": (dict(solver=pynet.Solver(safety=1.0)), ("safety", "(0, 1)")),
     "safety above one": (dict(solver=pynet.Solver(safety=1.5)), ("safety", "(0, 1)")),
     "negative safety": (dict(solver=pynet.Solver(safety=-0.5)), ("safety", "(0, 1)")),
+    "zero air_interval": (dict(solver=pynet.Solver(method="verlet", air_interval=0)), ("air_interval", ">= 1")),
+    "air_interval with an adaptive method": (dict(solver=pynet.Solver(method="dopri5", air_interval=4)),
+                                             ("air_interval", "must be 1 with method 'dopri5'", "'verlet'")),
 }
 
 
