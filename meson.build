@@ -94,6 +94,7 @@ core_sources = files(
   'fortran/core/pynet_segments.f90',
   'fortran/core/pynet_contact_pairs.f90',
   'fortran/core/pynet_contact_law.f90',
+  'fortran/core/pynet_contact_history.f90',
   'fortran/core/pynet_contact.f90',
   'fortran/core/pynet_crossings.f90',
 )
@@ -194,7 +195,7 @@ py.install_sources(
 # and its energy; they link the core alone, without NetCDF
 core_check = static_library('pynet_check', 'fortran/tests/pynet_check.f90',
   dependencies : pynet_core_dep, fortran_args : fortran_args, build_by_default : false)
-foreach name : ['integrators', 'tether_law', 'segments', 'contact_pairs', 'contact_law', 'contact', 'crossings', 'contact_dynamics']
+foreach name : ['integrators', 'tether_law', 'segments', 'contact_pairs', 'contact_law', 'contact', 'crossings', 'contact_dynamics', 'contact_history']
   test(name, executable('test_' + name, 'fortran/tests/test_' + name + '.f90',
     link_with : core_check, dependencies : pynet_core_dep, fortran_args : fortran_args,
     install : false, build_by_default : false))

@@ -155,6 +155,9 @@ GROUPS: tuple[Group, ...] = (
             meaning="sliding speed below which friction is viscous instead of Coulomb"),
         Key("skin", "real", 2.0e-3, "m", "> 0",
             meaning="Verlet skin of the pair list: pairs closer than thickness + skin are watched"),
+        Key("tangle_time", "real", 0.1, "s", "> 0",
+            meaning="a pair of elements in contact without a break for at least this long counts as a lasting "
+                    "tangle (the `lasting_contacts` index); a bounce or a tether brushing past lasts far less"),
     ), "Self-contact between tether elements (off unless `enabled`)."),
 )
 

@@ -2,7 +2,8 @@
 !> calls: the Verlet list of candidate pairs (pynet_contact_pairs), the law
 !> of each pair (pynet_contact_law), the sum of the pairs' forces on the
 !> nodes, the contact potential, and the entanglement indexes of a state
-!> (pairs in contact, their clusters, the nodes in them).
+!> (pairs in contact, their clusters, the nodes in them, and the pairs in
+!> contact for longer than the tangle time, from pynet_contact_history).
 !>
 !> Determinism: each pair's four forces are computed on their own (in any
 !> order, by any thread), then every node adds its own pair forces in
@@ -13,6 +14,8 @@ module pynet_contact
    use pynet_threads, only : max_threads
    use pynet_contact_law, only : contact_parameters, pair_contact
    use pynet_contact_pairs, only : contact_pairs
+   use pynet_contact_history, only : contact_history
+   use pynet_segments, only : closest_points
    implicit none
    private
    public :: contact_model, entanglement_type
@@ -29,6 +32,11 @@ module pynet_contact
       integer :: clusters = 0
       !> nodes of the elements in a cluster, over all nodes [-]
       real(dp) :: node_share = 0.0_dp
+      !> pairs in contact without a break for at least the tangle time
+      !> (only when the time of the state is given)
+      integer :: lasting_pairs = 0
+      !> the longest unbroken contact among the pairs in contact [s]
+      real(dp) :: longest_contact = 0.0_dp
    end type entanglement_type
 
    !> contact between the elements of one net
@@ -51,8 +59,15 @@ module pynet_contact
       integer, allocatable :: node_end_start(:), node_end(:)
       !> the list the adjacency was made for
       integer, private :: adjacency_build = -1
+      !> a contact unbroken for this long counts as a lasting tangle [s]
+      real(dp) :: tangle_time = 0.1_dp
+      !> since when each pair in contact has been (observe)
+      type(contact_history) :: history
+      !> workspace: the pairs touching at an observation, (2, capacity)
+      integer, allocatable, private :: touching(:, :)
    contains
       procedure :: setup
+      procedure :: observe
       procedure :: set_active
       procedure :: add_forces
       procedure :: potential
@@ -62,7 +77,7 @@ module pynet_contact
 contains
 
    !> a contact model for a net's elements with the given law and skin
-   subroutine setup(self, element_node, law, skin)
+   subroutine setup(self, element_node, law, skin, tangle_time)
       class(contact_model), intent(inout) :: self
       !> end nodes of each element, (2, n_element)
       integer, intent(in) :: element_node(:, :)
@@ -70,13 +85,50 @@ contains
       type(contact_parameters), intent(in) :: law
       !> Verlet skin [m], > 0
       real(dp), intent(in) :: skin
+      !> an unbroken contact this long is a lasting tangle [s], > 0 (default 0.1 s)
+      real(dp), intent(in), optional :: tangle_time
 
       self%element_node = element_node
       self%law = law
       self%skin = skin
+      if (present(tangle_time)) self%tangle_time = tangle_time
       self%pairs = contact_pairs()
       self%adjacency_build = -1
+      call self%history%reset()
    end subroutine setup
+
+   !> note which pairs touch at positions x, time t (a state the run keeps:
+   !> the end of a step, the start): the memory of the lasting-tangle index.
+   !> The pair list is rebuilt first if x has left it; a complete list gives
+   !> the right-hand side the same forces to the bit whenever it is built
+   !> (pairs apart add exact zeros), so observing changes no result.
+   subroutine observe(self, x, t)
+      class(contact_model), intent(inout) :: self
+      !> node positions [m], (3, n_node)
+      real(dp), intent(in) :: x(:, :)
+      !> time of the state [s]
+      real(dp), intent(in) :: t
+      integer :: p, n_touching, nodes(4)
+      real(dp) :: s, u, distance
+
+      if (self%pairs%needs_rebuild(x)) &
+         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin)
+      if (allocated(self%touching)) then
+         if (size(self%touching, 2) < self%pairs%n_pairs) deallocate(self%touching)
+      end if
+      if (.not. allocated(self%touching)) allocate(self%touching(2, max(size(self%pairs%pair, 2), 1)))
+      n_touching = 0
+      do p = 1, self%pairs%n_pairs
+         nodes = pair_nodes(self, self%pairs, p)
+         call closest_points(x(:, nodes(1)), x(:, nodes(2)), x(:, nodes(3)), x(:, nodes(4)), s, u, distance)
+         ! the law's own test of contact (pair_contact)
+         if (distance < self%law%thickness .and. distance > 0.0_dp) then
+            n_touching = n_touching + 1
+            self%touching(:, n_touching) = self%pairs%pair(:, p)
+         end if
+      end do
+      call self%history%observe(t, self%touching, n_touching)
+   end subroutine observe
 
    !> which elements take part; the list is rebuilt at the next use
    subroutine set_active(self, active)
@@ -155,12 +207,17 @@ contains
    end function potential
 
    !> pairs in contact at x, the clusters they form and the share of nodes
-   !> in them (union-find over elements, in pair order)
-   pure function entanglement(self, x) result(index)
+   !> in them (union-find over elements, in pair order); given the state's
+   !> time t, also the pairs in contact without a break for at least the
+   !> tangle time and the longest such contact (from the observations)
+   pure function entanglement(self, x, t) result(index)
       class(contact_model), intent(in) :: self
       !> node positions [m], (3, n_node)
       real(dp), intent(in) :: x(:, :)
+      !> time of the state [s], between the last two observations or at one
+      real(dp), intent(in), optional :: t
       type(entanglement_type) :: index
+      real(dp) :: lasted
       type(contact_pairs) :: pairs
       real(dp) :: ends_x(3, 4), ends_v(3, 4), force(3, 4), energy, damping, friction
       integer, allocatable :: parent(:)
@@ -181,6 +238,11 @@ contains
          index%pairs_in_contact = index%pairs_in_contact + 1
          e = pairs%pair(1, p)
          f = pairs%pair(2, p)
+         if (present(t)) then
+            lasted = self%history%duration(e, f, t)
+            index%longest_contact = max(index%longest_contact, lasted)
+            if (lasted >= self%tangle_time) index%lasting_pairs = index%lasting_pairs + 1
+         end if
          linked(e) = .true.
          linked(f) = .true.
          call find_root(parent, e, root_e)

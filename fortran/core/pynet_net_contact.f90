@@ -1,13 +1,16 @@
 !> The model's side of self-contact (pynet_contact) and of the crossing
 !> watch (pynet_crossings): switching them on, the contact forces added to
-!> the accelerations, the crossings of a step.
+!> the accelerations, the crossings of a step, the contacts a kept state
+!> shows (the memory of the lasting-tangle index) and the entanglement
+!> indexes of a state.
 module pynet_net_contact
    use pynet_kinds, only : dp
    use pynet_contact_law, only : contact_parameters
+   use pynet_contact, only : entanglement_type
    use pynet_net_data, only : net_data, out_of_canister
    implicit none
    private
-   public :: add_contact, enable_contact, watch_crossings, count_crossings
+   public :: add_contact, enable_contact, watch_crossings, count_crossings, observe_contacts, entanglement
 
 contains
 
@@ -38,15 +41,17 @@ contains
 
    !> switch self-contact on with the given law and Verlet skin; elements
    !> with a stowed end take no part until both ends are out of the canister
-   subroutine enable_contact(self, law, skin)
+   subroutine enable_contact(self, law, skin, tangle_time)
       !> the model
       class(net_data), intent(inout) :: self
       !> the law (validated by the caller)
       type(contact_parameters), intent(in) :: law
       !> Verlet skin of the pair list [m], > 0
       real(dp), intent(in) :: skin
+      !> an unbroken contact this long is a lasting tangle [s], > 0 (default 0.1 s)
+      real(dp), intent(in), optional :: tangle_time
 
-      call self%contact%setup(self%element_node, law, skin)
+      call self%contact%setup(self%element_node, law, skin, tangle_time)
       call self%contact%set_active(out_of_canister(self))
       allocate(self%contact_force(3, self%n_node))
       self%contact_force = 0.0_dp
@@ -76,4 +81,41 @@ contains
       crossings = self%crossings%count_step(self%n_node, y_start, y_end)
    end function count_crossings
 
+   !> note the pairs in contact in state y at time t, a state the run keeps
+   !> (pynet_contact_history); nothing without contact
+   subroutine observe_contacts(self, t, y)
+      !> the model
+      class(net_data), intent(inout) :: self
+      !> time [s]
+      real(dp), intent(in) :: t
+      !> the state (its positions are read)
+      real(dp), contiguous, intent(in) :: y(:)
+
+      if (.not. self%has_contact) return
+      call observe_positions(self, self%n_node, y, t)
+   end subroutine observe_contacts
+
+   !> observe_contacts on the leading (3, n) positions of a state, without a copy
+   subroutine observe_positions(self, n, position, t)
+      class(net_data), intent(inout) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(3, n)
+      real(dp), intent(in) :: t
+
+      call self%contact%observe(position, t)
+   end subroutine observe_positions
+
+   !> the entanglement indexes of state y at time t (zeros without contact)
+   function entanglement(self, t, y) result(index)
+      !> the model
+      class(net_data), intent(in) :: self
+      !> time [s]
+      real(dp), intent(in) :: t
+      !> the state (its positions are read)
+      real(dp), intent(in) :: y(:)
+      type(entanglement_type) :: index
+
+      if (.not. self%has_contact) return
+      index = self%contact%entanglement(reshape(y(1:3*self%n_node), [3, self%n_node]), t)
+   end function entanglement
 end module pynet_net_contact

@@ -23,10 +23,12 @@ module pynet_net_model
       & net_release_pulled => release_pulled
    use pynet_net_stability, only : net_stable_step => stable_step, net_noise => derivative_noise
    use pynet_net_contact, only : net_enable_contact => enable_contact, net_watch_crossings => watch_crossings, &
-      & net_count_crossings => count_crossings
+      & net_count_crossings => count_crossings, net_observe_contacts => observe_contacts, &
+      & net_entanglement => entanglement
+   use pynet_contact, only : entanglement_type
    implicit none
    private
-   public :: net_model, build_net_model, energy_type
+   public :: net_model, build_net_model, energy_type, entanglement_type
    public :: crossflow_skin_friction, crossflow_normal
 
    !> the net, its point masses and its scene (components: pynet_net_data)
@@ -49,6 +51,8 @@ module pynet_net_model
       procedure :: enable_contact
       procedure :: watch_crossings
       procedure :: count_crossings
+      procedure :: observe_contacts
+      procedure :: entanglement
    end type net_model
 
 contains
@@ -239,15 +243,40 @@ contains
    end subroutine reference_orbit
 
    !> switch self-contact on with the given law and Verlet skin (pynet_net_contact)
-   subroutine enable_contact(self, law, skin)
+   subroutine enable_contact(self, law, skin, tangle_time)
       class(net_model), intent(inout) :: self
       !> the law (validated by the caller)
       type(contact_parameters), intent(in) :: law
       !> Verlet skin of the pair list [m], > 0
       real(dp), intent(in) :: skin
+      !> an unbroken contact this long is a lasting tangle [s], > 0 (default 0.1 s)
+      real(dp), intent(in), optional :: tangle_time
 
-      call net_enable_contact(self, law, skin)
+      call net_enable_contact(self, law, skin, tangle_time)
    end subroutine enable_contact
+
+   !> note the pairs in contact in a state the run keeps (pynet_net_contact)
+   subroutine observe_contacts(self, t, y)
+      class(net_model), intent(inout) :: self
+      !> time [s]
+      real(dp), intent(in) :: t
+      !> the state
+      real(dp), contiguous, intent(in) :: y(:)
+
+      call net_observe_contacts(self, t, y)
+   end subroutine observe_contacts
+
+   !> the entanglement indexes of state y at time t (pynet_net_contact)
+   function entanglement(self, t, y) result(index)
+      class(net_model), intent(in) :: self
+      !> time [s]
+      real(dp), intent(in) :: t
+      !> the state
+      real(dp), intent(in) :: y(:)
+      type(entanglement_type) :: index
+
+      index = net_entanglement(self, t, y)
+   end function entanglement
 
    !> look for crossings of the chords after each step (pynet_net_contact)
    subroutine watch_crossings(self)

@@ -126,6 +126,9 @@ contains
       self%fired_time = -1.0_dp
       self%y_event = y0
       self%pending = 0
+      self%crossings = 0
+      ! contacts of the initial state start at t = 0
+      call self%model%observe_contacts(0.0_dp, self%y_event)
    end subroutine start_built
 
    !> the knobs of a Verlet run: its fixed step is h_init if given, else the
@@ -173,6 +176,8 @@ contains
                if (allocated(error)) return
                if (retry) cycle
             end if
+            ! a step kept: which pairs touch at its end (the lasting-tangle memory)
+            if (self%model%has_contact) call self%model%observe_contacts(ode%t, ode%y)
             ! the interpolant is complete before the model changes (a release below)
             if (ode%t > t_target) call ode%prepare_dense(self%model)
             call locate_triggers(self)
@@ -261,6 +266,8 @@ contains
          call self%model%fire_trigger(self%pending, ode%y)
          released = self%model%release_pulled(ode%y)
          call ode%restart()
+         ! the run goes on from the event: contacts seen after it are forgotten
+         if (self%model%has_contact) call self%model%observe_contacts(ode%t, ode%y)
       end associate
       self%pending = 0
    end subroutine fire_pending

@@ -20,7 +20,7 @@ module pynet_output
    use netcdf
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_io
-   use pynet_net_model, only : net_model, energy_type
+   use pynet_net_model, only : net_model, energy_type, entanglement_type
    use pynet_mesh, only : mesh_type
    use pynet_integrator, only : integrator_stats
    use pynet_version, only : pynet_version_string
@@ -88,6 +88,10 @@ module pynet_output
       integer, private :: time_id, position_id, velocity_id, tension_id
       integer, private :: kinetic_id, elastic_id, gravity_id, damping_id, air_id, input_id, frame_id
       integer, private :: accepted_id, rejected_id, rhs_id, trigger_time_id = -1
+      !> the entanglement indexes (with contact) and the crossings (with
+      !> contact or the crossing watch): only what the run models is written
+      logical :: with_contact = .false., with_crossings = .false.
+      integer, private :: pairs_id, clusters_id, share_id, lasting_id, longest_id, crossings_id
    contains
       procedure :: create
       procedure :: write_record
@@ -207,6 +211,7 @@ contains
             & "integrator steps rejected since t = 0")
          self%rhs_id = define("rhs_evaluations", nf90_int, [time_dim], "1", &
             & "right-hand-side evaluations since t = 0")
+         call define_entanglement(time_dim)
 
          static_id(1) = define("node_mass", nf90_double, [node_dim], "kg", &
             & "lumped node mass: half of each element's mass plus the point mass")
@@ -296,6 +301,43 @@ contains
          end if
       end subroutine claim
 
+      !> the entanglement indexes (docs/contact.md), with contact, and the
+      !> crossings, with contact (prevented) or the crossing watch (occurred)
+      subroutine define_entanglement(time_dim)
+         integer, intent(in) :: time_dim
+         character(len=32) :: tau_text
+
+         self%with_contact = model%has_contact
+         self%with_crossings = model%watches_crossings
+         if (self%with_contact) then
+            self%pairs_id = define("pairs_in_contact", nf90_int, [time_dim], "1", &
+               & "element pairs sharing no node whose chords are closer than the contact thickness")
+            self%clusters_id = define("contact_clusters", nf90_int, [time_dim], "1", &
+               & "contact clusters: connected groups of elements joined by pairs in contact")
+            self%share_id = define("contact_node_share", nf90_double, [time_dim], "1", &
+               & "share of the nodes that are an end of an element in a contact cluster")
+            write(tau_text, '(g0.6)') model%contact%tangle_time
+            self%lasting_id = define("lasting_contacts", nf90_int, [time_dim], "1", &
+               & "element pairs in contact without a break for at least the tangle time (lasting tangles)")
+            call check(nf90_put_att(self%ncid, self%lasting_id, "comment", "tangle time "//trim(adjustl(tau_text))// &
+               & " s (&contact tangle_time); without a break: in contact at every integrator step kept"))
+            self%longest_id = define("longest_contact", nf90_double, [time_dim], "s", &
+               & "longest unbroken contact among the pairs in contact")
+         end if
+         if (self%with_crossings) then
+            if (self%with_contact) then
+               self%crossings_id = define("crossings_prevented", nf90_int, [time_dim], "1", &
+                  & "element pairs whose chords would have passed through each other in a step, "// &
+                  & "which was taken again shorter (contact on), since the previous record")
+            else
+               self%crossings_id = define("crossings_occurred", nf90_int, [time_dim], "1", &
+                  & "element pairs whose chords passed through each other (contact off), since the previous record")
+            end if
+            call check(nf90_put_att(self%ncid, self%crossings_id, "comment", "a count over the interval from the "// &
+               & "previous record to this one (0 at t = 0); the run's total is the sum over the records"))
+         end if
+      end subroutine define_entanglement
+
       !> the mesh file's own global attributes (net construction, launch
       !> parameters) travel into the trajectory file, except the generic ones
       subroutine copy_mesh_attributes()
@@ -342,7 +384,7 @@ contains
    end subroutine create
 
    !> append one record and flush it to disk
-   subroutine write_record(self, t, y, tension, energy, stats, error)
+   subroutine write_record(self, t, y, tension, energy, stats, error, entanglement, crossings)
       class(output_file_type), intent(inout) :: self
       !> time [s]
       real(dp), intent(in) :: t
@@ -356,6 +398,10 @@ contains
       type(integrator_stats), intent(in) :: stats
       !> the write failed
       type(error_type), allocatable, intent(out) :: error
+      !> the entanglement indexes at t (written with contact)
+      type(entanglement_type), intent(in), optional :: entanglement
+      !> crossings since the previous record (written with contact or the crossing watch)
+      integer, intent(in), optional :: crossings
       integer :: n, r
 
       n = (size(y) - 3)/6
@@ -376,6 +422,26 @@ contains
          call check(nf90_put_var(ncid, self%accepted_id, stats%n_accepted, start=[r]))
          call check(nf90_put_var(ncid, self%rejected_id, stats%n_rejected, start=[r]))
          call check(nf90_put_var(ncid, self%rhs_id, stats%n_rhs, start=[r]))
+         if (self%with_contact) then
+            if (present(entanglement)) then
+               call check(nf90_put_var(ncid, self%pairs_id, entanglement%pairs_in_contact, start=[r]))
+               call check(nf90_put_var(ncid, self%clusters_id, entanglement%clusters, start=[r]))
+               call check(nf90_put_var(ncid, self%share_id, entanglement%node_share, start=[r]))
+               call check(nf90_put_var(ncid, self%lasting_id, entanglement%lasting_pairs, start=[r]))
+               call check(nf90_put_var(ncid, self%longest_id, entanglement%longest_contact, start=[r]))
+            else
+               call fatal_error(error, "output: a record of a run with contact needs its entanglement indexes", &
+                  & code_io)
+            end if
+         end if
+         if (self%with_crossings) then
+            if (present(crossings)) then
+               call check(nf90_put_var(ncid, self%crossings_id, crossings, start=[r]))
+            else if (.not. allocated(error)) then
+               call fatal_error(error, "output: a record of a run watching crossings needs its crossing count", &
+                  & code_io)
+            end if
+         end if
          ! time last: a reader that sees the time sees the whole record
          call check(nf90_put_var(ncid, self%time_id, t, start=[r]))
          call check(nf90_sync(ncid))

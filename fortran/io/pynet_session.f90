@@ -9,7 +9,7 @@ module pynet_session
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_internal
    use pynet_case, only : case_type, read_case, case_namelist_text
-   use pynet_net_model, only : net_model, build_net_model, energy_type
+   use pynet_net_model, only : net_model, build_net_model, energy_type, entanglement_type
    use pynet_simulation, only : simulation_type
    use pynet_output, only : output_file_type
    use pynet_contact_law, only : contact_parameters
@@ -36,6 +36,8 @@ module pynet_session
       character(len=:), allocatable :: message
       !> the energy budget's drift over the records written
       type(budget_watch_type) :: budget
+      !> the run's crossing count at the last record written
+      integer :: crossings_recorded = 0
    end type session_type
 
 contains
@@ -181,14 +183,20 @@ contains
       real(dp), intent(in) :: t
       type(error_type), allocatable, intent(out) :: error
       type(energy_type) :: energy
+      type(entanglement_type) :: entanglement
+      integer :: crossings
 
       associate (model => session%simulation%model)
          if (session%case%output%write_tension) call model%tensions(session%y, session%tension)
          energy = model%energies(t, session%y)
+         entanglement = model%entanglement(t, session%y)
       end associate
+      ! the file holds the crossings of each interval between records
+      crossings = session%simulation%crossings - session%crossings_recorded
       call session%output%write_record(t, session%y, session%tension, energy, &
-         & session%simulation%integrator%stats, error)
+         & session%simulation%integrator%stats, error, entanglement, crossings)
       if (allocated(error)) return
+      session%crossings_recorded = session%simulation%crossings
       call session%budget%observe(t, energy)
       session%records_done = session%records_done + 1
       if (any(session%simulation%fired)) call session%output%write_trigger_times(session%simulation%fired_time, &
@@ -212,7 +220,7 @@ contains
             law%damping = contact%damping
             law%friction = contact%friction
             law%slip_speed = contact%slip_speed
-            call model%enable_contact(law, contact%skin)
+            call model%enable_contact(law, contact%skin, contact%tangle_time)
          end if
          if (contact%enabled .or. case%keys%output%crossings) call model%watch_crossings()
       end associate
