@@ -43,8 +43,34 @@ def summarise(dataset, wall_time=None) -> str:
         spans = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1).max(axis=(1, 2))
         lines.append(f"largest distance between point masses (plan view): max {spans.max():.4g} m "
                      f"at t = {float(dataset.time[spans.argmax()]):.4g} s, final {spans[-1]:.4g} m")
+    lines.extend(entanglement_lines(dataset))
     lines.extend(energy_lines(dataset))
     return "\n".join(lines)
+
+
+def entanglement_lines(dataset) -> list[str]:
+    """The entanglement indexes of a run with contact or the crossing watch
+    (docs/contact.md); none for a run without either."""
+    lines = []
+    if "pairs_in_contact" in dataset:
+        time = dataset.time.values
+        pairs = dataset.pairs_in_contact.values
+        lasting = dataset.lasting_contacts.values
+        # the file's comment names the tangle time: "tangle time 0.1 s (&contact tangle_time); ..."
+        tau = dataset.lasting_contacts.attrs.get("comment", "tangle time ? s").split(" s ")[0].split()[-1]
+        lines.append(f"contact: pairs in contact max {pairs.max()} at t = {time[pairs.argmax()]:.4g} s, final "
+                     f"{pairs[-1]}; clusters final {int(dataset.contact_clusters[-1])}; node share max "
+                     f"{float(dataset.contact_node_share.max()):.3g}")
+        lines.append(f"lasting contacts (unbroken for >= {tau} s): max {lasting.max()}, final {lasting[-1]}; "
+                     f"longest contact {float(dataset.longest_contact.max()):.4g} s")
+    for name in ("crossings_prevented", "crossings_occurred"):
+        if name in dataset:
+            counts = dataset[name].values
+            first = np.flatnonzero(counts > 0)
+            when = f", first in the record at t = {float(dataset.time[first[0]]):.4g} s" if first.size else ""
+            kind = name.removeprefix("crossings_")
+            lines.append(f"crossings {kind}: {int(counts.sum())} in the run{when}")
+    return lines
 
 
 def energy_lines(dataset) -> list[str]:

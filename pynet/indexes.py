@@ -26,9 +26,16 @@ import xarray as xr
 __all__ = [
     "canister_axis", "bullet_nodes", "horizontal_distance", "vertical_descent", "deployment_radius",
     "internal_diameter", "external_diameter", "projected_area", "design_area", "opening",
-    "effective_deployment", "internal_force", "energy_attenuation", "summary", "time_series",
-    "DEFAULT_EFFECTIVE_FRACTION",
+    "effective_deployment", "internal_force", "energy_attenuation", "entanglement", "summary", "time_series",
+    "DEFAULT_EFFECTIVE_FRACTION", "ENTANGLEMENT_VARIABLES",
 ]
+
+#: the per-record entanglement indexes a trajectory file may hold
+#: (docs/contact.md): the first five with contact on, one of the crossing
+#: counts with contact (prevented) or with the crossing watch (occurred)
+ENTANGLEMENT_VARIABLES = ("pairs_in_contact", "contact_clusters", "contact_node_share", "lasting_contacts",
+                          "longest_contact", "crossings_prevented", "crossings_occurred")
+_CROSSINGS = ("crossings_prevented", "crossings_occurred")
 
 #: the net counts as effectively deployed while its projected area is at least
 #: this fraction of the design area (a net spanning half its design mouth still
@@ -278,6 +285,59 @@ def energy_attenuation(ds: xr.Dataset) -> xr.DataArray:
                   "energy dissipated by damping and air, relative to the energy supplied")
 
 
+def entanglement(ds: xr.Dataset) -> xr.Dataset:
+    """The entanglement indexes over ``time`` as the file holds them
+    (docs/contact.md): pairs in contact, contact clusters, their node share,
+    lasting contacts and the longest contact (contact on), and the crossings
+    of each interval between records (``crossings_prevented`` with contact,
+    ``crossings_occurred`` with the crossing watch), with their running sum
+    ``<name>_cumulative`` since t = 0. A run with neither has none: the
+    error says how to ask for them."""
+    present = [name for name in ENTANGLEMENT_VARIABLES if name in ds]
+    if not present:
+        raise ValueError("this run has no entanglement indexes: switch contact on (pynet.Contact(enabled=True), "
+                         "&contact enabled = .true.) or watch crossings (pynet.Output(crossings=True), "
+                         "&output crossings = .true.)")
+    out = ds[present].reset_coords(drop=True)
+    for name in _CROSSINGS:
+        if name in out:
+            kind = name.removeprefix("crossings_")
+            out[f"{name}_cumulative"] = _attrs(out[name].cumsum("time"), "1",
+                                               f"crossings {kind} since t = 0")
+    return out
+
+
+def _entanglement_summary(ds: xr.Dataset) -> dict:
+    """The scalar entanglement indexes of a run (only those its file can give)."""
+    out = {}
+    if "pairs_in_contact" in ds:
+        pairs, clusters, lasting = ds.pairs_in_contact, ds.contact_clusters, ds.lasting_contacts
+        out["max_pairs_in_contact"] = _attrs(pairs.max().astype(float), "1", "most element pairs in contact")
+        out["final_pairs_in_contact"] = _attrs(pairs.isel(time=-1).astype(float), "1",
+                                               "element pairs in contact at the last record")
+        out["max_contact_clusters"] = _attrs(clusters.max().astype(float), "1", "most contact clusters")
+        out["final_contact_clusters"] = _attrs(clusters.isel(time=-1).astype(float), "1",
+                                               "contact clusters at the last record")
+        out["max_contact_node_share"] = _attrs(ds.contact_node_share.max(), "1",
+                                               "largest share of the nodes in contact clusters")
+        out["max_lasting_contacts"] = _attrs(lasting.max().astype(float), "1",
+                                             "most pairs in contact without a break for the tangle time")
+        out["final_lasting_contacts"] = _attrs(lasting.isel(time=-1).astype(float), "1",
+                                               "lasting tangles at the last record")
+        out["max_longest_contact"] = _attrs(ds.longest_contact.max(), "s", "longest unbroken contact of the run")
+    for name in _CROSSINGS:
+        if name in ds:
+            kind = name.removeprefix("crossings_")
+            counts = ds[name].values
+            out[f"{name}_total"] = _attrs(xr.DataArray(float(counts.sum())), "1", f"crossings {kind} in the run")
+            first = np.flatnonzero(counts > 0)
+            out[f"first_crossing_{kind}_time"] = _attrs(
+                xr.DataArray(float(ds.time[first[0]]) if first.size else math.nan), "s",
+                f"time of the first record whose interval had a crossing {kind} (NaN: none)")
+    return {name: value.reset_coords(drop=True) if hasattr(value, "reset_coords") else value
+            for name, value in out.items()}
+
+
 def summary(ds: xr.Dataset, fraction: float = DEFAULT_EFFECTIVE_FRACTION) -> xr.Dataset:
     """Every scalar index of a run in one Dataset (for tables and sweeps).
 
@@ -319,6 +379,9 @@ def summary(ds: xr.Dataset, fraction: float = DEFAULT_EFFECTIVE_FRACTION) -> xr.
     out["final_energy_attenuation"] = energy_attenuation(ds).isel(time=-1, drop=True)
     design = design_area(ds) if "design_diameter" in ds.attrs else math.nan
     out["design_area"] = _attrs(xr.DataArray(design), "m2", "area of the design outline")
+    # with contact or the crossing watch: the entanglement indexes (docs/contact.md)
+    for name, value in _entanglement_summary(ds).items():
+        out[name] = value
     if notes:
         out.attrs["note"] = "; ".join(notes)
     return out
@@ -336,6 +399,10 @@ def time_series(ds: xr.Dataset) -> xr.Dataset:
         force = internal_force(ds)
         for name in ("max", "mean", "variance"):
             out[f"force_{name}"] = force[name]
+    if any(name in ds for name in ENTANGLEMENT_VARIABLES):
+        tangle = entanglement(ds)
+        for name in tangle.data_vars:
+            out[name] = tangle[name].astype(float)
     return out.reset_coords(drop=True)
 
 

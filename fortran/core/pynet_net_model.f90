@@ -24,6 +24,7 @@ module pynet_net_model
    use pynet_net_stability, only : net_stable_step => stable_step, net_noise => derivative_noise
    use pynet_net_contact, only : net_enable_contact => enable_contact, net_watch_crossings => watch_crossings, &
       & net_count_crossings => count_crossings, net_observe_contacts => observe_contacts, &
+      & net_crossing_fractions => crossing_fractions, &
       & net_entanglement => entanglement
    use pynet_contact, only : entanglement_type
    implicit none
@@ -51,6 +52,7 @@ module pynet_net_model
       procedure :: enable_contact
       procedure :: watch_crossings
       procedure :: count_crossings
+      procedure :: crossing_fractions
       procedure :: observe_contacts
       procedure :: entanglement
    end type net_model
@@ -254,6 +256,19 @@ contains
 
       call net_enable_contact(self, law, skin, tangle_time)
    end subroutine enable_contact
+
+   !> the fraction of the step at each crossing count_crossings just counted (pynet_net_contact)
+   subroutine crossing_fractions(self, y_start, y_end, fraction, n_found)
+      class(net_model), intent(in) :: self
+      !> the states count_crossings was given
+      real(dp), contiguous, intent(in) :: y_start(:), y_end(:)
+      !> fraction of the step at each crossing [-]
+      real(dp), intent(out) :: fraction(:)
+      !> crossings found
+      integer, intent(out) :: n_found
+
+      call net_crossing_fractions(self, y_start, y_end, fraction, n_found)
+   end subroutine crossing_fractions
 
    !> note the pairs in contact in a state the run keeps (pynet_net_contact)
    subroutine observe_contacts(self, t, y)

@@ -43,6 +43,10 @@ module pynet_simulation
       !> crossings of chords since the start: passed through each other
       !> (without contact) or prevented by taking the step again (with it)
       integer :: crossings = 0
+      !> when the crossings not yet reported happened [s] (1:n_pending_crossings),
+      !> so that each output record counts those of its own interval
+      real(dp), allocatable :: crossing_time(:)
+      integer :: n_pending_crossings = 0
       !> the stop time of the integrator while a step is shortened after a crossing
       real(dp), private :: t_stop_kept = -1.0_dp
    contains
@@ -51,6 +55,7 @@ module pynet_simulation
       !> start on the model already built into `model` (no copy)
       procedure :: start_built
       procedure :: advance_to
+      procedure :: take_crossings
    end type simulation_type
 
 contains
@@ -127,6 +132,7 @@ contains
       self%y_event = y0
       self%pending = 0
       self%crossings = 0
+      self%n_pending_crossings = 0
       ! contacts of the initial state start at t = 0
       call self%model%observe_contacts(0.0_dp, self%y_event)
    end subroutine start_built
@@ -218,7 +224,10 @@ contains
          retry = crossings > 0 .and. self%model%has_contact
          shortened = self%t_stop_kept > 0.0_dp
          ! a retried step's crossings are those already counted
-         if (.not. shortened) self%crossings = self%crossings + crossings
+         if (.not. shortened .and. crossings > 0) then
+            self%crossings = self%crossings + crossings
+            call note_crossing_times(self, crossings)
+         end if
          if (.not. retry) then
             ! a shortened step is done: the integrator's own end again
             if (shortened .and. ode%t >= ode%t_stop) then
@@ -244,6 +253,57 @@ contains
       end associate
    end subroutine check_crossings
 
+   !> the times of the step's crossings: its start plus each crossing's
+   !> fraction of it (positions moving linearly over the step, as counted)
+   subroutine note_crossing_times(self, crossings)
+      type(simulation_type), intent(inout) :: self
+      !> how many the step had
+      integer, intent(in) :: crossings
+      real(dp), allocatable :: grown(:)
+      integer :: n3, n_found, k, n
+
+      if (.not. allocated(self%crossing_time)) allocate(self%crossing_time(max(64, crossings)))
+      n = self%n_pending_crossings
+      if (size(self%crossing_time) < n + crossings) then
+         allocate(grown(max(2*size(self%crossing_time), n + crossings)))
+         grown(1:n) = self%crossing_time(1:n)
+         call move_alloc(grown, self%crossing_time)
+      end if
+      associate (ode => self%integrator)
+         n3 = 3*self%model%n_node
+         call self%model%crossing_fractions(ode%y_old(1:n3), ode%y(1:n3), self%crossing_time(n + 1:n + crossings), &
+            & n_found)
+         do k = n + 1, n + n_found
+            self%crossing_time(k) = ode%t_old + self%crossing_time(k)*(ode%t - ode%t_old)
+         end do
+         ! the detector's count is the truth; a crossing it counted that the
+         ! second look did not find (none expected) is put at the step's end
+         self%crossing_time(n + n_found + 1:n + crossings) = ode%t
+      end associate
+      self%n_pending_crossings = n + crossings
+   end subroutine note_crossing_times
+
+   !> the crossings not yet reported that happened at or before t (an output
+   !> time), which are then forgotten: the count of the record at t
+   integer function take_crossings(self, t) result(count)
+      class(simulation_type), intent(inout) :: self
+      !> output time [s]
+      real(dp), intent(in) :: t
+      integer :: k, kept
+
+      count = 0
+      kept = 0
+      do k = 1, self%n_pending_crossings
+         if (self%crossing_time(k) <= t) then
+            count = count + 1
+         else
+            kept = kept + 1
+            self%crossing_time(kept) = self%crossing_time(k)
+         end if
+      end do
+      self%n_pending_crossings = kept
+   end function take_crossings
+
    !> end of the interval on which the current state or interpolant holds: the
    !> step's end, or a located event not yet applied
    pure real(dp) function valid_until(self)
@@ -266,11 +326,31 @@ contains
          call self%model%fire_trigger(self%pending, ode%y)
          released = self%model%release_pulled(ode%y)
          call ode%restart()
-         ! the run goes on from the event: contacts seen after it are forgotten
+         ! the run goes on from the event: contacts seen after it are forgotten,
+         ! and so are crossings after it (the integrator steps there again)
          if (self%model%has_contact) call self%model%observe_contacts(ode%t, ode%y)
+         call forget_crossings_after(self, ode%t)
       end associate
       self%pending = 0
    end subroutine fire_pending
+
+   !> drop the noted crossings later than t from the pending list and the total
+   subroutine forget_crossings_after(self, t)
+      type(simulation_type), intent(inout) :: self
+      real(dp), intent(in) :: t
+      integer :: k, kept
+
+      kept = 0
+      do k = 1, self%n_pending_crossings
+         if (self%crossing_time(k) > t) then
+            self%crossings = self%crossings - 1
+         else
+            kept = kept + 1
+            self%crossing_time(kept) = self%crossing_time(k)
+         end if
+      end do
+      self%n_pending_crossings = kept
+   end subroutine forget_crossings_after
 
    !> find the earliest trigger that crossed zero in the last step; it is applied
    !> (the step cut there) only once every output before it has been served

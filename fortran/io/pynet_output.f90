@@ -316,7 +316,7 @@ contains
                & "contact clusters: connected groups of elements joined by pairs in contact")
             self%share_id = define("contact_node_share", nf90_double, [time_dim], "1", &
                & "share of the nodes that are an end of an element in a contact cluster")
-            write(tau_text, '(g0.6)') model%contact%tangle_time
+            tau_text = short_decimal(model%contact%tangle_time)
             self%lasting_id = define("lasting_contacts", nf90_int, [time_dim], "1", &
                & "element pairs in contact without a break for at least the tangle time (lasting tangles)")
             call check(nf90_put_att(self%ncid, self%lasting_id, "comment", "tangle time "//trim(adjustl(tau_text))// &
@@ -382,6 +382,29 @@ contains
          end if
       end subroutine check
    end subroutine create
+
+   !> a positive number as a short decimal for a description: 0.1, 0.045,
+   !> 2.5; scientific notation outside [1e-4, 1e6)
+   pure function short_decimal(value) result(text)
+      real(dp), intent(in) :: value
+      character(len=32) :: text
+      integer :: last
+
+      if (value >= 1.0e-4_dp .and. value < 1.0e6_dp) then
+         write(text, '(f0.8)') value
+         text = adjustl(text)
+         if (text(1:1) == ".") text = "0"//text
+         last = len_trim(text)
+         do while (text(last:last) == "0")
+            text(last:last) = " "
+            last = last - 1
+         end do
+         if (text(last:last) == ".") text(last + 1:last + 1) = "0"
+      else
+         write(text, '(es12.5)') value
+         text = adjustl(text)
+      end if
+   end function short_decimal
 
    !> append one record and flush it to disk
    subroutine write_record(self, t, y, tension, energy, stats, error, entanglement, crossings)

@@ -36,8 +36,6 @@ module pynet_session
       character(len=:), allocatable :: message
       !> the energy budget's drift over the records written
       type(budget_watch_type) :: budget
-      !> the run's crossing count at the last record written
-      integer :: crossings_recorded = 0
    end type session_type
 
 contains
@@ -191,12 +189,14 @@ contains
          energy = model%energies(t, session%y)
          entanglement = model%entanglement(t, session%y)
       end associate
-      ! the file holds the crossings of each interval between records
-      crossings = session%simulation%crossings - session%crossings_recorded
+      ! the file holds the crossings of each interval between records, by
+      ! when they happened (a step may span several records)
+      crossings = session%simulation%take_crossings(t)
+      if (session%records_done + 1 >= session%n_records) &
+         & crossings = crossings + session%simulation%take_crossings(huge(1.0_dp))
       call session%output%write_record(t, session%y, session%tension, energy, &
          & session%simulation%integrator%stats, error, entanglement, crossings)
       if (allocated(error)) return
-      session%crossings_recorded = session%simulation%crossings
       call session%budget%observe(t, energy)
       session%records_done = session%records_done + 1
       if (any(session%simulation%fired)) call session%output%write_trigger_times(session%simulation%fired_time, &
