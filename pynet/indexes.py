@@ -390,11 +390,16 @@ def summary(ds: xr.Dataset, fraction: float = DEFAULT_EFFECTIVE_FRACTION) -> xr.
 def time_series(ds: xr.Dataset) -> xr.Dataset:
     """Every index that is a function of time, in one Dataset over ``time``
     (the curves of Figs 9-11, 14-15, 18-21; for sweeps and ensembles)."""
-    out = xr.Dataset({
-        "D_h": horizontal_distance(ds), "D_v": vertical_descent(ds), "deployment_radius": deployment_radius(ds),
-        "internal_diameter": internal_diameter(ds), "external_diameter": external_diameter(ds),
-        "projected_area": projected_area(ds), "energy_attenuation": energy_attenuation(ds),
-    })
+    bullet_series = {"D_h": horizontal_distance, "D_v": vertical_descent, "deployment_radius": deployment_radius,
+                     "internal_diameter": internal_diameter, "external_diameter": external_diameter}
+    if len(bullet_nodes(ds)) >= 2:
+        series = {name: index(ds) for name, index in bullet_series.items()}
+    else:
+        # as in summary: a net with fewer than two bullets has NaN bullet indexes
+        series = {name: _attrs(xr.DataArray(np.full(ds.sizes["time"], math.nan), dims="time",
+                                            coords={"time": ds.time}), "m", f"{name} (needs two bullets)")
+                  for name in bullet_series}
+    out = xr.Dataset({**series, "projected_area": projected_area(ds), "energy_attenuation": energy_attenuation(ds)})
     if "tension" in ds:
         force = internal_force(ds)
         for name in ("max", "mean", "variance"):

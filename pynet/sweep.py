@@ -55,7 +55,7 @@ RESULT_FILE = "sweep.nc"
 CONVENTIONS = "CF-1.8"
 #: top-level Case fields a dotted parameter may start with (``tether`` is the namelist's name of ``material``)
 _CASE_GROUPS = {"launch": "launch", "scene": "scene", "material": "material", "tether": "material",
-                "solver": "solver", "output": "output"}
+                "solver": "solver", "output": "output", "contact": "contact"}
 #: environment of the default LocalCluster's workers: one OpenMP thread per process worker
 WORKER_ENV = {"OMP_NUM_THREADS": "1"}
 #: thread-count variables of this process that a LocalCluster would change
@@ -100,8 +100,9 @@ def apply_changes(base, changes: dict) -> Case:
         group = _CASE_GROUPS[group]
         current = groups.get(group, getattr(base, group))
         if current is None:
-            raise InputError(f"sweep: parameter {name!r}: the base case has no {group} "
-                             "(a case read from a namelist has no launch object: sweep a function instead)")
+            hint = ("give the base case a pynet.Contact(...) to sweep its fields" if group == "contact" else
+                    "a case read from a namelist has no launch object: sweep a function instead")
+            raise InputError(f"sweep: parameter {name!r}: the base case has no {group} ({hint})")
         groups[group] = _replaced(current, path, value, name)
     return base.replace(**groups) if groups else base
 

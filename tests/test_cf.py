@@ -106,15 +106,26 @@ def trajectories(tmp_path_factory):
     loose = pynet.Mesh(position=[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], element_nodes=np.zeros((0, 2), int),
                        rest_length=[], diameter=[], point_mass=[1.0, 2.0])
     pynet.Case(loose, output=pynet.Output(t_end=0.01, interval=0.005)).run(folder / "no_elements.nc").close()
+    # the entanglement indexes: with contact (pairs, clusters, lasting
+    # contacts, crossings prevented) from Python, the crossing watch from the executable
+    case.replace(contact=pynet.Contact(enabled=True)).run(folder / "contact.nc").close()
+    watched = case.replace(output=pynet.Output(t_end=0.05, interval=0.01, crossings=True)).write(folder, "watched")
+    result = subprocess.run([pynet._core.executable(), "-q", str(watched), "-o", str(folder / "crossings.nc")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
     return folder
 
 
-@pytest.mark.parametrize("name", ["exe.nc", "python.nc", "no_elements.nc"])
+@pytest.mark.parametrize("name", ["exe.nc", "python.nc", "no_elements.nc", "contact.nc", "crossings.nc"])
 def test_trajectory_passes_the_checker_without_a_warning(trajectories, tables, name):
     path = trajectories / name
     with netCDF4.Dataset(path) as nc:
         assert nc.Conventions == CONVENTIONS and nc.featureType == "trajectory" and nc.status == "completed"
         assert ("element" in nc.dimensions) == (name != "no_elements.nc")  # both schemas are checked
+        # only what the run modelled: contact indexes with contact, a crossing count with either
+        assert ("pairs_in_contact" in nc.variables) == (name == "contact.nc")
+        assert ("crossings_prevented" in nc.variables) == (name == "contact.nc")
+        assert ("crossings_occurred" in nc.variables) == (name == "crossings.nc")
     assert_clean(cfchecks(path, tables))
 
 

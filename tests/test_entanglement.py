@@ -310,3 +310,24 @@ def test_contact_gives_the_same_bits_with_one_and_two_threads(tmp_path):
     assert one["velocity"][-1, lower:, 2].mean() > 0.05
     for name in one:
         assert one[name].tobytes() == two[name].tobytes(), f"{name} differs between 1 and 2 threads"
+
+
+# ------------------------------------------------------------ sweeps and ensembles
+def test_a_sweep_and_an_ensemble_reduce_runs_to_the_entanglement_indexes(cluster, tmp_path):
+    base = bounce_case(pynet.Contact(enabled=False, stiffness=STIFFNESS), crossings=True)
+    result = pynet.sweep(base, {"contact.enabled": [False, True]}, folder=tmp_path / "sweep",
+                         scheduler=cluster.scheduler_address, time_series=True)
+    off, on = result.sel({"contact.enabled": False}), result.sel({"contact.enabled": True})
+    assert float(off.crossings_occurred_total) == 1 and math.isnan(float(off.max_pairs_in_contact))
+    assert float(on.crossings_prevented_total) == 0 and float(on.max_pairs_in_contact) == 1
+    assert math.isnan(float(on.crossings_occurred_total))
+    assert float(on.max_longest_contact) < T_OUT - T_IN and float(on.max_lasting_contacts) == 0
+    assert result.max_pairs_in_contact.attrs["units"] == "1"
+    assert "pairs_in_contact" in result and result.pairs_in_contact.dims[-1] == "time"
+    # members 1 um apart all cross once, in the same record
+    members = pynet.ensemble(bounce_case(crossings=True), 3, pynet.Perturbation(position=1e-6),
+                             folder=tmp_path / "ensemble", scheduler=cluster.scheduler_address)
+    np.testing.assert_array_equal(members.crossings_occurred_total.values, [1, 1, 1])
+    assert float(members.crossings_occurred_total_mean) == 1
+    assert "crossings_occurred_cumulative" in members
+    assert "pynet trajectory" not in pynet.cli.describe(tmp_path / "sweep" / "sweep.nc")
