@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,6 +34,7 @@ DENSITY = 1440.0
 #: mass of a tether of 1 m [kg]
 TETHER_MASS = DENSITY * 0.25 * math.pi * DIAMETER ** 2
 G = 9.80665
+CASES = Path(__file__).resolve().parent.parent / "cases"
 
 
 def crossed(gap, speed, hold_lower=False, slide=0.0):
@@ -331,3 +333,19 @@ def test_a_sweep_and_an_ensemble_reduce_runs_to_the_entanglement_indexes(cluster
     assert float(members.crossings_occurred_total_mean) == 1
     assert "crossings_occurred_cumulative" in members
     assert "pynet trajectory" not in pynet.cli.describe(tmp_path / "sweep" / "sweep.nc")
+
+
+# ------------------------------------------------------------ steps with contact
+def test_contact_does_not_collapse_the_steps_of_a_two_step_deployment(tmp_path):
+    """cases/quick_two_step (4 m hexagon, two-step airdrop, 0.4 s) with the
+    default contact against without: measured 14057 against 12955 accepted
+    steps (+8.5 %), no crossing prevented (docs/contact.md has the table)."""
+    case = pynet.Case.from_namelist(CASES / "quick_two_step.nml")
+    steps = {}
+    for label, contact in (("off", None), ("on", pynet.Contact(enabled=True))):
+        with case.replace(contact=contact).run(tmp_path / f"{label}.nc") as ds:
+            assert ds.attrs["status"] == "completed"
+            steps[label] = ds.attrs["steps_accepted"]
+            if contact is not None:
+                assert int(ds.crossings_prevented.sum()) == 0
+    assert steps["on"] < 1.25 * steps["off"], steps
