@@ -1,13 +1,18 @@
 !> The model's side of self-contact (pynet_contact) and of the crossing
 !> watch (pynet_crossings): switching them on, the contact forces added to
-!> the accelerations, the crossings of a step.
+!> the accelerations, the crossings of a step, the contacts a kept state
+!> shows (the memory of the lasting-tangle index) and the entanglement
+!> indexes of a state.
 module pynet_net_contact
    use pynet_kinds, only : dp
    use pynet_contact_law, only : contact_parameters
+   use pynet_contact, only : entanglement_type
+   use pynet_segments, only : crossed_in_step
    use pynet_net_data, only : net_data, out_of_canister
    implicit none
    private
-   public :: add_contact, enable_contact, watch_crossings, count_crossings
+   public :: add_contact, enable_contact, watch_crossings, count_crossings, crossing_fractions, observe_contacts, &
+      & entanglement
 
 contains
 
@@ -38,15 +43,17 @@ contains
 
    !> switch self-contact on with the given law and Verlet skin; elements
    !> with a stowed end take no part until both ends are out of the canister
-   subroutine enable_contact(self, law, skin)
+   subroutine enable_contact(self, law, skin, tangle_time)
       !> the model
       class(net_data), intent(inout) :: self
       !> the law (validated by the caller)
       type(contact_parameters), intent(in) :: law
       !> Verlet skin of the pair list [m], > 0
       real(dp), intent(in) :: skin
+      !> an unbroken contact this long is a lasting tangle [s], > 0 (default 0.1 s)
+      real(dp), intent(in), optional :: tangle_time
 
-      call self%contact%setup(self%element_node, law, skin)
+      call self%contact%setup(self%element_node, law, skin, tangle_time)
       call self%contact%set_active(out_of_canister(self))
       allocate(self%contact_force(3, self%n_node))
       self%contact_force = 0.0_dp
@@ -76,4 +83,82 @@ contains
       crossings = self%crossings%count_step(self%n_node, y_start, y_end)
    end function count_crossings
 
+   !> when in the step each crossing that count_crossings just counted
+   !> happened: the fraction of the step [-], one per crossing, in the
+   !> detector's pair order. Asked only for a step with crossings (rare), so
+   !> the pairs are tested again rather than the detector's count slowed.
+   subroutine crossing_fractions(self, y_start, y_end, fraction, n_found)
+      !> the model
+      class(net_data), intent(in) :: self
+      !> the states count_crossings was given
+      real(dp), contiguous, intent(in) :: y_start(:), y_end(:)
+      !> fraction of the step at each crossing [-], (>= the count)
+      real(dp), intent(out) :: fraction(:)
+      !> crossings found (the count, unless fraction is too short)
+      integer, intent(out) :: n_found
+
+      call fractions_of(self, self%n_node, y_start, y_end, fraction, n_found)
+   end subroutine crossing_fractions
+
+   subroutine fractions_of(self, n, x_start, x_end, fraction, n_found)
+      class(net_data), intent(in) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: x_start(3, n), x_end(3, n)
+      real(dp), intent(out) :: fraction(:)
+      integer, intent(out) :: n_found
+      integer :: p, a(2), b(2)
+      logical :: crossed
+      real(dp) :: tau
+
+      n_found = 0
+      associate (pairs => self%crossings%pairs)
+         do p = 1, pairs%n_pairs
+            a = self%element_node(:, pairs%pair(1, p))
+            b = self%element_node(:, pairs%pair(2, p))
+            call crossed_in_step(x_start(:, a(1)), x_start(:, a(2)), x_start(:, b(1)), x_start(:, b(2)), &
+               & x_end(:, a(1)), x_end(:, a(2)), x_end(:, b(1)), x_end(:, b(2)), crossed, tau)
+            if (.not. crossed .or. n_found >= size(fraction)) cycle
+            n_found = n_found + 1
+            fraction(n_found) = tau
+         end do
+      end associate
+   end subroutine fractions_of
+
+   !> note the pairs in contact in state y at time t, a state the run keeps
+   !> (pynet_contact_history); nothing without contact
+   subroutine observe_contacts(self, t, y)
+      !> the model
+      class(net_data), intent(inout) :: self
+      !> time [s]
+      real(dp), intent(in) :: t
+      !> the state (its positions are read)
+      real(dp), contiguous, intent(in) :: y(:)
+
+      if (.not. self%has_contact) return
+      call observe_positions(self, self%n_node, y, t)
+   end subroutine observe_contacts
+
+   !> observe_contacts on the leading (3, n) positions of a state, without a copy
+   subroutine observe_positions(self, n, position, t)
+      class(net_data), intent(inout) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(3, n)
+      real(dp), intent(in) :: t
+
+      call self%contact%observe(position, t)
+   end subroutine observe_positions
+
+   !> the entanglement indexes of state y at time t (zeros without contact)
+   function entanglement(self, t, y) result(index)
+      !> the model
+      class(net_data), intent(in) :: self
+      !> time [s]
+      real(dp), intent(in) :: t
+      !> the state (its positions are read)
+      real(dp), intent(in) :: y(:)
+      type(entanglement_type) :: index
+
+      if (.not. self%has_contact) return
+      index = self%contact%entanglement(reshape(y(1:3*self%n_node), [3, self%n_node]), t)
+   end function entanglement
 end module pynet_net_contact
