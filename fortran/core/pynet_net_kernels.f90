@@ -313,7 +313,7 @@ contains
             case default
                force(first:last, :) = 0.0_dp
             end select
-            dposition(:, first:last) = velocity(:, first:last)
+            if (self%first_half_rates) dposition(:, first:last) = velocity(:, first:last)
             if (held) then
                s = 0.0_dp
                do i = first, last

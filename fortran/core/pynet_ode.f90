@@ -11,6 +11,11 @@ module pynet_ode
 
    !> a system of ODEs; extended by the net model
    type, abstract :: ode_system
+      !> the rates of the state's first half are wanted. For a second-order
+      !> system laid out as (positions, velocities, ...) they are the
+      !> velocities; an integrator that takes them from the state (Verlet)
+      !> turns this off and the system may leave that half of dydt unset.
+      logical :: first_half_rates = .true.
    contains
       !> evaluate the right-hand side
       procedure(rhs_interface), deferred :: rhs

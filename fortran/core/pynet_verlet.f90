@@ -99,6 +99,8 @@ contains
 
       n3 = self%n_error/2
       n6 = self%n_error
+      ! the position half of f is the velocities: taken from the state (kick, dense)
+      system%first_half_rates = .false.
       if (self%need_f) then
          call system%rhs(self%t, self%y, self%f)
          self%stats%n_rhs = self%stats%n_rhs + 1
@@ -181,9 +183,10 @@ contains
    !> velocity for a step of h_next (as in predict); an orphaned loop: shared
    !> among an enclosing parallel region's threads (each component on one
    !> thread: the same numbers for any count), on one thread without one.
-   !> probe turns non-zero (NaN) on a NaN or Inf. The position half of f is left as
-   !> the right-hand side wrote it: dense output takes the position rates from
-   !> the velocities, which they equal (one stream less through memory).
+   !> probe turns non-zero (NaN) on a NaN or Inf. The position half of f is
+   !> never written nor read (the right-hand side is told it is not wanted):
+   !> dense output takes the position rates from the velocities, which they
+   !> are (two streams less through memory a step).
    subroutine kick(n3, h, h_next, y, yo, ys, f, fo, probe)
       integer, intent(in) :: n3
       real(dp), intent(in) :: h, h_next
