@@ -9,14 +9,26 @@
 !> same holds for every intermediate position, so the list serves the
 !> crossing test too.
 !>
-!> The build bins elements by their midpoints in a uniform grid of cells
-!> at least as large as the longest element plus reach and skin (two
-!> segments within that reach have midpoints in neighbouring cells),
-!> addressed through a hash table (no bounding box needed, memory follows
-!> the net). Its cost is O(n) for an open net. The result is the same for
-!> any order in which cells are visited: each element's partners are
-!> sorted, the list is in ascending (e, f) order, e < f. Arrays grow
-!> geometrically and are kept: a rebuild allocates nothing once they fit.
+!> A common translation of every node changes no distance, so the rebuild
+!> test measures each node's displacement from the centre of the
+!> displacements' bounding box (a net falling or pulled as a whole keeps
+!> its list); see needs_rebuild.
+!>
+!> The build bins elements by their midpoints in a uniform grid addressed
+!> through a hash table (no bounding box needed, memory follows the net).
+!> Each pair is looked for from its longer element (ties: the lower
+!> number), which searches the cells within its own length plus reach and
+!> skin of its midpoint: two segments that close have midpoints at most
+!> (l_e + l_f)/2 + reach + skin <= l_e + reach + skin apart. The cells are
+!> sized by a typical element (twice the mean length, at most the longest),
+!> so that a few long elements (a bullet's tethers pulled taut in a compact
+!> net) search more cells themselves instead of coarsening the grid for
+!> all. A bounding-box test rejects most candidates before the segments'
+!> closest points are computed. Cost O(n) for an open net. The result is
+!> the same for any order in which cells are visited: the pairs are sorted
+!> into ascending (e, f) order, e < f. Arrays grow geometrically and are
+!> kept; reserve sizes them from the mesh up front, so that a rebuild
+!> allocates nothing unless the list outgrows 4 pairs per element.
 module pynet_contact_pairs
    use pynet_kinds, only : dp
    use pynet_segments, only : closest_points
@@ -35,22 +47,56 @@ module pynet_contact_pairs
       integer :: n_pairs = 0
       !> node positions at the last build [m], (3, n_node)
       real(dp), allocatable :: position_at_build(:, :)
+      !> the list holds for positions near position_at_build (false after
+      !> invalidate, and before the first build)
+      logical :: valid = .false.
       !> builds so far
       integer :: n_builds = 0
       !> elements that may be in a pair (set_active); all when not allocated
       logical, allocatable :: active(:)
       !> workspace: per element its cell and hash bucket; the buckets' CSR
       integer, allocatable, private :: cell(:, :), bucket(:), bucket_start(:), bucket_fill(:), bucket_item(:)
-      !> workspace: one element's partners
-      integer, allocatable, private :: partner(:)
+      !> workspace: pairs as found (unsorted), per element its first pair
+      !> in the sorted list, its midpoint and its bounding box [m]
+      integer, allocatable, private :: found(:, :), row_start(:)
+      real(dp), allocatable, private :: midpoint(:, :), box_low(:, :), box_high(:, :), length(:)
    contains
+      procedure :: reserve
       procedure :: build
       procedure :: needs_rebuild
+      procedure :: capacity
       procedure :: invalidate
       procedure :: set_active
    end type contact_pairs
 
 contains
+
+   !> allocate everything a build uses, for a mesh of n_node nodes and
+   !> n_element elements, with room for 4 pairs per element (a net lying
+   !> as a surface, even stowed, has fewer: bench/README.md "contact_cost");
+   !> a build after it allocates nothing unless the list outgrows that
+   pure subroutine reserve(self, n_node, n_element)
+      class(contact_pairs), intent(inout) :: self
+      !> number of nodes and of elements of the mesh
+      integer, intent(in) :: n_node, n_element
+      integer :: m
+
+      m = max(n_element, 1)
+      if (allocated(self%position_at_build)) then
+         if (size(self%position_at_build, 2) /= n_node) deallocate(self%position_at_build)
+      end if
+      if (.not. allocated(self%position_at_build)) allocate(self%position_at_build(3, n_node))
+      call ensure_workspace(self, m, bucket_count(m))
+      call ensure_pairs(self, max(16, 4*m))
+   end subroutine reserve
+
+   !> room for this many pairs now (the list grows by doubling past it)
+   pure integer function capacity(self)
+      class(contact_pairs), intent(in) :: self
+
+      capacity = 0
+      if (allocated(self%pair)) capacity = size(self%pair, 2)
+   end function capacity
 
    !> make the list from the current positions
    pure subroutine build(self, position, element_node, reach, skin)
@@ -61,35 +107,35 @@ contains
       integer, intent(in) :: element_node(:, :)
       !> contact reach and Verlet skin [m], >= 0
       real(dp), intent(in) :: reach, skin
-      real(dp) :: cell_size, cutoff, longest, midpoint(3), s, u, distance
-      integer :: m, e, f, k, i, n_buckets, offset(3), neighbour(3), slot, n_partner
+      real(dp) :: cell_size, cutoff, longest, mean_length, a0(3), a1(3), span
+      integer :: m, e, f, k, n_buckets, slot, n_found, reach_cells, dx, dy, dz, neighbour(3)
 
       m = size(element_node, 2)
       self%reach = reach
       self%skin = skin
       self%n_builds = self%n_builds + 1
-      if (allocated(self%position_at_build)) then
-         if (any(shape(self%position_at_build) /= shape(position))) deallocate(self%position_at_build)
-      end if
-      if (.not. allocated(self%position_at_build)) allocate(self%position_at_build, mold=position)
+      call self%reserve(size(position, 2), m)
       self%position_at_build = position
+      self%valid = .true.
       self%n_pairs = 0
-      if (.not. allocated(self%pair)) allocate(self%pair(2, max(16, 4*m)))
       if (m < 2) return
 
       cutoff = reach + skin
-      longest = 0.0_dp
       do e = 1, m
-         longest = max(longest, norm2(position(:, element_node(2, e)) - position(:, element_node(1, e))))
+         a0 = position(:, element_node(1, e))
+         a1 = position(:, element_node(2, e))
+         self%midpoint(:, e) = 0.5_dp*(a0 + a1)
+         self%box_low(:, e) = min(a0, a1)
+         self%box_high(:, e) = max(a0, a1)
+         self%length(e) = norm2(a1 - a0)
       end do
-      cell_size = max(longest + cutoff, tiny(1.0_dp))
+      longest = maxval(self%length(1:m))
+      mean_length = sum(self%length(1:m))/m
+      cell_size = max(min(longest, 2*mean_length) + cutoff, tiny(1.0_dp))
 
-      ! the hash table: a power of two at least twice the element count
-      n_buckets = 2**ceiling(log(real(2*m, dp))/log(2.0_dp))
-      call ensure_workspace(self, m, n_buckets)
+      n_buckets = bucket_count(m)
       do e = 1, m
-         midpoint = 0.5_dp*(position(:, element_node(1, e)) + position(:, element_node(2, e)))
-         self%cell(:, e) = floor(midpoint/cell_size)
+         self%cell(:, e) = floor(self%midpoint(:, e)/cell_size)
          self%bucket(e) = hash(self%cell(:, e), n_buckets)
       end do
       ! counting sort of the elements into buckets (ascending within each):
@@ -109,53 +155,136 @@ contains
          self%bucket_fill(slot) = self%bucket_fill(slot) + 1
       end do
 
+      n_found = 0
       do e = 1, m
-         n_partner = 0
-         do i = 0, 26
-            offset = [mod(i, 3), mod(i/3, 3), i/9] - 1
-            neighbour = self%cell(:, e) + offset
-            slot = hash(neighbour, n_buckets)
-            do k = self%bucket_start(slot + 1), self%bucket_start(slot + 2) - 1
-               f = self%bucket_item(k)
-               if (f <= e) cycle
-               if (any(self%cell(:, f) /= neighbour)) cycle
-               if (allocated(self%active)) then
-                  if (.not. (self%active(e) .and. self%active(f))) cycle
-               end if
-               if (shares_node(element_node(:, e), element_node(:, f))) cycle
-               call closest_points(position(:, element_node(1, e)), position(:, element_node(2, e)), &
-                  & position(:, element_node(1, f)), position(:, element_node(2, f)), s, u, distance)
-               if (distance >= cutoff) cycle
-               n_partner = n_partner + 1
-               if (n_partner > size(self%partner)) call grow_vector(self%partner)
-               self%partner(n_partner) = f
+         if (allocated(self%active)) then
+            if (.not. self%active(e)) cycle
+         end if
+         ! cells within l_e + cutoff of the midpoint, per axis (at least 1:
+         ! the floors of two coordinates d apart differ by at most ceiling(d/cell))
+         span = max(1.0_dp, real(ceiling((self%length(e) + cutoff)/cell_size), dp))
+         if ((2*span + 1)**3 > m) then
+            ! an element far longer than the cells: fewer elements than cells to visit
+            do f = 1, m
+               if (f == e) cycle
+               if (self%length(f) > self%length(e)) cycle
+               if (self%length(f) == self%length(e) .and. f < e) cycle
+               if (any(self%box_low(:, f) - self%box_high(:, e) >= cutoff) &
+                  & .or. any(self%box_low(:, e) - self%box_high(:, f) >= cutoff)) cycle
+               call consider(self, e, f, position, element_node, cutoff, n_found)
+            end do
+            cycle
+         end if
+         reach_cells = nint(span)
+         do dz = -reach_cells, reach_cells
+            do dy = -reach_cells, reach_cells
+               do dx = -reach_cells, reach_cells
+                  neighbour = self%cell(:, e) + [dx, dy, dz]
+                  slot = hash(neighbour, n_buckets)
+                  do k = self%bucket_start(slot + 1), self%bucket_start(slot + 2) - 1
+                     f = self%bucket_item(k)
+                     ! the cheap rejections here, inline: most candidates end at one of them
+                     if (f == e) cycle
+                     ! the pair is e's to find when e is the longer (ties: the lower number)
+                     if (self%length(f) > self%length(e)) cycle
+                     if (self%length(f) == self%length(e) .and. f < e) cycle
+                     if (any(self%cell(:, f) /= neighbour)) cycle
+                     if (any(self%box_low(:, f) - self%box_high(:, e) >= cutoff) &
+                        & .or. any(self%box_low(:, e) - self%box_high(:, f) >= cutoff)) cycle
+                     call consider(self, e, f, position, element_node, cutoff, n_found)
+                  end do
+               end do
             end do
          end do
-         call insertion_sort(self%partner(1:n_partner))
-         do k = 1, n_partner
-            self%n_pairs = self%n_pairs + 1
-            if (self%n_pairs > size(self%pair, 2)) call grow_pairs(self%pair)
-            self%pair(:, self%n_pairs) = [e, self%partner(k)]
-         end do
       end do
+      call sort_found(self, m, n_found)
+
    end subroutine build
 
-   !> whether a node has moved more than skin/2 since the build, so that
-   !> the list may miss a pair (always true before the first build)
+   !> f, which passed the cheap tests, as e's partner: listed in found when
+   !> both take part, they share no node and the segments are closer than cutoff
+   pure subroutine consider(self, e, f, position, element_node, cutoff, n_found)
+      type(contact_pairs), intent(inout) :: self
+      integer, intent(in) :: e, f
+      real(dp), intent(in) :: position(:, :), cutoff
+      integer, intent(in) :: element_node(:, :)
+      integer, intent(inout) :: n_found
+      real(dp) :: s, u, distance
+
+      if (allocated(self%active)) then
+         if (.not. self%active(f)) return
+      end if
+      if (shares_node(element_node(:, e), element_node(:, f))) return
+      call closest_points(position(:, element_node(1, e)), position(:, element_node(2, e)), &
+         & position(:, element_node(1, f)), position(:, element_node(2, f)), s, u, distance)
+      if (distance >= cutoff) return
+      n_found = n_found + 1
+      if (n_found > size(self%found, 2)) call ensure_pairs(self, 2*size(self%found, 2))
+      self%found(:, n_found) = [min(e, f), max(e, f)]
+   end subroutine consider
+
+   !> the found pairs into pair(:, 1:n_found) in ascending (e, f) order: a
+   !> counting sort on e, then each e's short row sorted on f
+   pure subroutine sort_found(self, m, n_found)
+      type(contact_pairs), intent(inout) :: self
+      integer, intent(in) :: m, n_found
+      integer :: k, e
+
+      self%row_start(1:m + 1) = 0
+      do k = 1, n_found
+         self%row_start(self%found(1, k) + 1) = self%row_start(self%found(1, k) + 1) + 1
+      end do
+      self%row_start(1) = 1
+      do e = 2, m + 1
+         self%row_start(e) = self%row_start(e) + self%row_start(e - 1)
+      end do
+      ! fill with row_start(e) as e's cursor, then shift back
+      do k = 1, n_found
+         e = self%found(1, k)
+         self%pair(:, self%row_start(e)) = self%found(:, k)
+         self%row_start(e) = self%row_start(e) + 1
+      end do
+      do e = m + 1, 2, -1
+         self%row_start(e) = self%row_start(e - 1)
+      end do
+      self%row_start(1) = 1
+      do e = 1, m
+         if (self%row_start(e + 1) - self%row_start(e) > 1) &
+            & call insertion_sort(self%pair(2, self%row_start(e):self%row_start(e + 1) - 1))
+      end do
+      self%n_pairs = n_found
+   end subroutine sort_found
+
+   !> whether the list may miss a pair: a node has moved more than skin/2
+   !> since the build, not counting the motion all nodes share (always true
+   !> before the first build and after invalidate). The shared part taken
+   !> out is the centre of the displacements' bounding box; the largest
+   !> displacement from it is at most the box's half-diagonal, which one
+   !> pass of per-axis minima and maxima gives. A pair outside the list was
+   !> reach + skin apart at the build and a common translation leaves that
+   !> distance unchanged, so the list still holds every pair within reach.
+   !> Between two positions that pass the test, every linear interpolation
+   !> of them passes too (the bound is convex), as the crossing test needs.
    pure logical function needs_rebuild(self, position)
       class(contact_pairs), intent(in) :: self
       real(dp), intent(in) :: position(:, :)
-      real(dp) :: limit
+      real(dp) :: limit, low(3), high(3), largest, d(3)
       integer :: i
 
       needs_rebuild = .true.
-      if (.not. allocated(self%position_at_build)) return
+      if (.not. self%valid) return
       if (any(shape(self%position_at_build) /= shape(position))) return
       limit = (0.5_dp*self%skin)**2
+      low = huge(1.0_dp)
+      high = -huge(1.0_dp)
+      largest = 0.0_dp
       do i = 1, size(position, 2)
-         if (sum((position(:, i) - self%position_at_build(:, i))**2) > limit) return
+         d = position(:, i) - self%position_at_build(:, i)
+         low = min(low, d)
+         high = max(high, d)
+         largest = max(largest, d(1)**2 + d(2)**2 + d(3)**2)
       end do
-      needs_rebuild = .false.
+      needs_rebuild = min(largest, sum((0.5_dp*(high - low))**2)) > limit
    end function needs_rebuild
 
    !> which elements may be in a pair (one per element); the list is rebuilt
@@ -172,23 +301,52 @@ contains
    pure subroutine invalidate(self)
       class(contact_pairs), intent(inout) :: self
 
-      if (allocated(self%position_at_build)) deallocate(self%position_at_build)
+      ! a flag, not a deallocation: a step that releases elements from the
+      ! canister must not allocate the positions again
+      self%valid = .false.
    end subroutine invalidate
+
+   !> hash buckets for m elements: a power of two at least twice m
+   pure integer function bucket_count(m)
+      integer, intent(in) :: m
+
+      bucket_count = 2**ceiling(log(real(2*max(m, 1), dp))/log(2.0_dp))
+   end function bucket_count
 
    pure subroutine ensure_workspace(self, m, n_buckets)
       type(contact_pairs), intent(inout) :: self
       integer, intent(in) :: m, n_buckets
 
       if (allocated(self%cell)) then
-         if (size(self%cell, 2) < m) deallocate(self%cell, self%bucket, self%bucket_item)
+         if (size(self%cell, 2) < m) deallocate(self%cell, self%bucket, self%bucket_item, self%row_start, &
+            & self%midpoint, self%box_low, self%box_high, self%length)
       end if
-      if (.not. allocated(self%cell)) allocate(self%cell(3, m), self%bucket(m), self%bucket_item(m))
+      if (.not. allocated(self%cell)) allocate(self%cell(3, m), self%bucket(m), self%bucket_item(m), &
+         & self%row_start(m + 1), self%midpoint(3, m), self%box_low(3, m), self%box_high(3, m), self%length(m))
       if (allocated(self%bucket_start)) then
          if (size(self%bucket_start) < n_buckets + 1) deallocate(self%bucket_start, self%bucket_fill)
       end if
       if (.not. allocated(self%bucket_start)) allocate(self%bucket_start(n_buckets + 1), self%bucket_fill(n_buckets))
-      if (.not. allocated(self%partner)) allocate(self%partner(64))
    end subroutine ensure_workspace
+
+   !> room for `capacity` pairs in the list and the found pairs, keeping what
+   !> is found so far (the list is rewritten from them)
+   pure subroutine ensure_pairs(self, room)
+      type(contact_pairs), intent(inout) :: self
+      integer, intent(in) :: room
+      integer, allocatable :: larger(:, :)
+
+      if (allocated(self%found)) then
+         if (size(self%found, 2) >= room) return
+         allocate(larger(2, room))
+         larger(:, 1:size(self%found, 2)) = self%found
+         call move_alloc(larger, self%found)
+      else
+         allocate(self%found(2, room))
+      end if
+      if (allocated(self%pair)) deallocate(self%pair)
+      allocate(self%pair(2, room))
+   end subroutine ensure_pairs
 
    !> bucket in [0, n_buckets) of a cell; n_buckets a power of two. The
    !> multipliers are the large primes of Teschner et al. (2003), the usual
@@ -225,22 +383,4 @@ contains
       end do
    end subroutine insertion_sort
 
-   !> double the capacity, keeping the contents
-   pure subroutine grow_vector(values)
-      integer, allocatable, intent(inout) :: values(:)
-      integer, allocatable :: larger(:)
-
-      allocate(larger(2*size(values)))
-      larger(1:size(values)) = values
-      call move_alloc(larger, values)
-   end subroutine grow_vector
-
-   pure subroutine grow_pairs(values)
-      integer, allocatable, intent(inout) :: values(:, :)
-      integer, allocatable :: larger(:, :)
-
-      allocate(larger(2, 2*size(values, 2)))
-      larger(:, 1:size(values, 2)) = values
-      call move_alloc(larger, values)
-   end subroutine grow_pairs
 end module pynet_contact_pairs

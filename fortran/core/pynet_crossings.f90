@@ -7,7 +7,16 @@
 !> Candidates come from a Verlet list of reach 0 built at a step's start
 !> with a skin of several steps' motion: a pair can meet within a step only
 !> if it is listed while no node is more than half the skin from where the
-!> list was built, which is checked at each step's end.
+!> list was built (the motion all nodes share left out), which is checked
+!> at each step's end.
+!>
+!> Cost: a build costs about as much as a hundred steps' test of a sparse
+!> list (bench/contact_cost.py), so the skin, in steps of motion, adapts:
+!> it doubles after a build that listed few pairs and halves after one
+!> that listed many. The count is exact for any skin; only the cost
+!> changes, and the skin follows the states alone, so runs stay
+!> deterministic. setup reserves the list for the mesh, so that steps do
+!> not allocate unless the list outgrows 4 pairs per element.
 module pynet_crossings
    use pynet_kinds, only : dp
    use pynet_segments, only : crossed_in_step
@@ -17,8 +26,11 @@ module pynet_crossings
    public :: crossing_detector
 
    !> the skin, in units of the largest node displacement of the step that
-   !> asked for a rebuild: the list then lasts a few such steps
-   real(dp), parameter :: skin_steps = 8.0_dp
+   !> asked for a rebuild (the list then lasts about half as many such
+   !> steps): its first value and its range
+   real(dp), parameter :: first_skin_steps = 8.0_dp, least_skin_steps = 4.0_dp, most_skin_steps = 128.0_dp
+   !> listed pairs per element below which the skin doubles, and above which it halves
+   real(dp), parameter :: sparse_pairs = 0.125_dp, dense_pairs = 0.5_dp
 
    !> crossings of a net's elements, counted step by step
    type :: crossing_detector
@@ -28,6 +40,8 @@ module pynet_crossings
       type(contact_pairs) :: pairs
       !> crossings counted since the start of the run
       integer :: total = 0
+      !> the current skin, in steps of motion
+      real(dp) :: skin_steps = first_skin_steps
    contains
       procedure :: setup
       procedure :: set_active
@@ -36,14 +50,26 @@ module pynet_crossings
 
 contains
 
-   subroutine setup(self, element_node)
+   subroutine setup(self, element_node, n_node)
       class(crossing_detector), intent(inout) :: self
       !> end nodes of each element, (2, n_element)
       integer, intent(in) :: element_node(:, :)
+      !> number of nodes; default: the largest node number of an element
+      integer, intent(in), optional :: n_node
+      integer :: nodes
 
       self%element_node = element_node
       self%pairs = contact_pairs()
       self%total = 0
+      self%skin_steps = first_skin_steps
+      nodes = 0
+      if (present(n_node)) then
+         nodes = n_node
+      else if (size(element_node) > 0) then
+         nodes = maxval(element_node)
+      end if
+      ! everything the steps' builds use, now
+      call self%pairs%reserve(nodes, size(element_node, 2))
    end subroutine setup
 
    !> which elements take part; the list is rebuilt at the next step
@@ -64,16 +90,29 @@ contains
       !> part of a state vector may be passed)
       real(dp), intent(in) :: x_start(3, n), x_end(3, n)
       integer :: crossings
-      real(dp) :: tau, motion
+      real(dp) :: tau, motion, low(3), high(3), d(3), largest, pairs_per_element
       logical :: crossed
       integer :: p, i, a(2), b(2)
 
       if (self%pairs%needs_rebuild(x_end)) then
-         motion = 0.0_dp
+         ! the step's motion as needs_rebuild measures it (the shared part left out)
+         low = huge(1.0_dp)
+         high = -huge(1.0_dp)
+         largest = 0.0_dp
          do i = 1, n
-            motion = max(motion, norm2(x_end(:, i) - x_start(:, i)))
+            d = x_end(:, i) - x_start(:, i)
+            low = min(low, d)
+            high = max(high, d)
+            largest = max(largest, d(1)**2 + d(2)**2 + d(3)**2)
          end do
-         call self%pairs%build(x_start, self%element_node, 0.0_dp, max(skin_steps*motion, tiny(1.0_dp)))
+         motion = sqrt(min(largest, sum((0.5_dp*(high - low))**2)))
+         call self%pairs%build(x_start, self%element_node, 0.0_dp, max(self%skin_steps*motion, tiny(1.0_dp)))
+         pairs_per_element = real(self%pairs%n_pairs, dp)/max(size(self%element_node, 2), 1)
+         if (pairs_per_element < sparse_pairs) then
+            self%skin_steps = min(most_skin_steps, 2*self%skin_steps)
+         else if (pairs_per_element > dense_pairs) then
+            self%skin_steps = max(least_skin_steps, 0.5_dp*self%skin_steps)
+         end if
       end if
       crossings = 0
       do p = 1, self%pairs%n_pairs

@@ -1,7 +1,9 @@
 !> Unit tests of the contact broad phase (pynet_contact_pairs): the Verlet
 !> list equals the brute-force list of close pairs, stays complete for
 !> motions within half the skin, knows when it is not, and is the same on
-!> a rebuild.
+!> a rebuild; that a common translation needs no rebuild; that a net with a
+!> few long elements gets the brute-force list too; and that reserve sizes
+!> the arrays so a build allocates nothing.
 program test_contact_pairs
    use pynet_kinds, only : dp
    use pynet_segments, only : closest_points
@@ -65,6 +67,47 @@ program test_contact_pairs
       & "with the odd elements left out, every pair is of even elements")
    call check(pairs%n_pairs == count(mod(first_list(1, :), 2) == 0 .and. mod(first_list(2, :), 2) == 0), &
       & "and they are the full list's pairs of even elements")
+   call check(allocated(pairs%position_at_build), "set_active keeps the build positions' array (no new allocation)")
+
+   ! a common translation far beyond skin / 2, plus small motions: no rebuild, and the list is complete
+   active = .true.
+   call pairs%set_active(active)
+   call pairs%build(position, element_node, reach, skin)
+   ! (each motion below skin / 4, so that the motions' box has a half-diagonal below skin / 2)
+   moved = position + 0.5_dp*step
+   do k = 1, size(moved, 2)
+      moved(:, k) = moved(:, k) + [3.0_dp, -2.0_dp, 7.0_dp]*skin
+   end do
+   call check(.not. pairs%needs_rebuild(moved), "a shared translation of 8 skins plus motions below skin / 4: no rebuild")
+   call brute_force(moved, element_node, reach, brute, n_brute)
+   call check(all_listed(brute(:, 1:n_brute), pairs), "and every pair within reach is listed")
+   moved(:, 5) = moved(:, 5) + [0.0_dp, 1.02_dp*skin, 0.0_dp]
+   call check(pairs%needs_rebuild(moved), "one node 0.51 skin further than the others asks for a rebuild")
+
+   ! a few elements 20 times longer than the rest: the cells follow the typical element
+   call stretch_a_few(position)
+   call pairs%build(position, element_node, reach, skin)
+   call brute_force(position, element_node, reach + skin, brute, n_brute)
+   write(line, "('(', i0, ' pairs)')") n_brute
+   call check(same_pairs(pairs%pair(:, 1:pairs%n_pairs), brute(:, 1:n_brute)), &
+      & "with 3 long elements the list is still the brute-force list "//trim(line))
+
+   ! reserve: room for 4 pairs per element before any build, kept by builds that fit
+   block
+      type(contact_pairs) :: fresh
+      call fresh%reserve(size(position, 2), n_element)
+      call check(fresh%capacity() == 4*n_element, "reserve makes room for 4 pairs per element")
+      call fresh%build(position, element_node, 0.0_dp, 1.0e-3_dp)
+      call brute_force(position, element_node, 1.0e-3_dp, brute, n_brute)
+      write(line, "('(', i0, ' pairs)')") fresh%n_pairs
+      call check(fresh%n_pairs == n_brute .and. n_brute > 0 .and. n_brute <= 4*n_element, &
+         & "a list within 1 mm fits the reserve "//trim(line))
+      call check(fresh%capacity() == 4*n_element, "a build that fits keeps the reserved arrays")
+      call fresh%build(position, element_node, reach + 0.6_dp, skin)
+      write(line, "('(', i0, ' pairs, capacity ', i0, ')')") fresh%n_pairs, fresh%capacity()
+      call check(fresh%n_pairs > 4*n_element .and. fresh%capacity() >= fresh%n_pairs, &
+         & "a list past the reserve grows "//trim(line))
+   end block
    call finish()
 
 contains
@@ -88,6 +131,15 @@ contains
          element_node(:, i - 1) = [i - 1, i]
       end do
    end subroutine random_chain
+
+   !> three elements of the chain stretched to 2 m (their far end moved)
+   subroutine stretch_a_few(position)
+      real(dp), intent(inout) :: position(:, :)
+
+      position(:, 101) = position(:, 100) + [2.0_dp, 0.0_dp, 0.0_dp]
+      position(:, 301) = position(:, 300) + [0.0_dp, 2.0_dp, 0.0_dp]
+      position(:, 501) = position(:, 500) + [0.0_dp, 0.0_dp, -2.0_dp]
+   end subroutine stretch_a_few
 
    !> every pair e < f, sharing no node, closer than cutoff, in ascending order
    subroutine brute_force(position, element_node, cutoff, list, n)

@@ -1,6 +1,8 @@
 !> Unit test of the crossing detector (pynet_crossings): a tether dropped
 !> through another in many small steps is counted exactly once, one
-!> stopping short is not, and a tether swept back through counts again.
+!> stopping short is not, and a tether swept back through counts again;
+!> the same drop while both tethers fall fast together counts once too;
+!> setup reserves the pair list, and steps keep it.
 program test_crossings
    use pynet_kinds, only : dp
    use pynet_crossings, only : crossing_detector
@@ -8,7 +10,7 @@ program test_crossings
    implicit none
 
    type(crossing_detector) :: detector
-   real(dp) :: x(3, 6), x_old(3, 6)
+   real(dp) :: x(3, 6), x_old(3, 6), x_first(3, 6)
    integer :: element_node(2, 3), k, n_steps
    real(dp) :: drop
 
@@ -16,7 +18,9 @@ program test_crossings
    x = reshape([-1.0_dp, 0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp, 1.0_dp, 0.0_dp, 0.0_dp, &
       & -0.5_dp, -1.0_dp, 0.01_dp, -0.5_dp, 1.0_dp, 0.01_dp, 9.0_dp, 9.0_dp, 9.0_dp], [3, 6])
    element_node = reshape([1, 2, 2, 3, 4, 5], [2, 3])
+   x_first = x
    call detector%setup(element_node)
+   call check(detector%pairs%capacity() == 16, "setup reserves the pair list (16 pairs, at least 4 per element)")
 
    ! 20 m/s for 1 ms in steps of 2e-5 s (0.4 mm a step): B drops through A
    n_steps = 50
@@ -44,5 +48,17 @@ program test_crossings
       if (detector%count_step(6, x_old, x) > 1) call check(.false., "at most one crossing in a step")
    end do
    call check(detector%total == 2, "down through A's second element: two in all")
+   call check(detector%pairs%capacity() == 16, "the steps kept the reserved list")
+
+   ! both tethers falling at 50 m/s (2.5 skins of the relative motion a step), B through A at 20 m/s
+   x = x_first
+   call detector%setup(element_node)
+   do k = 1, n_steps
+      x_old = x
+      x(3, :) = x(3, :) - 50.0_dp*2.0e-5_dp
+      x(3, 4:5) = x(3, 4:5) - drop
+      if (detector%count_step(6, x_old, x) > 1) call check(.false., "at most one crossing in a step")
+   end do
+   call check(detector%total == 1, "falling together, B dropped through A: one crossing")
    call finish()
 end program test_crossings
