@@ -29,6 +29,11 @@ module pynet_crossings
    !> asked for a rebuild (the list then lasts about half as many such
    !> steps): its first value and its range
    real(dp), parameter :: first_skin_steps = 8.0_dp, least_skin_steps = 4.0_dp, most_skin_steps = 128.0_dp
+   !> the largest skin, in units of the mean chord length: a skin that stays
+   !> below the elements' spacing keeps a net's list short (a large step of an
+   !> adaptive method would otherwise list every pair of a compact net and
+   !> grow the list past its reserve)
+   real(dp), parameter :: most_skin_lengths = 0.25_dp
    !> listed pairs per element below which the skin doubles, and above which it halves
    real(dp), parameter :: sparse_pairs = 0.125_dp, dense_pairs = 0.5_dp
 
@@ -90,7 +95,7 @@ contains
       !> part of a state vector may be passed)
       real(dp), intent(in) :: x_start(3, n), x_end(3, n)
       integer :: crossings
-      real(dp) :: tau, motion, low(3), high(3), d(3), largest, pairs_per_element
+      real(dp) :: tau, motion, low(3), high(3), d(3), largest, pairs_per_element, mean_length, skin
       logical :: crossed
       integer :: p, i, a(2), b(2)
 
@@ -106,7 +111,14 @@ contains
             largest = max(largest, d(1)**2 + d(2)**2 + d(3)**2)
          end do
          motion = sqrt(min(largest, sum((0.5_dp*(high - low))**2)))
-         call self%pairs%build(x_start, self%element_node, 0.0_dp, max(self%skin_steps*motion, tiny(1.0_dp)))
+         mean_length = 0.0_dp
+         do p = 1, size(self%element_node, 2)
+            mean_length = mean_length + norm2(x_start(:, self%element_node(2, p)) - x_start(:, self%element_node(1, p)))
+         end do
+         mean_length = mean_length/max(size(self%element_node, 2), 1)
+         ! at least twice this step's motion, or the list would not hold to its end
+         skin = max(min(self%skin_steps*motion, most_skin_lengths*mean_length), 2.5_dp*motion, tiny(1.0_dp))
+         call self%pairs%build(x_start, self%element_node, 0.0_dp, skin)
          pairs_per_element = real(self%pairs%n_pairs, dp)/max(size(self%element_node, 2), 1)
          if (pairs_per_element < sparse_pairs) then
             self%skin_steps = min(most_skin_steps, 2*self%skin_steps)
