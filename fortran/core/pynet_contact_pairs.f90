@@ -57,12 +57,15 @@ module pynet_contact_pairs
       !> workspace: per element its cell and hash bucket; the buckets' CSR
       integer, allocatable, private :: cell(:, :), bucket(:), bucket_start(:), bucket_fill(:), bucket_item(:)
       !> workspace: pairs as found (unsorted), per element its first pair
-      !> in the sorted list, its midpoint and its bounding box [m]
-      integer, allocatable, private :: found(:, :), row_start(:)
-      real(dp), allocatable, private :: midpoint(:, :), box_low(:, :), box_high(:, :), length(:)
+      !> in the sorted list, its bounding box and length [m]; and the same
+      !> (length, box low, box high) and cells in bucket order, so that the
+      !> scan of a bucket reads memory in sequence
+      integer, allocatable, private :: found(:, :), row_start(:), item_cell(:, :)
+      real(dp), allocatable, private :: box_low(:, :), box_high(:, :), length(:), item_geometry(:, :)
    contains
       procedure :: reserve
       procedure :: build
+      procedure :: build_swept
       procedure :: needs_rebuild
       procedure :: capacity
       procedure :: invalidate
@@ -107,8 +110,8 @@ contains
       integer, intent(in) :: element_node(:, :)
       !> contact reach and Verlet skin [m], >= 0
       real(dp), intent(in) :: reach, skin
-      real(dp) :: cell_size, cutoff, longest, mean_length, a0(3), a1(3), span
-      integer :: m, e, f, k, n_buckets, slot, n_found, reach_cells, dx, dy, dz, neighbour(3)
+      real(dp) :: a0(3), a1(3)
+      integer :: m, e
 
       m = size(element_node, 2)
       self%reach = reach
@@ -119,23 +122,74 @@ contains
       self%valid = .true.
       self%n_pairs = 0
       if (m < 2) return
-
-      cutoff = reach + skin
       do e = 1, m
          a0 = position(:, element_node(1, e))
          a1 = position(:, element_node(2, e))
-         self%midpoint(:, e) = 0.5_dp*(a0 + a1)
          self%box_low(:, e) = min(a0, a1)
          self%box_high(:, e) = max(a0, a1)
          self%length(e) = norm2(a1 - a0)
       end do
+      call search(self, position, element_node, reach + skin, .true.)
+   end subroutine build
+
+   !> the pairs whose elements' boxes over a step overlap: each element's
+   !> box holds its chord at the step's start (position) and end
+   !> (position_end), so it holds the chord at every moment of the step's
+   !> linear motion, and two chords that meet in the step are in the list.
+   !> For steps whose motion is large against the elements (where a skin of
+   !> twice the motion would list every pair of a compact net): each box is
+   !> as large as its own element's sweep. The list serves this step only
+   !> (needs_rebuild is true after it).
+   pure subroutine build_swept(self, position, position_end, element_node)
+      class(contact_pairs), intent(inout) :: self
+      !> node positions at the step's start and end [m], (3, n_node)
+      real(dp), intent(in) :: position(:, :), position_end(:, :)
+      !> end nodes of each element, (2, n_element)
+      integer, intent(in) :: element_node(:, :)
+      integer :: m, e
+
+      m = size(element_node, 2)
+      self%reach = 0.0_dp
+      self%skin = 0.0_dp
+      self%n_builds = self%n_builds + 1
+      call self%reserve(size(position, 2), m)
+      self%position_at_build = position
+      self%valid = .false.
+      self%n_pairs = 0
+      if (m < 2) return
+      do e = 1, m
+         self%box_low(:, e) = min(position(:, element_node(1, e)), position(:, element_node(2, e)), &
+            & position_end(:, element_node(1, e)), position_end(:, element_node(2, e)))
+         self%box_high(:, e) = max(position(:, element_node(1, e)), position(:, element_node(2, e)), &
+            & position_end(:, element_node(1, e)), position_end(:, element_node(2, e)))
+         ! the box's diagonal: the element's extent, as a chord's length is
+         self%length(e) = norm2(self%box_high(:, e) - self%box_low(:, e))
+      end do
+      ! boxes that touch count (a gap below the smallest normal number is none)
+      call search(self, position, element_node, tiny(1.0_dp), .false.)
+   end subroutine build_swept
+
+   !> bin the elements' boxes (box_low, box_high, length: set by the caller)
+   !> and list the pairs e < f sharing no node whose boxes are closer than
+   !> cutoff and, when `exact`, whose chords at `position` are too
+   pure subroutine search(self, position, element_node, cutoff, exact)
+      type(contact_pairs), intent(inout) :: self
+      real(dp), intent(in) :: position(:, :)
+      integer, intent(in) :: element_node(:, :)
+      real(dp), intent(in) :: cutoff
+      logical, intent(in) :: exact
+      real(dp) :: cell_size, longest, mean_length, span, length_e, low_e(3), high_e(3)
+      integer :: m, e, f, k, n_buckets, slot, n_found, reach_cells, dx, dy, dz, neighbour(3)
+
+      m = size(element_node, 2)
       longest = maxval(self%length(1:m))
       mean_length = sum(self%length(1:m))/m
       cell_size = max(min(longest, 2*mean_length) + cutoff, tiny(1.0_dp))
 
       n_buckets = bucket_count(m)
       do e = 1, m
-         self%cell(:, e) = floor(self%midpoint(:, e)/cell_size)
+         ! the box's centre is the midpoint, to the bit
+         self%cell(:, e) = floor(0.5_dp*(self%box_low(:, e) + self%box_high(:, e))/cell_size)
          self%bucket(e) = hash(self%cell(:, e), n_buckets)
       end do
       ! counting sort of the elements into buckets (ascending within each):
@@ -154,6 +208,13 @@ contains
          self%bucket_item(self%bucket_fill(slot)) = e
          self%bucket_fill(slot) = self%bucket_fill(slot) + 1
       end do
+      do k = 1, m
+         f = self%bucket_item(k)
+         self%item_geometry(1, k) = self%length(f)
+         self%item_geometry(2:4, k) = self%box_low(:, f)
+         self%item_geometry(5:7, k) = self%box_high(:, f)
+         self%item_cell(:, k) = self%cell(:, f)
+      end do
 
       n_found = 0
       do e = 1, m
@@ -171,42 +232,47 @@ contains
                if (self%length(f) == self%length(e) .and. f < e) cycle
                if (any(self%box_low(:, f) - self%box_high(:, e) >= cutoff) &
                   & .or. any(self%box_low(:, e) - self%box_high(:, f) >= cutoff)) cycle
-               call consider(self, e, f, position, element_node, cutoff, n_found)
+               call consider(self, e, f, position, element_node, cutoff, exact, n_found)
             end do
             cycle
          end if
          reach_cells = nint(span)
+         length_e = self%length(e)
+         low_e = self%box_low(:, e)
+         high_e = self%box_high(:, e)
          do dz = -reach_cells, reach_cells
             do dy = -reach_cells, reach_cells
                do dx = -reach_cells, reach_cells
                   neighbour = self%cell(:, e) + [dx, dy, dz]
                   slot = hash(neighbour, n_buckets)
                   do k = self%bucket_start(slot + 1), self%bucket_start(slot + 2) - 1
-                     f = self%bucket_item(k)
-                     ! the cheap rejections here, inline: most candidates end at one of them
-                     if (f == e) cycle
+                     ! the cheap rejections here, inline, on the bucket-ordered copies:
+                     ! most candidates end at one of them
                      ! the pair is e's to find when e is the longer (ties: the lower number)
-                     if (self%length(f) > self%length(e)) cycle
-                     if (self%length(f) == self%length(e) .and. f < e) cycle
-                     if (any(self%cell(:, f) /= neighbour)) cycle
-                     if (any(self%box_low(:, f) - self%box_high(:, e) >= cutoff) &
-                        & .or. any(self%box_low(:, e) - self%box_high(:, f) >= cutoff)) cycle
-                     call consider(self, e, f, position, element_node, cutoff, n_found)
+                     if (self%item_geometry(1, k) > length_e) cycle
+                     if (any(self%item_cell(:, k) /= neighbour)) cycle
+                     if (any(self%item_geometry(2:4, k) - high_e >= cutoff) &
+                        & .or. any(low_e - self%item_geometry(5:7, k) >= cutoff)) cycle
+                     f = self%bucket_item(k)
+                     if (f == e) cycle
+                     if (self%item_geometry(1, k) == length_e .and. f < e) cycle
+                     call consider(self, e, f, position, element_node, cutoff, exact, n_found)
                   end do
                end do
             end do
          end do
       end do
       call sort_found(self, m, n_found)
-
-   end subroutine build
+   end subroutine search
 
    !> f, which passed the cheap tests, as e's partner: listed in found when
-   !> both take part, they share no node and the segments are closer than cutoff
-   pure subroutine consider(self, e, f, position, element_node, cutoff, n_found)
+   !> both take part, they share no node and (when exact) the segments are
+   !> closer than cutoff
+   pure subroutine consider(self, e, f, position, element_node, cutoff, exact, n_found)
       type(contact_pairs), intent(inout) :: self
       integer, intent(in) :: e, f
       real(dp), intent(in) :: position(:, :), cutoff
+      logical, intent(in) :: exact
       integer, intent(in) :: element_node(:, :)
       integer, intent(inout) :: n_found
       real(dp) :: s, u, distance
@@ -215,9 +281,11 @@ contains
          if (.not. self%active(f)) return
       end if
       if (shares_node(element_node(:, e), element_node(:, f))) return
-      call closest_points(position(:, element_node(1, e)), position(:, element_node(2, e)), &
-         & position(:, element_node(1, f)), position(:, element_node(2, f)), s, u, distance)
-      if (distance >= cutoff) return
+      if (exact) then
+         call closest_points(position(:, element_node(1, e)), position(:, element_node(2, e)), &
+            & position(:, element_node(1, f)), position(:, element_node(2, f)), s, u, distance)
+         if (distance >= cutoff) return
+      end if
       n_found = n_found + 1
       if (n_found > size(self%found, 2)) call ensure_pairs(self, 2*size(self%found, 2))
       self%found(:, n_found) = [min(e, f), max(e, f)]
@@ -319,10 +387,11 @@ contains
 
       if (allocated(self%cell)) then
          if (size(self%cell, 2) < m) deallocate(self%cell, self%bucket, self%bucket_item, self%row_start, &
-            & self%midpoint, self%box_low, self%box_high, self%length)
+            & self%box_low, self%box_high, self%length, self%item_geometry, self%item_cell)
       end if
       if (.not. allocated(self%cell)) allocate(self%cell(3, m), self%bucket(m), self%bucket_item(m), &
-         & self%row_start(m + 1), self%midpoint(3, m), self%box_low(3, m), self%box_high(3, m), self%length(m))
+         & self%row_start(m + 1), self%box_low(3, m), self%box_high(3, m), self%length(m), &
+         & self%item_geometry(7, m), self%item_cell(3, m))
       if (allocated(self%bucket_start)) then
          if (size(self%bucket_start) < n_buckets + 1) deallocate(self%bucket_start, self%bucket_fill)
       end if

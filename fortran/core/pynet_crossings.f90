@@ -15,7 +15,9 @@
 !> it doubles after a build that listed few pairs and halves after one
 !> that listed many. The count is exact for any skin; only the cost
 !> changes, and the skin follows the states alone, so runs stay
-!> deterministic. setup reserves the list for the mesh, so that steps do
+!> deterministic. A step whose motion exceeds a quarter of the mean chord
+!> length gets a list of its own from the elements' swept boxes instead.
+!> setup reserves the list for the mesh, so that steps do
 !> not allocate unless the list outgrows 4 pairs per element.
 module pynet_crossings
    use pynet_kinds, only : dp
@@ -116,14 +118,21 @@ contains
             mean_length = mean_length + norm2(x_start(:, self%element_node(2, p)) - x_start(:, self%element_node(1, p)))
          end do
          mean_length = mean_length/max(size(self%element_node, 2), 1)
-         ! at least twice this step's motion, or the list would not hold to its end
-         skin = max(min(self%skin_steps*motion, most_skin_lengths*mean_length), 2.5_dp*motion, tiny(1.0_dp))
-         call self%pairs%build(x_start, self%element_node, 0.0_dp, skin)
-         pairs_per_element = real(self%pairs%n_pairs, dp)/max(size(self%element_node, 2), 1)
-         if (pairs_per_element < sparse_pairs) then
-            self%skin_steps = min(most_skin_steps, 2*self%skin_steps)
-         else if (pairs_per_element > dense_pairs) then
-            self%skin_steps = max(least_skin_steps, 0.5_dp*self%skin_steps)
+         if (2.5_dp*motion > most_skin_lengths*mean_length) then
+            ! a step that moves nodes this far (an adaptive method's step
+            ! over a slack net): a skin of the motion would list nearly every
+            ! pair; each element's own sweep lists far fewer, for this step
+            call self%pairs%build_swept(x_start, x_end, self%element_node)
+         else
+            ! at least twice this step's motion, or the list would not hold to its end
+            skin = max(min(self%skin_steps*motion, most_skin_lengths*mean_length), 2.5_dp*motion, tiny(1.0_dp))
+            call self%pairs%build(x_start, self%element_node, 0.0_dp, skin)
+            pairs_per_element = real(self%pairs%n_pairs, dp)/max(size(self%element_node, 2), 1)
+            if (pairs_per_element < sparse_pairs) then
+               self%skin_steps = min(most_skin_steps, 2*self%skin_steps)
+            else if (pairs_per_element > dense_pairs) then
+               self%skin_steps = max(least_skin_steps, 0.5_dp*self%skin_steps)
+            end if
          end if
       end if
       crossings = 0

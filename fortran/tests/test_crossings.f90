@@ -60,5 +60,17 @@ program test_crossings
       if (detector%count_step(6, x_old, x) > 1) call check(.false., "at most one crossing in a step")
    end do
    call check(detector%total == 1, "falling together, B dropped through A: one crossing")
+
+   ! one large step (B moves 40 mm, 0.4 of the chords' mean length, as an adaptive
+   ! method's step over a slack net): the step's own swept list finds the crossing
+   x = x_first
+   call detector%setup(element_node)
+   x_old = x
+   x(3, 4:5) = x(3, 4:5) - 0.04_dp
+   call check(detector%count_step(6, x_old, x) == 1, "one 40 mm step through A: one crossing")
+   x_old = x
+   x(1, 4:5) = x(1, 4:5) + 0.3_dp
+   call check(detector%count_step(6, x_old, x) == 0, "a 0.3 m step sideways below A: none")
+   call check(detector%pairs%capacity() == 16, "large steps kept the reserved list")
    call finish()
 end program test_crossings
