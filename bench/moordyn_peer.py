@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """MoorDyn as a peer: the same lumped-mass tether in pynet and in MoorDyn-C,
-error against a converged reference and wall time per node-step.
+error against a converged reference and CPU time per node-step.
 
     python3 -P bench/moordyn_peer.py            # 50-segment line, 1 s
     python3 -P bench/moordyn_peer.py --quick    # 20 segments, 0.5 s, short ladders
+    python3 -P bench/moordyn_peer.py --long     # 2,500 segments, 5 ms (about 5 min)
 
 Needs the optional bench extra (``pip install moordyn``, MoorDyn-C 2.7).
 
@@ -30,10 +31,11 @@ initialisation without the static solve), so both start from the same state.
 Error: the end mass's position at t_end against a reference (pynet DOPRI5 at
 rtol 1e-11; MoorDyn RK4 at its smallest step must agree with it far below the
 errors measured, which shows the two models are the same equations), divided
-by the line length. Cost: wall time of the run (pynet: Case.run, which
+by the line length. Cost: process CPU time of the run (pynet: Case.run, which
 includes writing and reading the NetCDF file; MoorDyn: the Step call, without
-its file setup), right-hand-side evaluations, steps; per node-step = wall /
-(nodes x steps), per node-RHS = wall / (nodes x RHS).
+its file setup; both in this process, so the same clock), right-hand-side
+evaluations, steps; per node-step = cpu /
+(nodes x steps), per node-RHS = cpu / (nodes x RHS).
 
 Writes bench/results/moordyn_peer_<mode>.csv and .json; prints the table and
 the verdict at equal error. Timings on this shared 2-core machine are single
@@ -65,6 +67,10 @@ TETHER = dict(diameter=1e-3, density=1440.0, modulus=200e9, damping_ratio=0.1, l
 MODES = {
     "quick": dict(segments=20, t_end=0.5, tolerances=(1e-4, 1e-6, 1e-8), safeties=(0.9, 0.45),
                   moordyn=(("RK2", (2e-5, 1e-5)), ("RK4", (4e-5, 2e-5)))),
+    # the long line: the same tether in 2,500 segments over 5 ms (axial waves
+    # along it; 0.34 microsecond stable step), a per-node cost at 10^3-10^4 nodes
+    "long": dict(segments=2500, t_end=0.005, tolerances=(1e-4, 1e-6, 1e-8), safeties=(0.9, 0.45),
+                 moordyn=(("RK2", (2e-7, 1e-7)), ("RK4", (4e-7, 2e-7)))),
     "default": dict(segments=50, t_end=1.0, tolerances=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9),
                     safeties=(0.9, 0.45, 0.225, 0.1125, 0.05625),
                     moordyn=(("RK2", (1.6e-5, 8e-6, 4e-6, 2e-6)), ("RK4", (3.2e-5, 1.6e-5, 8e-6, 4e-6)))),
@@ -151,13 +157,13 @@ class MoorDynRun:
         return np.array([self.md.GetLineNodePos(self.line, k) for k in range(self.nodes)])
 
     def run(self, t_end, dt):
-        start = time.perf_counter()
+        start = time.process_time()
         with quiet():
             self.md.Step(self.system, [], [], 0.0, t_end)  # returns the coupled forces (none here)
-        wall = time.perf_counter() - start
+        cpu = time.process_time() - start
         final = np.array(self.md.GetPointPos(self.point))
         self.md.Close(self.system)
-        return final, wall, int(round(t_end / dt))
+        return final, cpu, int(round(t_end / dt))
 
 
 def pynet_case(positions, t_end, p=TETHER):
@@ -179,11 +185,11 @@ def pynet_case(positions, t_end, p=TETHER):
 
 def run_pynet(case, method, **solver):
     case = case.replace(solver=pynet.Solver(method=method, **solver))
-    start = time.perf_counter()
+    start = time.process_time()
     ds = case.run()
-    wall = time.perf_counter() - start
+    cpu = time.process_time() - start
     steps = int(ds.attrs["steps_accepted"]) + int(ds.attrs["steps_rejected"])
-    return ds.position.values[-1, -1], wall, steps, int(ds.attrs["rhs_evaluations"])
+    return ds.position.values[-1, -1], cpu, steps, int(ds.attrs["rhs_evaluations"])
 
 
 #: right-hand-side evaluations per step of MoorDyn's schemes used here
@@ -209,12 +215,12 @@ def run_case(mode, zeta):
         reference, _, _, _ = run_pynet(case, "dopri5", rtol=1e-11, atol=1e-11)
         length = TETHER["length"]
 
-        def record(code, setting, final, wall, steps, rhs):
+        def record(code, setting, final, cpu, steps, rhs):
             error = float(np.linalg.norm(final - reference)) / length
-            row = dict(zeta=zeta, code=code, setting=setting, error=error, wall=wall, steps=steps, rhs=rhs, nodes=nodes,
-                       ns_per_node_step=1e9 * wall / (nodes * steps), ns_per_node_rhs=1e9 * wall / (nodes * rhs))
+            row = dict(zeta=zeta, code=code, setting=setting, error=error, cpu=cpu, steps=steps, rhs=rhs, nodes=nodes,
+                       ns_per_node_step=1e9 * cpu / (nodes * steps), ns_per_node_rhs=1e9 * cpu / (nodes * rhs))
             rows.append(row)
-            print(f"{code:>14s} {setting:>14s}  error {error:9.2e}  wall {wall:8.3f} s  steps {steps:8d}  "
+            print(f"{code:>14s} {setting:>14s}  error {error:9.2e}  cpu {cpu:8.3f} s  steps {steps:8d}  "
                   f"rhs {rhs:8d}  ns/node-step {row['ns_per_node_step']:8.1f}  ns/node-rhs "
                   f"{row['ns_per_node_rhs']:7.1f}")
 
@@ -228,27 +234,31 @@ def run_case(mode, zeta):
                 if not np.allclose(run.node_positions(), positions, rtol=0, atol=1e-12):
                     raise RuntimeError("MoorDyn's initial node positions changed between runs")
                 try:
-                    final, wall, count = run.run(t_end, dt)
+                    final, cpu, count = run.run(t_end, dt)
                 except Exception as error:  # MoorDyn raises on NaN states (beyond its stability limit)
                     print(f"  moordyn-{scheme} dt {dt:g}: failed ({error})")
                     continue
                 if not np.all(np.isfinite(final)):
                     print(f"  moordyn-{scheme} dt {dt:g}: non-finite end position (unstable)")
                     continue
-                record(f"moordyn-{scheme}", f"dt {dt:g}", final, wall, count, count * MOORDYN_STAGES[scheme])
+                record(f"moordyn-{scheme}", f"dt {dt:g}", final, cpu, count, count * MOORDYN_STAGES[scheme])
     return rows
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--long", action="store_true", help="2,500 segments over 5 ms (about 5 min)")
     parser.add_argument("--out", default=str(HERE / "results"))
     args = parser.parse_args()
-    name = "quick" if args.quick else "default"
+    name = "quick" if args.quick else "long" if args.long else "default"
     mode = MODES[name]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     segments, t_end = mode["segments"], mode["t_end"]
+    # one core thread, as MoorDyn-C has: CPU time then compares the same work
+    # (a team's waiting at its barriers would count as CPU time too)
+    pynet.threads(1)
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; tether of {segments} segments "
           f"({segments + 1} nodes), {t_end:g} s")
@@ -276,22 +286,22 @@ def main():
 
 def equal_error_verdict(rows):
     """For each error level MoorDyn reaches, the cheapest pynet run at that error or better, against the
-    cheapest MoorDyn run there: wall time and wall per node-step ratios."""
+    cheapest MoorDyn run there: CPU time and CPU per node-step ratios."""
     lines = []
     moordyn = [r for r in rows if r["code"].startswith("moordyn")]
     ours = [r for r in rows if r["code"].startswith("pynet")]
     for target in sorted({float(f"{r['error']:.1e}") for r in moordyn}, reverse=True):
-        theirs = min((r for r in moordyn if r["error"] <= 1.05 * target), key=lambda r: r["wall"])
+        theirs = min((r for r in moordyn if r["error"] <= 1.05 * target), key=lambda r: r["cpu"])
         candidates = [r for r in ours if r["error"] <= 1.05 * target]
         if not candidates:
             lines.append(f"at error <= {target:.1e}: MoorDyn {theirs['code']} {theirs['setting']} "
-                         f"{theirs['wall']:.3f} s; no pynet run reaches it")
+                         f"{theirs['cpu']:.3f} s; no pynet run reaches it")
             continue
-        best = min(candidates, key=lambda r: r["wall"])
-        lines.append(f"at error <= {target:.1e}: pynet {best['code']} {best['setting']} {best['wall']:.3f} s "
+        best = min(candidates, key=lambda r: r["cpu"])
+        lines.append(f"at error <= {target:.1e}: pynet {best['code']} {best['setting']} {best['cpu']:.3f} s "
                      f"({best['ns_per_node_step']:.0f} ns/node-step) vs MoorDyn {theirs['code']} "
-                     f"{theirs['setting']} {theirs['wall']:.3f} s ({theirs['ns_per_node_step']:.0f} ns/node-step): "
-                     f"{theirs['wall'] / best['wall']:.1f}x less wall time")
+                     f"{theirs['setting']} {theirs['cpu']:.3f} s ({theirs['ns_per_node_step']:.0f} ns/node-step): "
+                     f"{theirs['cpu'] / best['cpu']:.1f}x less CPU time")
     unique = []
     for line in lines:
         if not unique or line.split(": ", 1)[1] != unique[-1].split(": ", 1)[1]:
