@@ -726,6 +726,17 @@ def jsonable(value):
     return value
 
 
+def write_results(stem, record: dict, rows: list[dict]) -> None:
+    """``<stem>.json`` (the whole record) and ``<stem>.csv`` (the table's rows)."""
+    stem = Path(stem)
+    stem.with_suffix(".json").write_text(json.dumps(jsonable(record), indent=1))
+    with stem.with_suffix(".csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"wrote {stem}.json and .csv")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="pynet core benchmark (RHS kernel, numpy reference, "
                                                  "deployment run)")

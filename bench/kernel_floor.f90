@@ -313,18 +313,10 @@ contains
       real(dp), allocatable :: x(:, :), v(:, :), a(:, :), a_old(:, :), f(:, :), inverse_mass(:)
       real(dp), allocatable :: rest(:), inverse_rest(:), area(:), damping(:), c(:, :)
       real(dp) :: t0, trials(5), h
-      integer :: r, trial, i, j, p
+      integer :: r, trial, i, p
 
       allocate(x(n, 3), v(n, 3), a(n, 3), a_old(n, 3), f(n, 3), inverse_mass(n))
-      do j = 1, nx
-         do i = 1, nx
-            p = i + (j - 1)*nx
-            x(p, :) = [0.4004_dp*i, 0.4004_dp*j, 0.0_dp]
-         end do
-      end do
-      call random_number(v)
-      v = 1e-3_dp*(v - 0.5_dp)
-      inverse_mass = 1.0_dp/3.1e-4_dp
+      call lattice_start(x, v, inverse_mass)
       call element_data(rest, inverse_rest, area, damping, c)
       h = 1e-7_dp
       call lattice_forces(x, v, rest, inverse_rest, area, damping, c, f)
@@ -364,18 +356,10 @@ contains
       real(dp), allocatable :: x(:, :), v(:, :), a(:, :), f(:, :), inverse_mass(:)
       real(dp), allocatable :: rest(:), inverse_rest(:), area(:), damping(:), c(:, :)
       real(dp) :: t0, trials(5), h, a_new
-      integer :: r, trial, i, j, p
+      integer :: r, trial, i, p
 
       allocate(x(n, 3), v(n, 3), a(n, 3), f(n, 3), inverse_mass(n))
-      do j = 1, nx
-         do i = 1, nx
-            p = i + (j - 1)*nx
-            x(p, :) = [0.4004_dp*i, 0.4004_dp*j, 0.0_dp]
-         end do
-      end do
-      call random_number(v)
-      v = 1e-3_dp*(v - 0.5_dp)
-      inverse_mass = 1.0_dp/3.1e-4_dp
+      call lattice_start(x, v, inverse_mass)
       call element_data(rest, inverse_rest, area, damping, c)
       h = 1e-7_dp
       call lattice_forces(x, v, rest, inverse_rest, area, damping, c, f)
@@ -402,6 +386,23 @@ contains
       if (.not. all(abs(x) < 1e3_dp)) print *, "unstable"
       call report("lattice_fused", median_of(trials), repeats)
    end subroutine run_lattice_fused
+
+   !> the lattice's starting state: nodes on a 0.4004 m grid (every element
+   !> 0.1 % stretched), small random velocities, equal masses
+   subroutine lattice_start(x, v, inverse_mass)
+      real(dp), intent(out) :: x(n, 3), v(n, 3), inverse_mass(n)
+      integer :: i, j, p
+
+      do j = 1, nx
+         do i = 1, nx
+            p = i + (j - 1)*nx
+            x(p, :) = [0.4004_dp*i, 0.4004_dp*j, 0.0_dp]
+         end do
+      end do
+      call random_number(v)
+      v = 1e-3_dp*(v - 0.5_dp)
+      inverse_mass = 1.0_dp/3.1e-4_dp
+   end subroutine lattice_start
 
    !> the lattice's forces against a plain loop over an element list (the
    !> same law, one element at a time): prints the largest difference

@@ -34,8 +34,7 @@ Writes studies/results/multirate_air_<mode>.json and .csv; prints the table.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
+import importlib.util
 import sys
 import tempfile
 from pathlib import Path
@@ -46,6 +45,11 @@ import pynet
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
+# bench_core's result writer, loaded by its path (bench/ is not a package)
+_spec = importlib.util.spec_from_file_location("bench_core", ROOT / "bench" / "bench_core.py")
+bench_core = importlib.util.module_from_spec(_spec)
+sys.modules["bench_core"] = bench_core
+_spec.loader.exec_module(bench_core)
 MODES = {"full": dict(members=12, intervals=(1, 2, 4, 8, 16, 32)),
          "quick": dict(members=4, intervals=(1, 8)),
          "scaling": dict(members=6, intervals=(1, 2, 4, 8))}
@@ -103,13 +107,8 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"multirate_air_{mode_name}"
-    stem.with_suffix(".json").write_text(json.dumps({"mode": mode_name, "members": mode["members"],
-                                                     "fraction": FRACTION, "rows": rows}, indent=1))
-    with stem.with_suffix(".csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    print(f"wrote {stem}.json and .csv")
+    bench_core.write_results(stem, {"mode": mode_name, "members": mode["members"], "fraction": FRACTION,
+                                    "rows": rows}, rows)
     return 0
 
 

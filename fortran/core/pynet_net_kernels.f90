@@ -197,16 +197,9 @@ contains
             count = last - s0 + 1
             i = runs%chunk_node(1, c)
             j = runs%chunk_node(2, c)
+            call gather_chunk(n, position, velocity, i, j, count, dx, dy, dz, du, dv, dw)
+            call mean_velocity(n, velocity, i, j, count, mx, my, mz)
             do k = 1, count
-               dx(k) = position(1, j + k - 1) - position(1, i + k - 1)
-               dy(k) = position(2, j + k - 1) - position(2, i + k - 1)
-               dz(k) = position(3, j + k - 1) - position(3, i + k - 1)
-               du(k) = velocity(1, j + k - 1) - velocity(1, i + k - 1)
-               dv(k) = velocity(2, j + k - 1) - velocity(2, i + k - 1)
-               dw(k) = velocity(3, j + k - 1) - velocity(3, i + k - 1)
-               mx(k) = 0.5_dp*(velocity(1, i + k - 1) + velocity(1, j + k - 1))
-               my(k) = 0.5_dp*(velocity(2, i + k - 1) + velocity(2, j + k - 1))
-               mz(k) = 0.5_dp*(velocity(3, i + k - 1) + velocity(3, j + k - 1))
                length = sqrt(dx(k)**2 + dy(k)**2 + dz(k)**2)
                inverse_length(k) = merge(1.0_dp/max(length, tiny(1.0_dp)), 0.0_dp, length > tiny(1.0_dp))
             end do
@@ -450,21 +443,8 @@ contains
             count = last - s0 + 1
             i = runs%chunk_node(1, c)
             j = runs%chunk_node(2, c)
-            do k = 1, count
-               dx(k) = position(1, j + k - 1) - position(1, i + k - 1)
-               dy(k) = position(2, j + k - 1) - position(2, i + k - 1)
-               dz(k) = position(3, j + k - 1) - position(3, i + k - 1)
-               du(k) = velocity(1, j + k - 1) - velocity(1, i + k - 1)
-               dv(k) = velocity(2, j + k - 1) - velocity(2, i + k - 1)
-               dw(k) = velocity(3, j + k - 1) - velocity(3, i + k - 1)
-            end do
-            if (with_air) then
-               do k = 1, count
-                  mx(k) = 0.5_dp*(velocity(1, i + k - 1) + velocity(1, j + k - 1))
-                  my(k) = 0.5_dp*(velocity(2, i + k - 1) + velocity(2, j + k - 1))
-                  mz(k) = 0.5_dp*(velocity(3, i + k - 1) + velocity(3, j + k - 1))
-               end do
-            end if
+            call gather_chunk(n, position, velocity, i, j, count, dx, dy, dz, du, dv, dw)
+            if (with_air) call mean_velocity(n, velocity, i, j, count, mx, my, mz)
             call tension_block(runs, self%quadratures, s0, count, dx, dy, dz, du, dv, dw, tx, ty, tz, &
                & inverse_length, damping_power)
             self%block_damping_power(c) = damping_power
@@ -496,6 +476,38 @@ contains
          !$omp end do nowait
       end associate
    end subroutine element_forces
+
+   !> a chunk's second ends minus its first ends (nodes j + k and i + k, k
+   !> from 0): relative positions [m] and velocities [m/s]
+   pure subroutine gather_chunk(n, position, velocity, i, j, count, dx, dy, dz, du, dv, dw)
+      integer, intent(in) :: n, i, j, count
+      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(out), dimension(count) :: dx, dy, dz, du, dv, dw
+      integer :: k
+
+      do k = 1, count
+         dx(k) = position(1, j + k - 1) - position(1, i + k - 1)
+         dy(k) = position(2, j + k - 1) - position(2, i + k - 1)
+         dz(k) = position(3, j + k - 1) - position(3, i + k - 1)
+         du(k) = velocity(1, j + k - 1) - velocity(1, i + k - 1)
+         dv(k) = velocity(2, j + k - 1) - velocity(2, i + k - 1)
+         dw(k) = velocity(3, j + k - 1) - velocity(3, i + k - 1)
+      end do
+   end subroutine gather_chunk
+
+   !> the mean velocity of each element of a chunk's two ends [m/s]
+   pure subroutine mean_velocity(n, velocity, i, j, count, mx, my, mz)
+      integer, intent(in) :: n, i, j, count
+      real(dp), intent(in) :: velocity(3, n)
+      real(dp), intent(out), dimension(count) :: mx, my, mz
+      integer :: k
+
+      do k = 1, count
+         mx(k) = 0.5_dp*(velocity(1, i + k - 1) + velocity(1, j + k - 1))
+         my(k) = 0.5_dp*(velocity(2, i + k - 1) + velocity(2, j + k - 1))
+         mz(k) = 0.5_dp*(velocity(3, i + k - 1) + velocity(3, j + k - 1))
+      end do
+   end subroutine mean_velocity
 
    !> the forces on both ends of a chunk's elements with air: the tension
    !> plus the end's share of the air force f on the first end, the share
