@@ -6,6 +6,7 @@ Run from the repository root::
     python3 -P bench/deployment_methods.py            # 99 x 99 nodes, 3 s; ~25 min of CPU (2 jobs: ~15 min)
     python3 -P bench/deployment_methods.py --quick    # 25 x 25 nodes, 1 s; ~1 min
     python3 -P bench/deployment_methods.py --methods verlet dopri5-1e-4
+    python3 -P bench/deployment_methods.py --case cases/traction_4.nml --t-end 1 --methods verlet-0.45 dopri5-1e-4
 
 bench_core's deployment (bench/README.md item 3: the net stowed at 0.1 of its
 size, 4 corner bullets of 1.5 kg fired outward at 15 m/s, 25 deg off the
@@ -30,6 +31,9 @@ it reached. Per run:
   ratio CPU / (floor x RHS) is the distance from that floor (issue 16's
   target: <= 1.3). For Verlet, one RHS a step, this is steps x the floor's
   cost per step; for an adaptive method it counts every stage.
+
+``--case NML --t-end T`` runs a case file over [0, T] instead (a window of
+it when T is shorter than the case: the table says so; never extrapolated).
 
 Writes ``<out>/deployment_methods_<mode>_<UTC>.json`` (machine, every run's
 per-record series) and ``.csv`` (the table, one value a row).
@@ -100,16 +104,26 @@ def rhs_cpu(session, t: float, y: np.ndarray, target_s: float) -> float:
     return float(np.median(times))
 
 
-def worker(label: str, mode_name: str, budget_s: float | None) -> dict:
+def case_mode(path: str, t_end: float) -> dict:
+    """The mode of a run of a case file over [0, t_end]: its windows cut at t_end."""
+    windows = tuple((a, min(b, t_end)) for a, b in ((0.0, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 4.0),
+                                                     (4.0, 5.0), (5.0, 6.0)) if a < t_end)
+    return dict(case=path, t_end=t_end, interval=0.1 if t_end >= 1.0 else t_end / 5, windows=windows,
+                budget_s=MODES["full"]["budget_s"], rhs_target_s=0.2)
+
+
+def worker(label: str, mode_name: str, budget_s: float | None, mode: dict | None = None) -> dict:
     """One whole run in this process at one core thread, then the floor at its states."""
     pynet = bench_core.import_pynet()
     pynet.threads(1)
-    mode = MODES[mode_name]
-    bmode = bench_core.MODES[mode["bench_mode"]]
+    mode = MODES[mode_name] if mode is None else mode
     solver = pynet.Solver(**METHODS[label])
-    case = bench_core.deployment_case(pynet, bmode).replace(
-        solver=solver, output=pynet.Output(t_end=mode["t_end"], interval=mode["interval"],
-                                           write_tension=False, write_velocity=True))
+    output = pynet.Output(t_end=mode["t_end"], interval=mode["interval"], write_tension=False, write_velocity=True)
+    if mode.get("case"):
+        base = pynet.Case.from_namelist(mode["case"])
+    else:
+        base = bench_core.deployment_case(pynet, bench_core.MODES[mode["bench_mode"]])
+    case = base.replace(solver=solver, output=output)
     records = []
     stopped = None
     with tempfile.TemporaryDirectory(prefix="pynet-methods-") as tmp:
@@ -183,8 +197,9 @@ def worker(label: str, mode_name: str, budget_s: float | None) -> dict:
 
 
 def format_table(mode_name, mode, info, runs) -> str:
+    what = f"the case {mode['case']}" if mode.get("case") else "bench_core's launch"
     lines = [f"deployment_methods {mode_name}: {runs[0]['n_node']} nodes, {runs[0]['n_element']} elements, "
-             f"bench_core's launch over [0, {mode['t_end']:g}] s, 1 core thread per run, process CPU time",
+             f"{what} over [0, {mode['t_end']:g}] s, 1 core thread per run, process CPU time",
              f"CPU {info['cpu_model']}, load {info['loadavg_start']} -> {info.get('loadavg_end')}", ""]
     wnames = [f"{a:g}-{b:g}" for a, b in mode["windows"]]
     head = (f"{'method':<16} {'t reached':>9} {'steps':>9} {'rej':>6} {'RHS':>9} {'CPU s':>8} "
@@ -243,16 +258,23 @@ def main(argv=None) -> int:
                         help="CPU seconds after which a budgeted method (ROS2) is stopped "
                              "(default: 300 full, 20 quick)")
     parser.add_argument("--budget-all", action="store_true", help="apply the budget to every method")
+    parser.add_argument("--case", default=None,
+                        help="a namelist (cases/*.nml) to run instead of bench_core's launch, with --t-end")
+    parser.add_argument("--t-end", type=float, default=None,
+                        help="with --case: the end of the run [s] (a window of the case, labelled as such)")
     parser.add_argument("--out", default=str(HERE / "results"))
     args = parser.parse_args(argv)
     mode_name = "quick" if args.quick else "full"
     mode = MODES[mode_name]
+    if args.case:
+        mode_name = "case_" + Path(args.case).stem
+        mode = case_mode(str(Path(args.case).resolve()), args.t_end or 1.0)
     budget = mode["budget_s"] if args.budget is None else args.budget
     pynet = bench_core.import_pynet()
     info = bench_core.machine_info(pynet)
     print(f"deployment_methods {mode_name}: {args.methods}, {args.jobs} job(s), load {info['loadavg_start']}",
           flush=True)
-    jobs = [(label, mode_name, budget if (args.budget_all or label in BUDGETED) else None)
+    jobs = [(label, mode_name, budget if (args.budget_all or label in BUDGETED) else None, mode)
             for label in args.methods]
     context = multiprocessing.get_context("spawn")
     with context.Pool(args.jobs, maxtasksperchild=1) as pool:
