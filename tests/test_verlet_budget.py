@@ -25,7 +25,7 @@ import pynet
 
 
 def launch_case(safety: float, diameter: float = 8.0, t_end: float = 0.4) -> pynet.Case:
-    """bench_core.deployment_case on a small net (8 m: 441 nodes), Verlet at ``safety``."""
+    """bench_core.deployment_case on a small net (8 m: 225 nodes), Verlet at ``safety``."""
     mesh = pynet.square_net(diameter=diameter, grid=0.4, mass=2.0 * (diameter / 56.0) ** 2, corner_mass=1.5)
     centre = mesh.position[mesh.attributes["centre_node"]]
     position = centre + 0.1 * (mesh.position - centre)
