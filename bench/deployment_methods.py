@@ -3,7 +3,7 @@
 
 Run from the repository root::
 
-    python3 -P bench/deployment_methods.py            # 99 x 99 nodes, 3 s; ~25 min of CPU (2 jobs: ~15 min)
+    python3 -P bench/deployment_methods.py            # 99 x 99 nodes, 3 s; ~25 min of CPU (--jobs 2 halves the wall time)
     python3 -P bench/deployment_methods.py --quick    # 25 x 25 nodes, 1 s; ~1 min
     python3 -P bench/deployment_methods.py --methods verlet dopri5-1e-4
     python3 -P bench/deployment_methods.py --case cases/traction_4.nml --t-end 1 --methods verlet-0.45 dopri5-1e-4
@@ -13,7 +13,7 @@ size, 4 corner bullets of 1.5 kg fired outward at 15 m/s, 25 deg off the
 downward axis, ground scene with air) is run over [0, t_end] with every
 method, each in a process of its own at one core thread, and never
 extrapolated: a run that exceeds its CPU budget (``--budget``, by default only
-ROS2's) is stopped at the record where it ran out and labelled with the time
+DOP853's and ROS2's) is stopped at the record where it ran out and labelled with the time
 it reached. Per run:
 
 - accepted and rejected steps, RHS evaluations, process CPU time
@@ -71,11 +71,13 @@ METHODS = {
     "dop853-1e-4": dict(method="dop853", rtol=1e-4, atol=1e-4),
     "rosenbrock-1e-3": dict(method="rosenbrock", rtol=1e-3, atol=1e-3),
 }
-BUDGETED = ("rosenbrock-1e-3",)
+#: the methods stopped at the CPU budget: ROS2 costs ~17x Verlet (issue 16) and DOP853 ~4.6x DOPRI5 at 1e-4 here
+#: (--quick), so their whole runs would take hours on this machine
+BUDGETED = ("dop853-1e-4", "rosenbrock-1e-3")
 
 MODES = {
     "full": dict(bench_mode="full", t_end=3.0, interval=0.1, windows=((0.0, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, 3.0)),
-                 budget_s=300.0, rhs_target_s=0.2),
+                 budget_s=200.0, rhs_target_s=0.2),
     "quick": dict(bench_mode="quick", t_end=1.0, interval=0.05, windows=((0.0, 0.25), (0.25, 0.5), (0.5, 1.0)),
                   budget_s=20.0, rhs_target_s=0.05),
 }
@@ -196,6 +198,10 @@ def worker(label: str, mode_name: str, budget_s: float | None, mode: dict | None
             "records": records, "n_node": case.mesh.n_node, "n_element": case.mesh.n_element}
 
 
+def _worker_job(job):
+    return worker(*job)
+
+
 def format_table(mode_name, mode, info, runs) -> str:
     what = f"the case {mode['case']}" if mode.get("case") else "bench_core's launch"
     lines = [f"deployment_methods {mode_name}: {runs[0]['n_node']} nodes, {runs[0]['n_element']} elements, "
@@ -255,8 +261,8 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=1,
                         help="runs at once, one process each (CPU time is per process; default 1)")
     parser.add_argument("--budget", type=float, default=None,
-                        help="CPU seconds after which a budgeted method (ROS2) is stopped "
-                             "(default: 300 full, 20 quick)")
+                        help="CPU seconds after which a budgeted method (DOP853, ROS2) is stopped "
+                             "(default: 200 full, 20 quick)")
     parser.add_argument("--budget-all", action="store_true", help="apply the budget to every method")
     parser.add_argument("--case", default=None,
                         help="a namelist (cases/*.nml) to run instead of bench_core's launch, with --t-end")
@@ -276,23 +282,24 @@ def main(argv=None) -> int:
           flush=True)
     jobs = [(label, mode_name, budget if (args.budget_all or label in BUDGETED) else None, mode)
             for label in args.methods]
-    context = multiprocessing.get_context("spawn")
-    with context.Pool(args.jobs, maxtasksperchild=1) as pool:
-        pending = [pool.apply_async(worker, job) for job in jobs]
-        runs = []
-        for p in pending:
-            r = p.get()
-            print(f"  {r['label']}: t {r['t_reached']:.3g} s, {r['steps_accepted']} steps, {r['cpu_s']:.1f} s CPU, "
-                  f"closure {r['closure_end']:.2e}, load {os.getloadavg()[0]:.2f}", flush=True)
-            runs.append(r)
-    info["loadavg_end"] = list(os.getloadavg())
-    table = format_table(mode_name, mode, info, runs)
-    print()
-    print(table)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     stem = out / f"deployment_methods_{mode_name}_{stamp}"
+    context = multiprocessing.get_context("spawn")
+    runs = []
+    with context.Pool(args.jobs, maxtasksperchild=1) as pool:
+        # each run is saved as it ends (a long run's result survives a later interruption)
+        for r in pool.imap_unordered(_worker_job, jobs):
+            print(f"  {r['label']}: t {r['t_reached']:.3g} s, {r['steps_accepted']} steps, {r['cpu_s']:.1f} s CPU, "
+                  f"closure {r['closure_end']:.2e}, load {os.getloadavg()[0]:.2f}", flush=True)
+            Path(f"{stem}_{r['label']}.json").write_text(json.dumps(bench_core.jsonable(r), indent=1) + "\n")
+            runs.append(r)
+    runs.sort(key=lambda r: list(METHODS).index(r["label"]))
+    info["loadavg_end"] = list(os.getloadavg())
+    table = format_table(mode_name, mode, info, runs)
+    print()
+    print(table)
     record = {"benchmark": "deployment_methods", "mode": mode_name, "utc": stamp, "argv": sys.argv,
               "config": mode, "methods": {k: METHODS[k] for k in args.methods}, "machine": info,
               "runs": runs, "table_text": table}
