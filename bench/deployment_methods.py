@@ -195,7 +195,8 @@ def worker(label: str, mode_name: str, budget_s: float | None, mode: dict | None
             "closure_end": float(closure_series[-1]), "closure_max": float(np.nanmax(np.abs(closure_series))),
             "closure_core": closure_core, "warning": warning,
             "closure_series": [[float(t), float(c)] for t, c in zip(times, closure_series)],
-            "records": records, "n_node": case.mesh.n_node, "n_element": case.mesh.n_element}
+            "records": records, "n_node": case.mesh.n_node, "n_element": case.mesh.n_element,
+            "loadavg_end": list(os.getloadavg())}
 
 
 def _worker_job(job):
@@ -268,8 +269,19 @@ def main(argv=None) -> int:
                         help="a namelist (cases/*.nml) to run instead of bench_core's launch, with --t-end")
     parser.add_argument("--t-end", type=float, default=None,
                         help="with --case: the end of the run [s] (a window of the case, labelled as such)")
+    parser.add_argument("--collect", nargs="+", default=None, metavar="JSON",
+                        help="print the table of runs saved earlier (the per-run ..._<method>.json files) and exit")
     parser.add_argument("--out", default=str(HERE / "results"))
     args = parser.parse_args(argv)
+    if args.collect:
+        runs = [json.loads(Path(f).read_text()) for f in args.collect]
+        runs.sort(key=lambda r: list(METHODS).index(r["label"]))
+        mode = MODES["quick" if args.quick else "full"]
+        if all(len(r["windows"]) != len(mode["windows"]) for r in runs):
+            mode = MODES["quick"]
+        info = {"cpu_model": "(see each run's file)", "loadavg_start": "-", "loadavg_end": "-"}
+        print(format_table("collected", mode, info, runs))
+        return 0
     mode_name = "quick" if args.quick else "full"
     mode = MODES[mode_name]
     if args.case:
