@@ -31,8 +31,11 @@ STUDY = dict(diameter=56.0, grid=0.4, mass=2.0)
 TWO_STEP = dict(v1=10.0, v2=15.0, alpha=25.0, ignition_length=3.0, cap_mass=1.0)
 #: in orbit the canister shoots along-track (+y of the non-rotating frame at t = 0)
 ALONG_TRACK = pynet.Canister(axis=(0.0, 1.0, 0.0))
-#: solver for the 56 m nets: trigger times agree to 4e-5 s between rtol 1e-4 and 1e-5
-STUDY_SOLVER = pynet.Solver(rtol=1e-4, atol=1e-4)
+#: solver for the 56 m nets: Verlet at safety 0.45 sits on the chaos floor with DOPRI5 at
+#: rtol 1e-4 (every index's error against the spread of 1 mm ensembles), for less CPU, and
+#: keeps the energy budget closed where safety 0.9 opens it (its damping quadrature is
+#: O(h^2)): docs/performance.md, "Which method for which case"
+STUDY_SOLVER = pynet.Solver(method="verlet", safety=0.45, rtol=1e-4, atol=1e-4)
 STUDY_OUTPUT = dict(t_end=6.0, interval=0.1)
 
 
