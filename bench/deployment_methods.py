@@ -140,7 +140,9 @@ def worker(label: str, mode_name: str, budget_s: float | None, mode: dict | None
                 cpu = time.process_time() - cpu0
                 cpu_total += cpu
                 n_done, n_all, t = session.progress()
-                records.append({"t": t, "cpu_s": cpu, **session.statistics()})
+                # the record's own time (the integrator's t may be a step past it)
+                t_record = round(t / mode["interval"]) * mode["interval"]
+                records.append({"t": t, "t_record": t_record, "cpu_s": cpu, **session.statistics()})
                 if not done and budget_s is not None and cpu_total > budget_s:
                     stopped = t
                     break
@@ -167,24 +169,12 @@ def worker(label: str, mode_name: str, budget_s: float | None, mode: dict | None
                     floor_at[k] = rhs_cpu(fs, float(times[k]), state_at(ds, k, size), mode["rhs_target_s"])
                 return floor_at[k]
 
-            windows = []
+            floors = {}
             for a, b in mode["windows"]:
-                inside = [r for r in records if a + 1e-9 < r["t"] <= b + 1e-9]
-                if not inside:
-                    continue
-                before = [r for r in records if r["t"] <= a + 1e-9]
-                base = before[-1] if before else {"steps_accepted": 0, "steps_rejected": 0, "rhs_evaluations": 0}
-                last = inside[-1]
-                b_reached = last["t"]
-                rhs_here = last["rhs_evaluations"] - base["rhs_evaluations"]
-                per_rhs = 0.5 * (floor(a) + floor(b_reached))
-                cpu_here = sum(r["cpu_s"] for r in inside)
-                windows.append({"window": [a, b], "reached": b_reached,
-                                "steps": last["steps_accepted"] - base["steps_accepted"],
-                                "rejected": last["steps_rejected"] - base["steps_rejected"],
-                                "rhs": rhs_here, "cpu_s": cpu_here,
-                                "cpu_per_sim_s": cpu_here / (b_reached - a),
-                                "rhs_floor_s": per_rhs, "floor_cpu_s": rhs_here * per_rhs})
+                reached = [r["t_record"] for r in records if r["t_record"] <= b + 1e-9]
+                if reached and reached[-1] > a + 1e-9:
+                    floors[(a, b)] = 0.5 * (floor(a) + floor(reached[-1]))
+            windows = window_stats(records, mode["windows"], floors)
     last = records[-1]
     floor_total = sum(w["floor_cpu_s"] for w in windows)
     return {"label": label, "solver": METHODS[label], "t_reached": last["t"], "stopped_at": stopped,
@@ -197,6 +187,32 @@ def worker(label: str, mode_name: str, budget_s: float | None, mode: dict | None
             "closure_series": [[float(t), float(c)] for t, c in zip(times, closure_series)],
             "records": records, "n_node": case.mesh.n_node, "n_element": case.mesh.n_element,
             "loadavg_end": list(os.getloadavg())}
+
+
+def window_stats(records: list[dict], windows, floors: dict) -> list[dict]:
+    """Steps, RHS, CPU and the floor of each window, from the per-record
+    counters (a record belongs to the window its own time ends or lies in)."""
+    out = []
+    for a, b in windows:
+        if (a, b) not in floors:
+            continue
+        t_of = [r.get("t_record", r["t"]) for r in records]
+        inside = [r for r, t in zip(records, t_of) if a + 1e-9 < t <= b + 1e-9]
+        if not inside:
+            continue
+        before = [r for r, t in zip(records, t_of) if t <= a + 1e-9]
+        base = before[-1] if before else {"steps_accepted": 0, "steps_rejected": 0, "rhs_evaluations": 0}
+        last = inside[-1]
+        reached = last.get("t_record", last["t"])
+        rhs_here = last["rhs_evaluations"] - base["rhs_evaluations"]
+        cpu_here = sum(r["cpu_s"] for r in inside)
+        per_rhs = floors[(a, b)]
+        out.append({"window": [a, b], "reached": reached,
+                    "steps": last["steps_accepted"] - base["steps_accepted"],
+                    "rejected": last["steps_rejected"] - base["steps_rejected"],
+                    "rhs": rhs_here, "cpu_s": cpu_here, "cpu_per_sim_s": cpu_here / (reached - a),
+                    "rhs_floor_s": per_rhs, "floor_cpu_s": rhs_here * per_rhs})
+    return out
 
 
 def _worker_job(job):
@@ -277,8 +293,20 @@ def main(argv=None) -> int:
         runs = [json.loads(Path(f).read_text()) for f in args.collect]
         runs.sort(key=lambda r: list(METHODS).index(r["label"]))
         mode = MODES["quick" if args.quick else "full"]
-        if all(len(r["windows"]) != len(mode["windows"]) for r in runs):
-            mode = MODES["quick"]
+        for r in runs:
+            # runs saved before the records carried their own time: a record's time is the
+            # nearest multiple of the interval (the integrator's t may be a step past it)
+            for rec in r["records"]:
+                rec["t_record"] = round(rec["t"] / mode["interval"]) * mode["interval"]
+            saved = {tuple(w["window"]): w["rhs_floor_s"] for w in r["windows"]}
+            floors, last_floor = {}, None
+            for w in map(tuple, mode["windows"]):
+                last_floor = saved.get(w, last_floor)  # a window saved under the old attribution: its neighbour's
+                if last_floor is not None:
+                    floors[w] = last_floor
+            r["windows"] = window_stats(r["records"], mode["windows"], floors)
+            r["floor_cpu_s"] = sum(w["floor_cpu_s"] for w in r["windows"])
+            r["ratio_to_floor"] = r["cpu_s"] / r["floor_cpu_s"]
         info = {"cpu_model": "(see each run's file)", "loadavg_start": "-", "loadavg_end": "-"}
         print(format_table("collected", mode, info, runs))
         return 0
