@@ -36,6 +36,11 @@ ALONG_TRACK = pynet.Canister(axis=(0.0, 1.0, 0.0))
 #: keeps the energy budget closed where safety 0.9 opens it (its damping quadrature is
 #: O(h^2)): docs/performance.md, "Which method for which case"
 STUDY_SOLVER = pynet.Solver(method="verlet", safety=0.45, rtol=1e-4, atol=1e-4)
+#: the comment the 56 m namelists carry above &solver
+STUDY_SOLVER_COMMENT = (
+    "! Verlet at safety 0.45 (issue 16): on the chaos floor with DOPRI5 at rtol 1e-4 for less CPU, and the\n"
+    "! energy budget closed (at safety 0.9 Verlet's damping quadrature opens it, O(h^2)); rtol and atol are\n"
+    "! unused by Verlet. Evidence: docs/performance.md, \"Which method for which case\".\n")
 STUDY_OUTPUT = dict(t_end=6.0, interval=0.1)
 
 
@@ -119,6 +124,9 @@ def main(names) -> None:
         raise SystemExit(f"unknown case {sorted(unknown)[0]!r}; cases: {', '.join(CASES)}")
     for name in names or CASES:
         path = CASES[name]().write(HERE, name)
+        if name.startswith(("traction_", "scheme_")):
+            text = path.read_text()
+            path.write_text(text.replace("&solver", STUDY_SOLVER_COMMENT + "&solver", 1))
         print(f"wrote {path.relative_to(HERE.parent)} and {name}_mesh.nc")
 
 
