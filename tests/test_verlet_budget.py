@@ -4,7 +4,7 @@ Verlet evaluates the damping force, and the damping power of the budget's
 quadrature, at the predicted velocity v + h a (pynet_verlet: one RHS a step).
 The force makes a second-order trajectory; the power c (de/dt)^2 taken at
 that velocity over-counts the dissipation of the net's fast axial modes
-(for a mode at h w = 1 by half its dissipated energy; a damped oscillator
+(for a mode at h w = 1 by 57 % of its dissipated energy; a damped oscillator
 started from an impulse: docs/performance.md, "Which method for which
 case"). The budget's opening is that over-count: it grows while the
 tethers dissipate, is O(h^2), and the trajectory itself (the kinetic
