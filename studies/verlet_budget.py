@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import importlib.util
 import sys
 import time
 from pathlib import Path
@@ -32,7 +33,11 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "bench"))
+# bench_core (its launch and net), loaded by its path: bench/ is not a package
+_spec = importlib.util.spec_from_file_location("bench_core", HERE.parent / "bench" / "bench_core.py")
+bench_core = importlib.util.module_from_spec(_spec)
+sys.modules["bench_core"] = bench_core
+_spec.loader.exec_module(bench_core)
 
 
 def one_mode(hw: float, zeta: float = 0.05) -> dict:
@@ -94,7 +99,6 @@ def main(argv=None) -> int:
         r = one_mode(hw)
         print(f"| {hw:g} | {r['quadrature_predicted']:+.4f} | {r['work_kicked']:+.4f} |")
 
-    import bench_core
     pynet = bench_core.import_pynet()
     pynet.threads(1)
     runs = [net_run(pynet, bench_core, args.diameter, args.t_end, s) for s in args.safety]
