@@ -34,6 +34,9 @@ SCRIPT = textwrap.dedent("""
     import pynet
 
     method, out = sys.argv[1], sys.argv[2]
+    # "verlet-air4": Verlet with the air forces held for 4 steps (multirate air)
+    method, _, held = method.partition("-air")
+    air_interval = int(held or 1)
     mesh = pynet.square_net(diameter=30.0, grid=0.4, mass=0.3, corner_mass=0.5)
     n = mesh.n_node
     centre = mesh.position[mesh.attributes["centre_node"]]
@@ -51,7 +54,7 @@ SCRIPT = textwrap.dedent("""
     result = {"threads": pynet.threads(), "n_node": n, "n_element": mesh.n_element}
     with tempfile.TemporaryDirectory() as tmp:
         case = pynet.Case(mesh=mesh, scene=pynet.Scene(kind="ground"),
-                          solver=pynet.Solver(method=method, rtol=1e-5, atol=1e-5),
+                          solver=pynet.Solver(method=method, rtol=1e-5, atol=1e-5, air_interval=air_interval),
                           output=pynet.Output(t_end=0.004, interval=0.002))
         ds = case.run(progress=False)
         arrays = {name: ds[name].values for name in ("position", "velocity", "tension", "energy_damping",
@@ -124,11 +127,11 @@ def test_a_set_thread_count_holds_in_every_python_thread():
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("threads")
     return {(method, threads): run_with_threads(threads, method, tmp)
-            for method in ("dopri5", "verlet") for threads in (1, 2)}
+            for method in ("dopri5", "verlet", "verlet-air4") for threads in (1, 2)}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["dopri5", "verlet"])
+@pytest.mark.parametrize("method", ["dopri5", "verlet", "verlet-air4"])
 def test_one_and_two_threads_give_identical_results(runs, method):
     (info1, one), (info2, two) = runs[(method, 1)], runs[(method, 2)]
     assert info1["threads"]["threads"] == 1 and info2["threads"]["threads"] == 2
