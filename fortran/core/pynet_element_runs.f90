@@ -21,7 +21,12 @@ module pynet_element_runs
    use pynet_kinds, only : dp
    implicit none
    private
-   public :: element_runs, build_runs
+   public :: element_runs, build_runs, chunk_size
+
+   !> most elements in a chunk: the element pass's buffers (about 20 of them,
+   !> 10 KB) stay in L1 and the per-chunk work (the calls, the clipping) is
+   !> spread over enough elements; 128 measured no different within the noise
+   integer, parameter :: chunk_size = 64
 
    !> the elements of a net in run order
    type :: element_runs

@@ -10,7 +10,7 @@ module pynet_net_build
    use pynet_text, only : int_text
    use pynet_net_data, only : net_data, block_size, share_air
    use pynet_net_stability, only : node_stiffness_per_mass
-   use pynet_element_runs, only : build_runs
+   use pynet_element_runs, only : build_runs, chunk_size
    implicit none
    private
    public :: build_net_data
@@ -134,7 +134,7 @@ contains
       !> the model
       class(net_data), intent(inout) :: model
 
-      call build_runs(model%n_node, model%element_node, block_size, model%runs)
+      call build_runs(model%n_node, model%element_node, chunk_size, model%runs)
       associate (runs => model%runs, slot_element => model%runs%element)
          runs%rest_length = model%rest_length(slot_element)
          runs%inverse_rest_length = model%inverse_rest_length(slot_element)

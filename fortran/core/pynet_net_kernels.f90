@@ -16,7 +16,7 @@ module pynet_net_kernels
    use pynet_orbit_field, only : tidal_accelerations, circular_orbit
    use pynet_net_data, only : net_data, block_size, length_of
    use pynet_net_contact, only : add_contact
-   use pynet_element_runs, only : element_runs
+   use pynet_element_runs, only : element_runs, chunk_size
    implicit none
    private
    public :: net_derivative, hold_air, crossflow_skin_friction, crossflow_normal
@@ -175,8 +175,8 @@ contains
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
       logical, intent(in) :: alone
-      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, inverse_length, zero
-      real(dp), dimension(block_size) :: first_x, first_y, first_z, second_x, second_y, second_z
+      real(dp), dimension(chunk_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, inverse_length, zero
+      real(dp), dimension(chunk_size) :: first_x, first_y, first_z, second_x, second_y, second_z
       real(dp) :: length, unused_power
       integer :: c, s0, last, count, k, i, j, own_first, own_last
 
@@ -437,8 +437,8 @@ contains
       logical, intent(in) :: with_air
       !> no team: add to the nodes at once (node_force holds the body forces)
       logical, intent(in) :: alone
-      real(dp), dimension(block_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz, inverse_length
-      real(dp), dimension(block_size) :: first_x, first_y, first_z, second_x, second_y, second_z
+      real(dp), dimension(chunk_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz, inverse_length
+      real(dp), dimension(chunk_size) :: first_x, first_y, first_z, second_x, second_y, second_z
       real(dp) :: damping_power, air_power
       integer :: c, s0, last, count, k, i, j
 
@@ -563,7 +563,7 @@ contains
       real(dp), intent(out) :: inverse_length(count)
       !> 0 when the quadratures are off
       real(dp), intent(out) :: damping_power
-      real(dp), dimension(block_size) :: tension, elastic, rate, power
+      real(dp), dimension(chunk_size) :: tension, elastic, rate, power
       real(dp) :: length, strain, scale
       integer :: e, k
 
@@ -621,7 +621,7 @@ contains
       real(dp), intent(out) :: fx(count), fy(count), fz(count)
       !> 0 when the quadratures are off
       real(dp), intent(out) :: air_power
-      real(dp), dimension(block_size) :: power
+      real(dp), dimension(chunk_size) :: power
       real(dp) :: rx, ry, rz, nx, ny, nz, along, speed, normal_speed, q
       integer :: e, k
 
