@@ -1,6 +1,6 @@
 !> The order in which the right-hand side visits the elements: runs of
 !> elements whose ends are consecutive nodes, (i0 + k, j0 + k) for
-!> k = 0, 1, ..., cut into chunks of at most block_size elements.
+!> k = 0, 1, ..., cut into chunks of at most chunk_size elements.
 !>
 !> Why: the element pass is bound by its loads, not its arithmetic. Through an
 !> element -> node index every end is a gather, and every force goes through
