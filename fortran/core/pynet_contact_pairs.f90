@@ -14,27 +14,52 @@
 !> displacements' bounding box (a net falling or pulled as a whole keeps
 !> its list); see needs_rebuild.
 !>
-!> The build bins elements by their midpoints in a uniform grid addressed
-!> through a hash table (no bounding box needed, memory follows the net).
-!> Each pair is looked for from its longer element (ties: the lower
-!> number), which searches the cells within its own length plus reach and
-!> skin of its midpoint: two segments that close have midpoints at most
-!> (l_e + l_f)/2 + reach + skin <= l_e + reach + skin apart. The cells are
-!> sized by a typical element (twice the mean length, at most the longest),
-!> so that a few long elements (a bullet's tethers pulled taut in a compact
-!> net) search more cells themselves instead of coarsening the grid for
-!> all. A bounding-box test rejects most candidates before the segments'
-!> closest points are computed. Cost O(n) for an open net. The result is
-!> the same for any order in which cells are visited: the pairs are sorted
-!> into ascending (e, f) order, e < f. Arrays grow geometrically and are
-!> kept; reserve sizes them from the mesh up front, so that a rebuild
-!> allocates nothing unless the list outgrows 4 pairs per element.
+!> The build sorts the elements into a uniform grid of cells by their
+!> midpoints, the usual cell list of particle codes made for segments: each
+!> element gets the key x + nx (y + ny z) of its cell in a grid over the
+!> midpoints' bounding box (nx, ny, nz cells per axis, one spare cell on
+!> each side), an LSD radix sort orders the elements by key (stable, so
+!> within a cell by number), and the boxes and lengths are copied in that
+!> order into contiguous arrays. The cells of one row of constant (y, z)
+!> are then consecutive in the sorted arrays, so the 3 cells x - 1 .. x + 1
+!> of a neighbour row are one contiguous range, found by moving cursors:
+!> the keys that bound each row's range grow with the searching element's
+!> key, so a cursor per row only moves forward over the whole build, O(n)
+!> in all and read in sequence (the hash table this replaces cost a
+!> scattered read per cell and per element, bench/README.md).
+!> Cells are sized by a typical element (twice the mean length, at most
+!> the longest) plus the cutoff. Two elements no longer than that
+!> ("short") whose segments come within the cutoff have midpoints less
+!> than a cell apart on each axis, so their cells are neighbours: each
+!> such pair is found once, from the element that comes first in key
+!> order, by a half stencil (the rest of its own cell and the next cell of
+!> its row, and the three cells of the 4 rows ahead of it: 13 of the 26
+!> neighbours). A longer element (a bullet's tether pulled taut in a
+!> compact net) searches the cells within its own length plus the cutoff
+!> of its midpoint itself, each row by binary search on the keys (or all
+!> elements when that is cheaper), for the pairs in which it is the longer
+!> (ties: the lower number); two segments that close have midpoints at
+!> most (l_e + l_f)/2 + cutoff <= l_e + cutoff apart on each axis. The box
+!> test rejects most candidates before the segments' closest points are
+!> computed. Elements left out by set_active are not binned at all. Cost
+!> O(n) for an open net. The result is the same for any order in which the
+!> cells are visited: the pairs are sorted into ascending (e, f) order,
+!> e < f. Arrays grow geometrically and are kept; reserve sizes them from
+!> the mesh up front, so that a rebuild allocates nothing unless the list
+!> outgrows 4 pairs per element.
 module pynet_contact_pairs
    use pynet_kinds, only : dp
    use pynet_segments, only : closest_points
    implicit none
    private
    public :: contact_pairs
+
+   integer, parameter :: i8 = selected_int_kind(18)
+   !> bits of the radix sort's digit: 2048 counts, two passes for up to
+   !> 4 million cells
+   integer, parameter :: digit_bits = 11
+   !> the most cells per axis: the product of three stays below 2^63
+   integer(i8), parameter :: most_cells = 2_i8**20
 
    !> the candidate pairs and what is needed to rebuild them
    type :: contact_pairs
@@ -54,14 +79,23 @@ module pynet_contact_pairs
       integer :: n_builds = 0
       !> elements that may be in a pair (set_active); all when not allocated
       logical, allocatable :: active(:)
-      !> workspace: per element its cell and hash bucket; the buckets' CSR
-      integer, allocatable, private :: cell(:, :), bucket(:), bucket_start(:), bucket_fill(:), bucket_item(:)
-      !> workspace: pairs as found (unsorted), per element its first pair
-      !> in the sorted list, its bounding box and length [m]; and the same
-      !> (length, box low, box high) and cells in bucket order, so that the
-      !> scan of a bucket reads memory in sequence
-      integer, allocatable, private :: found(:, :), row_start(:), item_cell(:, :)
-      real(dp), allocatable, private :: box_low(:, :), box_high(:, :), length(:), item_geometry(:, :)
+      !> workspace, per element: its bounding box and length [m] (set by
+      !> build or build_swept), its first pair in the sorted list
+      real(dp), allocatable, private :: box_low(:, :), box_high(:, :), length(:)
+      integer, allocatable, private :: row_start(:)
+      !> workspace: pairs as found (unsorted)
+      integer, allocatable, private :: found(:, :)
+      !> workspace of the radix sort: the binned elements' cell keys (in key
+      !> order after it, key(n + 1) a sentinel above all) and numbers, their
+      !> copies of the previous pass, the digit counts
+      integer(i8), allocatable, private :: key(:), key_swap(:)
+      integer, allocatable, private :: order(:), order_swap(:), digit_count(:)
+      !> workspace in key order: the binned elements' numbers and end nodes
+      !> (n, 2), lengths [m] and boxes (n, 6: low x, y, z, high x, y, z) [m],
+      !> one contiguous column each, so that the scan of a range reads
+      !> memory in sequence
+      integer, allocatable, private :: sorted_element(:), sorted_node(:, :)
+      real(dp), allocatable, private :: sorted_length(:), sorted_box(:, :)
    contains
       procedure :: reserve
       procedure :: build
@@ -89,7 +123,7 @@ contains
          if (size(self%position_at_build, 2) /= n_node) deallocate(self%position_at_build)
       end if
       if (.not. allocated(self%position_at_build)) allocate(self%position_at_build(3, n_node))
-      call ensure_workspace(self, m, bucket_count(m))
+      call ensure_workspace(self, m)
       call ensure_pairs(self, max(16, 4*m))
    end subroutine reserve
 
@@ -178,114 +212,314 @@ contains
       integer, intent(in) :: element_node(:, :)
       real(dp), intent(in) :: cutoff
       logical, intent(in) :: exact
-      real(dp) :: cell_size, longest, mean_length, span, length_e, low_e(3), high_e(3)
-      integer :: m, e, f, k, n_buckets, slot, n_found, reach_cells, dx, dy, dz, neighbour(3)
+      real(dp) :: origin(3), top(3), middle(3), cell_size, margin, short_limit, longest, total_length, typical, &
+         & low_x, low_y, low_z, high_x, high_y, high_z
+      integer(i8) :: extent(3), cell(3), row_offset(4), low_key
+      integer :: m, n, e, i, k, r, j, node_1, node_2, own_past, first(4), past(4), range_start(5), range_end(5), n_found, &
+         & shorter(0:9)
 
       m = size(element_node, 2)
-      longest = maxval(self%length(1:m))
-      mean_length = sum(self%length(1:m))/m
-      cell_size = max(min(longest, 2*mean_length) + cutoff, tiny(1.0_dp))
-
-      n_buckets = bucket_count(m)
-      do e = 1, m
-         ! the box's centre is the midpoint, to the bit
-         self%cell(:, e) = floor(0.5_dp*(self%box_low(:, e) + self%box_high(:, e))/cell_size)
-         self%bucket(e) = hash(self%cell(:, e), n_buckets)
-      end do
-      ! counting sort of the elements into buckets (ascending within each):
-      ! bucket b (0-based) holds bucket_item(bucket_start(b + 1):bucket_start(b + 2) - 1)
-      self%bucket_start(1:n_buckets + 1) = 0
-      self%bucket_start(1) = 1
-      do e = 1, m
-         self%bucket_start(self%bucket(e) + 2) = self%bucket_start(self%bucket(e) + 2) + 1
-      end do
-      do k = 2, n_buckets + 1
-         self%bucket_start(k) = self%bucket_start(k) + self%bucket_start(k - 1)
-      end do
-      self%bucket_fill(1:n_buckets) = self%bucket_start(1:n_buckets)
-      do e = 1, m
-         slot = self%bucket(e) + 1
-         self%bucket_item(self%bucket_fill(slot)) = e
-         self%bucket_fill(slot) = self%bucket_fill(slot) + 1
-      end do
-      do k = 1, m
-         f = self%bucket_item(k)
-         self%item_geometry(1, k) = self%length(f)
-         self%item_geometry(2:4, k) = self%box_low(:, f)
-         self%item_geometry(5:7, k) = self%box_high(:, f)
-         self%item_cell(:, k) = self%cell(:, f)
-      end do
-
-      n_found = 0
+      ! the elements that take part, in ascending order
+      n = 0
       do e = 1, m
          if (allocated(self%active)) then
             if (.not. self%active(e)) cycle
          end if
-         ! cells within l_e + cutoff of the midpoint, per axis (at least 1:
-         ! the floors of two coordinates d apart differ by at most ceiling(d/cell))
-         span = max(1.0_dp, real(ceiling((self%length(e) + cutoff)/cell_size), dp))
-         if ((2*span + 1)**3 > m) then
-            ! an element far longer than the cells: fewer elements than cells to visit
-            do f = 1, m
-               if (f == e) cycle
-               if (self%length(f) > self%length(e)) cycle
-               if (self%length(f) == self%length(e) .and. f < e) cycle
-               if (any(self%box_low(:, f) - self%box_high(:, e) >= cutoff) &
-                  & .or. any(self%box_low(:, e) - self%box_high(:, f) >= cutoff)) cycle
-               call consider(self, e, f, position, element_node, cutoff, exact, n_found)
-            end do
+         n = n + 1
+         self%order(n) = e
+      end do
+      if (n < 2) return
+      origin = huge(1.0_dp)
+      top = -huge(1.0_dp)
+      longest = 0.0_dp
+      total_length = 0.0_dp
+      do i = 1, n
+         e = self%order(i)
+         ! the box's centre is the midpoint, to the bit
+         middle = 0.5_dp*(self%box_low(:, e) + self%box_high(:, e))
+         origin = min(origin, middle)
+         top = max(top, middle)
+         longest = max(longest, self%length(e))
+         total_length = total_length + self%length(e)
+      end do
+      ! far above the rounding of the cell coordinates (middle - origin)/cell_size,
+      ! so that two midpoints less than short_limit + cutoff apart on an axis
+      ! are in the same or adjacent cells on it
+      margin = 64*epsilon(1.0_dp)*max(maxval(abs(origin)), maxval(abs(top)))
+      ! the typical length: the least of (1, 9/8, ..., 2) times the mean that
+      ! 99 % of the elements do not exceed (2: when none), at most the
+      ! longest. A stretched net's equal elements get cells of 9/8 of their
+      ! length, with 1/4 of the candidates that cells of twice it have; a few
+      ! long elements (bullet tethers) search more cells themselves.
+      shorter = 0
+      do i = 1, n
+         j = min(9, max(0, ceiling(8*self%length(self%order(i))/(total_length/n)) - 8))
+         shorter(j) = shorter(j) + 1
+      end do
+      typical = 2*total_length/n
+      do j = 1, 8
+         shorter(j) = shorter(j) + shorter(j - 1)
+         if (real(shorter(j), dp) >= 0.99_dp*n) then
+            typical = (8 + j)*(total_length/n)/8
+            exit
+         end if
+      end do
+      if (shorter(0) >= 0.99_dp*n) typical = total_length/n
+      cell_size = min(longest, typical) + cutoff + margin
+      ! at most most_cells per axis with the spare ones (only a net spread
+      ! over a million elements' lengths coarsens its cells)
+      cell_size = max(cell_size, maxval(top - origin)/real(most_cells - 4, dp), tiny(1.0_dp))
+      short_limit = cell_size - cutoff - margin
+      ! cells 1 .. extent - 2 on each axis hold midpoints; 0 and extent - 1
+      ! are the spare ones, so that a neighbour's key never wraps into
+      ! another row
+      extent = int((top - origin)/cell_size, i8) + 3
+      do i = 1, n
+         e = self%order(i)
+         middle = 0.5_dp*(self%box_low(:, e) + self%box_high(:, e))
+         cell = min(max(floor((middle - origin)/cell_size, i8) + 1, 1_i8), extent - 2)
+         self%key(i) = cell(1) + extent(1)*(cell(2) + extent(2)*cell(3))
+      end do
+      call radix_sort(self, n, extent(1)*extent(2)*extent(3))
+      do k = 1, n
+         e = self%order(k)
+         self%sorted_element(k) = e
+         self%sorted_node(k, 1) = element_node(1, e)
+         self%sorted_node(k, 2) = element_node(2, e)
+         self%sorted_length(k) = self%length(e)
+         self%sorted_box(k, 1:3) = self%box_low(:, e)
+         self%sorted_box(k, 4:6) = self%box_high(:, e)
+      end do
+      ! a sentinel above every key ends the cursors' runs
+      self%key(n + 1) = huge(1_i8)
+
+      ! the rows ahead of a cell: (y + 1, z), (y - 1, z + 1), (y, z + 1), (y + 1, z + 1)
+      row_offset = [extent(1), extent(1)*extent(2) - extent(1), extent(1)*extent(2), &
+         & extent(1)*extent(2) + extent(1)]
+      first = 1
+      past = 1
+      own_past = 1
+      n_found = 0
+      do i = 1, n
+         if (self%sorted_length(i) > short_limit) then
+            call search_long(self, i, n, extent, cell_size, margin, cutoff, position, exact, n_found)
             cycle
          end if
-         reach_cells = nint(span)
-         length_e = self%length(e)
-         low_e = self%box_low(:, e)
-         high_e = self%box_high(:, e)
-         do dz = -reach_cells, reach_cells
-            do dy = -reach_cells, reach_cells
-               do dx = -reach_cells, reach_cells
-                  neighbour = self%cell(:, e) + [dx, dy, dz]
-                  slot = hash(neighbour, n_buckets)
-                  do k = self%bucket_start(slot + 1), self%bucket_start(slot + 2) - 1
-                     ! the cheap rejections here, inline, on the bucket-ordered copies:
-                     ! most candidates end at one of them
-                     ! the pair is e's to find when e is the longer (ties: the lower number)
-                     if (self%item_geometry(1, k) > length_e) cycle
-                     if (any(self%item_cell(:, k) /= neighbour)) cycle
-                     if (any(self%item_geometry(2:4, k) - high_e >= cutoff) &
-                        & .or. any(low_e - self%item_geometry(5:7, k) >= cutoff)) cycle
-                     f = self%bucket_item(k)
-                     if (f == e) cycle
-                     if (self%item_geometry(1, k) == length_e .and. f < e) cycle
-                     call consider(self, e, f, position, element_node, cutoff, exact, n_found)
-                  end do
-               end do
+         ! the rest of the own cell and the next cell of the row
+         own_past = max(own_past, i + 1)
+         do while (self%key(own_past) <= self%key(i) + 1)
+            own_past = own_past + 1
+         end do
+         range_start(5) = i + 1
+         range_end(5) = own_past - 1
+         ! cells x - 1 .. x + 1 of each row ahead: keys low_key .. low_key + 2
+         do r = 1, 4
+            low_key = self%key(i) + row_offset(r) - 1
+            do while (self%key(first(r)) < low_key)
+               first(r) = first(r) + 1
+            end do
+            past(r) = max(past(r), first(r))
+            do while (self%key(past(r)) <= low_key + 2)
+               past(r) = past(r) + 1
+            end do
+            range_start(r) = first(r)
+            range_end(r) = past(r) - 1
+         end do
+         low_x = self%sorted_box(i, 1)
+         low_y = self%sorted_box(i, 2)
+         low_z = self%sorted_box(i, 3)
+         high_x = self%sorted_box(i, 4)
+         high_y = self%sorted_box(i, 5)
+         high_z = self%sorted_box(i, 6)
+         node_1 = self%sorted_node(i, 1)
+         node_2 = self%sorted_node(i, 2)
+         do r = 1, 5
+            do k = range_start(r), range_end(r)
+               ! long ones find their pairs themselves; then the box test,
+               ! where most candidates end
+               if (self%sorted_length(k) > short_limit) cycle
+               if (self%sorted_box(k, 1) - high_x >= cutoff .or. self%sorted_box(k, 2) - high_y >= cutoff &
+                  & .or. self%sorted_box(k, 3) - high_z >= cutoff .or. low_x - self%sorted_box(k, 4) >= cutoff &
+                  & .or. low_y - self%sorted_box(k, 5) >= cutoff .or. low_z - self%sorted_box(k, 6) >= cutoff) cycle
+               ! the elements sharing a node, whose boxes always touch: the
+               ! most common candidate left in a net (consider tests again)
+               if (node_1 == self%sorted_node(k, 1) .or. node_1 == self%sorted_node(k, 2) &
+                  & .or. node_2 == self%sorted_node(k, 1) .or. node_2 == self%sorted_node(k, 2)) cycle
+               call consider(self, i, k, position, cutoff, margin, exact, n_found)
             end do
          end do
       end do
       call sort_found(self, m, n_found)
    end subroutine search
 
-   !> f, which passed the cheap tests, as e's partner: listed in found when
-   !> both take part, they share no node and (when exact) the segments are
-   !> closer than cutoff
-   pure subroutine consider(self, e, f, position, element_node, cutoff, exact, n_found)
+   !> stable sort of key(1:n) < n_keys, carrying order(1:n): one counting
+   !> sort when there are no more keys than counts (a net's grid holds
+   !> fewer cells than twice its elements unless it is spread thin), else
+   !> an LSD radix sort on digits of digit_bits
+   pure subroutine radix_sort(self, n, n_keys)
       type(contact_pairs), intent(inout) :: self
-      integer, intent(in) :: e, f
-      real(dp), intent(in) :: position(:, :), cutoff
-      logical, intent(in) :: exact
-      integer, intent(in) :: element_node(:, :)
-      integer, intent(inout) :: n_found
-      real(dp) :: s, u, distance
+      integer, intent(in) :: n
+      integer(i8), intent(in) :: n_keys
+      integer(i8) :: digit_mask
+      integer :: shift, k, d, slot, n_digits, digits
 
-      if (allocated(self%active)) then
-         if (.not. self%active(f)) return
+      if (n_keys <= size(self%digit_count) - 1) then
+         n_digits = int(n_keys)
+         digits = 63
+      else
+         n_digits = 2**digit_bits
+         digits = digit_bits
       end if
-      if (shares_node(element_node(:, e), element_node(:, f))) return
+      digit_mask = 2_i8**digits - 1
+      shift = 0
+      ! only the digits that some key has
+      do while (shiftr(n_keys - 1, shift) > 0)
+         self%digit_count(0:n_digits) = 0
+         do k = 1, n
+            d = int(iand(shiftr(self%key(k), shift), digit_mask))
+            self%digit_count(d + 1) = self%digit_count(d + 1) + 1
+         end do
+         ! digit_count(d): the keys of a lower digit
+         do d = 1, n_digits
+            self%digit_count(d) = self%digit_count(d) + self%digit_count(d - 1)
+         end do
+         do k = 1, n
+            d = int(iand(shiftr(self%key(k), shift), digit_mask))
+            slot = self%digit_count(d) + 1
+            self%digit_count(d) = slot
+            self%key_swap(slot) = self%key(k)
+            self%order_swap(slot) = self%order(k)
+         end do
+         self%key(1:n) = self%key_swap(1:n)
+         self%order(1:n) = self%order_swap(1:n)
+         shift = shift + digits
+      end do
+   end subroutine radix_sort
+
+   !> the pairs of the long element at i (key order) with the elements no
+   !> longer than it (equal length: higher numbers) in the cells within its
+   !> length plus cutoff (and the rounding margin) of its midpoint's cell
+   pure subroutine search_long(self, i, n, extent, cell_size, margin, cutoff, position, exact, n_found)
+      type(contact_pairs), intent(inout) :: self
+      integer, intent(in) :: i, n
+      integer(i8), intent(in) :: extent(3)
+      real(dp), intent(in) :: cell_size, margin, cutoff, position(:, :)
+      logical, intent(in) :: exact
+      integer, intent(inout) :: n_found
+      real(dp) :: cells
+      integer(i8) :: span, cell(3), low_cell(3), high_cell(3), rows, y, z, low_key, high_key
+      integer :: a, b
+
+      cells = (self%sorted_length(i) + cutoff + margin)/cell_size
+      span = sum(extent)
+      if (cells < real(span, dp)) span = ceiling(cells, i8)
+      cell = [mod(self%key(i), extent(1)), mod(self%key(i)/extent(1), extent(2)), self%key(i)/(extent(1)*extent(2))]
+      low_cell = max(cell - span, 0_i8)
+      high_cell = min(cell + span, extent - 1)
+      rows = (high_cell(2) - low_cell(2) + 1)*(high_cell(3) - low_cell(3) + 1)
+      ! a row costs two binary searches, every element a box test
+      if (rows*(2*(bit_size(n) - leadz(n)) + 8) >= n) then
+         call scan_long(self, i, 1, n, cutoff, margin, position, exact, n_found)
+         return
+      end if
+      do z = low_cell(3), high_cell(3)
+         do y = low_cell(2), high_cell(2)
+            low_key = low_cell(1) + extent(1)*(y + extent(2)*z)
+            high_key = high_cell(1) + extent(1)*(y + extent(2)*z)
+            a = lower_bound(self%key, n, low_key)
+            b = lower_bound(self%key, n, high_key + 1)
+            call scan_long(self, i, a, b - 1, cutoff, margin, position, exact, n_found)
+         end do
+      end do
+   end subroutine search_long
+
+   !> the long element at i (key order) against those at a .. b
+   pure subroutine scan_long(self, i, a, b, cutoff, margin, position, exact, n_found)
+      type(contact_pairs), intent(inout) :: self
+      integer, intent(in) :: i, a, b
+      real(dp), intent(in) :: cutoff, margin, position(:, :)
+      logical, intent(in) :: exact
+      integer, intent(inout) :: n_found
+      real(dp) :: length_i, low(3), high(3)
+      integer :: k, e
+
+      length_i = self%sorted_length(i)
+      e = self%sorted_element(i)
+      low = self%sorted_box(i, 1:3)
+      high = self%sorted_box(i, 4:6)
+      do k = a, b
+         ! the pair is i's to find when i is the longer (ties: the lower number)
+         if (self%sorted_length(k) > length_i) cycle
+         if (self%sorted_length(k) == length_i .and. self%sorted_element(k) <= e) cycle
+         if (any(self%sorted_box(k, 1:3) - high >= cutoff) .or. any(low - self%sorted_box(k, 4:6) >= cutoff)) cycle
+         call consider(self, i, k, position, cutoff, margin, exact, n_found)
+      end do
+   end subroutine scan_long
+
+   !> whether the intervals spanned by a0, a1 and by b0, b1 are `limit` or more apart
+   pure logical function apart(a0, a1, b0, b1, limit)
+      real(dp), intent(in) :: a0, a1, b0, b1, limit
+
+      apart = min(b0, b1) - max(a0, a1) >= limit .or. min(a0, a1) - max(b0, b1) >= limit
+   end function apart
+
+   !> the first of keys(1:n) (ascending) that is at least `least`; n + 1 if none
+   pure integer function lower_bound(keys, n, least)
+      integer(i8), intent(in) :: keys(:), least
+      integer, intent(in) :: n
+      integer :: low, high, middle
+
+      low = 1
+      high = n + 1
+      do while (low < high)
+         middle = (low + high)/2
+         if (keys(middle) < least) then
+            low = middle + 1
+         else
+            high = middle
+         end if
+      end do
+      lower_bound = low
+   end function lower_bound
+
+   !> the elements at i and k (key order), which passed the box test: listed
+   !> in found when they share no node and (when exact) their segments are
+   !> closer than cutoff. Before the closest points, the same test on the
+   !> six diagonal axes (x +- y, x +- z, y +- z: the chords' 18-sided
+   !> hull, "k-DOP"), which separates the corner-touching boxes of a net
+   !> lying diagonally to the axes for a tenth of the cost; a gap on an axis
+   !> of length sqrt(2) is sqrt(2) times a distance, and `margin` covers the
+   !> rounding of the projections.
+   pure subroutine consider(self, i, k, position, cutoff, margin, exact, n_found)
+      type(contact_pairs), intent(inout) :: self
+      integer, intent(in) :: i, k
+      real(dp), intent(in) :: position(:, :), cutoff, margin
+      logical, intent(in) :: exact
+      integer, intent(inout) :: n_found
+      real(dp), parameter :: root_two = 1.4142135623730951_dp
+      real(dp) :: s, u, distance, a0(3), a1(3), b0(3), b1(3), limit
+      integer :: e, f
+
+      if (self%sorted_node(i, 1) == self%sorted_node(k, 1) .or. self%sorted_node(i, 1) == self%sorted_node(k, 2) &
+         & .or. self%sorted_node(i, 2) == self%sorted_node(k, 1) .or. self%sorted_node(i, 2) == self%sorted_node(k, 2)) &
+         & return
       if (exact) then
-         call closest_points(position(:, element_node(1, e)), position(:, element_node(2, e)), &
-            & position(:, element_node(1, f)), position(:, element_node(2, f)), s, u, distance)
+         a0 = position(:, self%sorted_node(i, 1))
+         a1 = position(:, self%sorted_node(i, 2))
+         b0 = position(:, self%sorted_node(k, 1))
+         b1 = position(:, self%sorted_node(k, 2))
+         limit = root_two*cutoff + margin
+         if (apart(a0(1) + a0(2), a1(1) + a1(2), b0(1) + b0(2), b1(1) + b1(2), limit)) return
+         if (apart(a0(1) - a0(2), a1(1) - a1(2), b0(1) - b0(2), b1(1) - b1(2), limit)) return
+         if (apart(a0(1) + a0(3), a1(1) + a1(3), b0(1) + b0(3), b1(1) + b1(3), limit)) return
+         if (apart(a0(1) - a0(3), a1(1) - a1(3), b0(1) - b0(3), b1(1) - b1(3), limit)) return
+         if (apart(a0(2) + a0(3), a1(2) + a1(3), b0(2) + b0(3), b1(2) + b1(3), limit)) return
+         if (apart(a0(2) - a0(3), a1(2) - a1(3), b0(2) - b0(3), b1(2) - b1(3), limit)) return
+         call closest_points(a0, a1, b0, b1, s, u, distance)
          if (distance >= cutoff) return
       end if
+      e = self%sorted_element(i)
+      f = self%sorted_element(k)
       n_found = n_found + 1
       if (n_found > size(self%found, 2)) call ensure_pairs(self, 2*size(self%found, 2))
       self%found(:, n_found) = [min(e, f), max(e, f)]
@@ -374,28 +608,23 @@ contains
       self%valid = .false.
    end subroutine invalidate
 
-   !> hash buckets for m elements: a power of two at least twice m
-   pure integer function bucket_count(m)
+   !> the per-element workspace for m elements (kept when large enough)
+   pure subroutine ensure_workspace(self, m)
+      type(contact_pairs), intent(inout) :: self
       integer, intent(in) :: m
 
-      bucket_count = 2**ceiling(log(real(2*max(m, 1), dp))/log(2.0_dp))
-   end function bucket_count
-
-   pure subroutine ensure_workspace(self, m, n_buckets)
-      type(contact_pairs), intent(inout) :: self
-      integer, intent(in) :: m, n_buckets
-
-      if (allocated(self%cell)) then
-         if (size(self%cell, 2) < m) deallocate(self%cell, self%bucket, self%bucket_item, self%row_start, &
-            & self%box_low, self%box_high, self%length, self%item_geometry, self%item_cell)
+      if (allocated(self%length)) then
+         if (size(self%length) < m) deallocate(self%box_low, self%box_high, self%length, self%row_start, &
+            & self%key, self%key_swap, self%order, self%order_swap, self%sorted_element, self%sorted_node, &
+            & self%sorted_length, self%sorted_box)
       end if
-      if (.not. allocated(self%cell)) allocate(self%cell(3, m), self%bucket(m), self%bucket_item(m), &
-         & self%row_start(m + 1), self%box_low(3, m), self%box_high(3, m), self%length(m), &
-         & self%item_geometry(7, m), self%item_cell(3, m))
-      if (allocated(self%bucket_start)) then
-         if (size(self%bucket_start) < n_buckets + 1) deallocate(self%bucket_start, self%bucket_fill)
+      if (.not. allocated(self%length)) allocate(self%box_low(3, m), self%box_high(3, m), self%length(m), &
+         & self%row_start(m + 1), self%key(m + 1), self%key_swap(m), self%order(m), self%order_swap(m), &
+         & self%sorted_element(m), self%sorted_node(m, 2), self%sorted_length(m), self%sorted_box(m, 6))
+      if (allocated(self%digit_count)) then
+         if (size(self%digit_count) < 2*m + 1) deallocate(self%digit_count)
       end if
-      if (.not. allocated(self%bucket_start)) allocate(self%bucket_start(n_buckets + 1), self%bucket_fill(n_buckets))
+      if (.not. allocated(self%digit_count)) allocate(self%digit_count(0:max(2**digit_bits, 2*m)))
    end subroutine ensure_workspace
 
    !> room for `capacity` pairs in the list and the found pairs, keeping what
@@ -416,24 +645,6 @@ contains
       if (allocated(self%pair)) deallocate(self%pair)
       allocate(self%pair(2, room))
    end subroutine ensure_pairs
-
-   !> bucket in [0, n_buckets) of a cell; n_buckets a power of two. The
-   !> multipliers are the large primes of Teschner et al. (2003), the usual
-   !> choice for spatial hashing; the arithmetic wraps in 64 bits.
-   pure integer function hash(cell, n_buckets)
-      integer, intent(in) :: cell(3), n_buckets
-      integer, parameter :: i8 = selected_int_kind(18)
-      integer(i8) :: h
-
-      h = ieor(ieor(int(cell(1), i8)*73856093_i8, int(cell(2), i8)*19349663_i8), int(cell(3), i8)*83492791_i8)
-      hash = int(iand(h, int(n_buckets - 1, i8)))
-   end function hash
-
-   pure logical function shares_node(a, b)
-      integer, intent(in) :: a(2), b(2)
-
-      shares_node = a(1) == b(1) .or. a(1) == b(2) .or. a(2) == b(1) .or. a(2) == b(2)
-   end function shares_node
 
    !> ascending, for the short partner lists of one element
    pure subroutine insertion_sort(values)

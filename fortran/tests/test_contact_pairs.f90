@@ -2,8 +2,11 @@
 !> list equals the brute-force list of close pairs, stays complete for
 !> motions within half the skin, knows when it is not, and is the same on
 !> a rebuild; that a common translation needs no rebuild; that a net with a
-!> few long elements gets the brute-force list too; and that reserve sizes
-!> the arrays so a build allocates nothing.
+!> few long elements gets the brute-force list too; that structured nets
+!> (flat, lying diagonally to the axes, folded in layers as when stowed,
+!> with one element far away, moved far from the origin) and the swept
+!> boxes of a step get the brute-force lists; and that reserve sizes the
+!> arrays so a build allocates nothing.
 program test_contact_pairs
    use pynet_kinds, only : dp
    use pynet_segments, only : closest_points
@@ -92,6 +95,9 @@ program test_contact_pairs
    call check(same_pairs(pairs%pair(:, 1:pairs%n_pairs), brute(:, 1:n_brute)), &
       & "with 3 long elements the list is still the brute-force list "//trim(line))
 
+   ! structured nets against the brute force
+   call net_cases()
+
    ! reserve: room for 4 pairs per element before any build, kept by builds that fit
    block
       type(contact_pairs) :: fresh
@@ -111,6 +117,122 @@ program test_contact_pairs
    call finish()
 
 contains
+
+   !> square nets of 30 x 30 nodes (1,740 elements, 0.1 m): flat with
+   !> jitter, turned 45 degrees about z and tilted, folded in layers 2 mm
+   !> apart (every element has close neighbours, as in the canister), the
+   !> folded one with one element 10 km away, and all of it 1e4 m from
+   !> the origin; each list is the brute-force one
+   subroutine net_cases()
+      integer, parameter :: side = 30
+      real(dp), allocatable :: net(:, :), jitter(:, :)
+      integer, allocatable :: links(:, :), list(:, :)
+      type(contact_pairs) :: grid
+      real(dp) :: turn(3, 3), c, s
+      integer :: n_list, i, j, n_node
+      character(len=80) :: label
+
+      n_node = side*side
+      allocate(net(3, n_node), jitter(3, n_node), links(2, 2*side*(side - 1)))
+      call random_number(jitter)
+      n_list = 0
+      do j = 1, side
+         do i = 1, side
+            net(:, i + side*(j - 1)) = [0.1_dp*i, 0.1_dp*j, 0.0_dp]
+            if (i < side) then
+               n_list = n_list + 1
+               links(:, n_list) = [i + side*(j - 1), i + 1 + side*(j - 1)]
+            end if
+            if (j < side) then
+               n_list = n_list + 1
+               links(:, n_list) = [i + side*(j - 1), i + side*j]
+            end if
+         end do
+      end do
+      net = net + 2.0e-3_dp*(jitter - 0.5_dp)
+      call compare(grid, net, links, 2.5e-3_dp, 0.0_dp, "flat net with 2 mm jitter")
+      call compare(grid, net, links, 2.5e-3_dp, 0.2_dp, "flat net, skin 2 elements")
+      c = cos(atan(1.0_dp))
+      s = sin(atan(1.0_dp))
+      turn = reshape([c, s, 0.0_dp, -s, c, 0.0_dp, 0.0_dp, 0.0_dp, 1.0_dp], [3, 3])
+      net = matmul(turn, net)
+      call compare(grid, net, links, 2.5e-3_dp, 0.0_dp, "net turned 45 degrees")
+      call compare(grid, net, links, 0.1_dp, 0.0_dp, "turned, reach of the spacing")
+      turn = reshape([1.0_dp, 0.0_dp, 0.0_dp, 0.0_dp, c, s, 0.0_dp, -s, c], [3, 3])
+      net = matmul(turn, net)
+      call compare(grid, net, links, 2.5e-3_dp, 0.0_dp, "and tilted 45 degrees")
+      call compare(grid, net, links, 0.1_dp, 0.0_dp, "tilted, reach of the spacing")
+      ! an accordion fold: every 3 rows of nodes one layer, 2 mm above the last
+      do j = 1, side
+         do i = 1, side
+            net(:, i + side*(j - 1)) = [0.1_dp*i, 0.1_dp*modulo(j - 1, 3), 2.0e-3_dp*((j - 1)/3)] &
+               & + 1.0e-3_dp*(jitter(:, i + side*(j - 1)) - 0.5_dp)
+            if (modulo((j - 1)/3, 2) == 1) net(2, i + side*(j - 1)) = 0.2_dp - net(2, i + side*(j - 1))
+         end do
+      end do
+      call compare(grid, net, links, 2.5e-3_dp, 0.0_dp, "net folded in layers 2 mm apart")
+      net(:, 1) = net(:, 2) + [1.0e4_dp, 0.0_dp, 0.0_dp]
+      call compare(grid, net, links, 2.5e-3_dp, 0.0_dp, "folded, one element 10 km long")
+      net(:, 1) = [1.0e4_dp, 1.0e4_dp, 0.0_dp]
+      net(:, side*side) = net(:, 1) + [0.05_dp, 0.0_dp, 0.0_dp]
+      net(:, side*side - side) = net(:, 1) + [0.05_dp, 1.0e-3_dp, 0.0_dp]
+      call compare(grid, net, links, 2.5e-3_dp, 0.0_dp, "folded, three elements 10 km away")
+      do i = 1, n_node
+         net(:, i) = net(:, i) + [1.0e4_dp, -2.0e4_dp, 3.0e4_dp]
+      end do
+      call compare(grid, net, links, 2.5e-3_dp, 0.0_dp, "and all of it 3e4 m from the origin")
+
+      ! the swept boxes of a step: every pair whose boxes over the step touch
+      jitter = net + 5.0e-3_dp*(jitter - 0.5_dp)
+      call grid%build_swept(net, jitter, links)
+      call brute_swept(net, jitter, links, list, n_list)
+      write(label, "('(', i0, ' pairs)')") n_list
+      call check(n_list > 0 .and. same_pairs(grid%pair(:, 1:grid%n_pairs), list(:, 1:n_list)), &
+         & "the swept boxes of a 5 mm step: the brute-force list "//trim(label))
+   end subroutine net_cases
+
+   !> the list of `grid` built at (net, links, reach, skin) against the brute force
+   subroutine compare(grid, net, links, reach, skin, what)
+      type(contact_pairs), intent(inout) :: grid
+      real(dp), intent(in) :: net(:, :), reach, skin
+      integer, intent(in) :: links(:, :)
+      character(len=*), intent(in) :: what
+      integer, allocatable :: list(:, :)
+      integer :: n_list
+      character(len=80) :: label
+
+      call grid%build(net, links, reach, skin)
+      call brute_force(net, links, reach + skin, list, n_list)
+      write(label, "('(', i0, ' pairs)')") n_list
+      call check(same_pairs(grid%pair(:, 1:grid%n_pairs), list(:, 1:n_list)), &
+         & what//": the brute-force list "//trim(label))
+   end subroutine compare
+
+   !> every pair e < f, sharing no node, whose boxes over the step touch
+   subroutine brute_swept(start, finish, links, list, n)
+      real(dp), intent(in) :: start(:, :), finish(:, :)
+      integer, intent(in) :: links(:, :)
+      integer, allocatable, intent(out) :: list(:, :)
+      integer, intent(out) :: n
+      real(dp) :: low(3, size(links, 2)), high(3, size(links, 2))
+      integer :: e, f, m
+
+      m = size(links, 2)
+      do e = 1, m
+         low(:, e) = min(start(:, links(1, e)), start(:, links(2, e)), finish(:, links(1, e)), finish(:, links(2, e)))
+         high(:, e) = max(start(:, links(1, e)), start(:, links(2, e)), finish(:, links(1, e)), finish(:, links(2, e)))
+      end do
+      allocate(list(2, m*(m - 1)/2))
+      n = 0
+      do e = 1, m
+         do f = e + 1, m
+            if (any(links(:, e) == links(1, f)) .or. any(links(:, e) == links(2, f))) cycle
+            if (any(low(:, f) > high(:, e)) .or. any(low(:, e) > high(:, f))) cycle
+            n = n + 1
+            list(:, n) = [e, f]
+         end do
+      end do
+   end subroutine brute_swept
 
    !> a random walk of n_element + 1 nodes with steps of 0.1 m, folded into a
    !> 0.6 m box: a tangle in which many non-adjacent elements are close
