@@ -10,13 +10,14 @@
 !> list was built (the motion all nodes share left out), which is checked
 !> at each step's end.
 !>
-!> Cost: a build costs about as much as a hundred steps' test of a sparse
-!> list (bench/contact_cost.py), so the skin, in steps of motion, adapts:
+!> Cost: a build costs about as much as 150 steps' test of a sparse list
+!> (bench/contact_cost.py), so the skin, in steps of motion, adapts:
 !> it doubles after a build that listed few pairs and halves after one
 !> that listed many. The count is exact for any skin; only the cost
 !> changes, and the skin follows the states alone, so runs stay
-!> deterministic. A step whose motion exceeds a quarter of the mean chord
-!> length gets a list of its own from the elements' swept boxes instead.
+!> deterministic. A step whose motion exceeds a tenth of the mean chord
+!> length (2.5 motions above a quarter chord) gets a list of its own from
+!> the elements' swept boxes instead.
 !> setup reserves the list for the mesh, so that steps do
 !> not allocate unless the list outgrows 4 pairs per element.
 module pynet_crossings
@@ -34,8 +35,14 @@ module pynet_crossings
    !> the largest skin, in units of the mean chord length: a skin that stays
    !> below the elements' spacing keeps a net's list short (a large step of an
    !> adaptive method would otherwise list every pair of a compact net and
-   !> grow the list past its reserve)
-   real(dp), parameter :: most_skin_lengths = 0.25_dp
+   !> grow the list past its reserve). Half a chord: on bench_core's
+   !> deployment at 0.05 s (41 mm chords) the list of 0.25 chord was rebuilt
+   !> 32 times in 400 steps, of 0.5 chord 18 times, with 44 and 52 pairs
+   !> (bench/README.md, contact_cost)
+   real(dp), parameter :: most_skin_lengths = 0.5_dp
+   !> a step moving nodes more than swept_lengths/2.5 of the mean chord
+   !> length gets a list of its own from the swept boxes
+   real(dp), parameter :: swept_lengths = 0.25_dp
    !> listed pairs per element below which the skin doubles, and above which it halves
    real(dp), parameter :: sparse_pairs = 0.125_dp, dense_pairs = 0.5_dp
 
@@ -118,7 +125,7 @@ contains
             mean_length = mean_length + norm2(x_start(:, self%element_node(2, p)) - x_start(:, self%element_node(1, p)))
          end do
          mean_length = mean_length/max(size(self%element_node, 2), 1)
-         if (2.5_dp*motion > most_skin_lengths*mean_length) then
+         if (2.5_dp*motion > swept_lengths*mean_length) then
             ! a step that moves nodes this far (an adaptive method's step
             ! over a slack net): a skin of the motion would list nearly every
             ! pair; each element's own sweep lists far fewer, for this step

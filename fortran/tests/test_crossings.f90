@@ -2,10 +2,12 @@
 !> through another in many small steps is counted exactly once, one
 !> stopping short is not, and a tether swept back through counts again;
 !> the same drop while both tethers fall fast together counts once too;
-!> setup reserves the pair list, and steps keep it.
+!> setup reserves the pair list, and steps keep it; in a moving tangle the
+!> detector counts what a test of every pair at every step counts.
 program test_crossings
    use pynet_kinds, only : dp
    use pynet_crossings, only : crossing_detector
+   use pynet_segments, only : crossed_in_step
    use pynet_check, only : check, finish
    implicit none
 
@@ -72,5 +74,52 @@ program test_crossings
    x(1, 4:5) = x(1, 4:5) + 0.3_dp
    call check(detector%count_step(6, x_old, x) == 0, "a 0.3 m step sideways below A: none")
    call check(detector%pairs%capacity() == 16, "large steps kept the reserved list")
+   call tangle()
    call finish()
+
+contains
+
+   !> a random walk of 150 chords of 50 mm in a 0.2 m box, every node moving
+   !> at up to 2 m/s (0.1 to 2 mm a step, some 30 chords' motion in all):
+   !> the detector's count (its skin adapting, its lists rebuilt) against
+   !> every pair sharing no node tested at every step
+   subroutine tangle()
+      integer, parameter :: n_chord = 150, n_step = 300
+      real(dp), parameter :: dt = 1.0e-3_dp
+      real(dp) :: at(3, n_chord + 1), velocity(3, n_chord + 1), before(3, n_chord + 1), direction(3), tau
+      integer :: links(2, n_chord), i, e, f, step, brute, counted
+      logical :: crossed
+      type(crossing_detector) :: tangled
+      character(len=80) :: line
+
+      at(:, 1) = 0.1_dp
+      do i = 2, n_chord + 1
+         call random_number(direction)
+         direction = 2*direction - 1
+         at(:, i) = at(:, i - 1) + 0.05_dp*direction/norm2(direction)
+         at(:, i) = 0.2_dp - abs(0.2_dp - abs(at(:, i)))
+         links(:, i - 1) = [i - 1, i]
+      end do
+      call random_number(velocity)
+      velocity = 2*(2*velocity - 1)/sqrt(3.0_dp)
+      call tangled%setup(links)
+      brute = 0
+      counted = 0
+      do step = 1, n_step
+         before = at
+         at = at + dt*velocity
+         counted = counted + tangled%count_step(n_chord + 1, before, at)
+         do e = 1, n_chord
+            do f = e + 2, n_chord
+               call crossed_in_step(before(:, links(1, e)), before(:, links(2, e)), before(:, links(1, f)), &
+                  & before(:, links(2, f)), at(:, links(1, e)), at(:, links(2, e)), at(:, links(1, f)), &
+                  & at(:, links(2, f)), crossed, tau)
+               if (crossed) brute = brute + 1
+            end do
+         end do
+      end do
+      write(line, "('(', i0, ' crossings, ', i0, ' builds)')") brute, tangled%pairs%n_builds
+      call check(brute > 5 .and. counted == brute .and. tangled%total == brute, &
+         & "a moving tangle: the detector counts every crossing of all pairs "//trim(line))
+   end subroutine tangle
 end program test_crossings
