@@ -20,17 +20,28 @@ elements), in three states:
 For each state, ``bench/contact_cost.f90`` (compiled here against the core's
 own contact modules from fortran/core, meson.build's release flags for
 -Dcpu=native, one thread) times the parts a run does not report: the
-contact pair list's build (broad phase), the rebuild check, the forces of
-the listed pairs (narrow phase + gather), the crossing detector's build and
-step test; and it reports the pair lists' sizes and capacities. In the same
-rounds pynet itself times ``Session.rhs`` (ground scene, one core thread)
-without and with contact (list valid: no rebuild), which is the denominator.
+contact pair list's build (broad phase), and the same list by the previous
+build (bench/contact_pairs_previous.f90, the hash table of commit 98e3376:
+before and after in one run, the lists checked identical), the rebuild
+check, the forces of the listed pairs (narrow phase + gather), the crossing
+detector's build (new and previous) and step test; and it reports the pair
+lists' sizes and capacities. In the same rounds pynet itself times
+``Session.rhs`` (ground scene, one core thread) without and with contact
+(list valid: no rebuild), which is the denominator.
+
+The skin sweep (states ``open`` and ``mid``): the driver replays
+``sweep_steps`` steps of the state's linear motion x + k dt v, dt the
+deployment's Verlet step, for each skin in ``SKINS``: contact
+(``contact_model%add_forces``: its rebuild checks, builds and forces) and
+the crossing test at that skin fixed, and once the crossing detector with
+its own adaptive skin. Per step, net of the replay's own cost (timed
+alone): detection + forces amortised, against the RHS.
 
 Then whole runs: bench_core's deployment with Verlet over ``window`` (full:
 0.02 s) by ``Case.run``, without contact, with ``&output crossings``, and
-with contact (which watches crossings too), and with contact at a 20 mm
-skin instead of the schema's 2 mm: steps and process CPU time, cost per
-node-step.
+with contact (which watches crossings too) at each skin of ``SKINS``: steps
+and process CPU time, cost per node-step. One run without contact before
+the rounds warms up (the first run of a process costs more).
 
 Every time is process CPU time (``time.process_time``, Fortran ``cpu_time``);
 each round runs every measurement once, in the same order; the table gives
@@ -66,23 +77,26 @@ import kernel_floor  # noqa: E402
 CORE = HERE.parent / "fortran" / "core"
 #: the driver's dependencies in compile order
 CORE_SOURCES = ("pynet_kinds.f90", "pynet_threads.f90", "pynet_segments.f90", "pynet_contact_law.f90",
-                "pynet_contact_pairs.f90", "pynet_contact.f90", "pynet_crossings.f90")
+                "pynet_contact_pairs.f90", "pynet_contact_history.f90", "pynet_contact.f90", "pynet_crossings.f90")
+#: the previous pair list build, timed beside the current one (bench/, not the core)
+PREVIOUS_SOURCE = HERE / "contact_pairs_previous.f90"
 STATES = ("open", "stowed", "mid")
-RUNS = ("off", "crossings", "contact", "contact_skin20")
-#: the larger skin of the last run [m]: the rebuild interval against the list size
-WIDE_SKIN = 2.0e-2
-DRIVER_PARTS = ("build", "check", "forces", "cross_build", "cross_step")
+#: the skins of the sweep and of the runs with contact [m]: the rebuild interval against the list size
+SKINS = (2.0e-3, 5.0e-3, 1.0e-2, 2.0e-2, 5.0e-2)
+SWEEP_STATES = ("open", "mid")
+RUNS = ("off", "crossings") + tuple(f"contact_{skin * 1e3:g}mm" for skin in SKINS)
+DRIVER_PARTS = ("build", "build_previous", "check", "forces", "cross_build", "cross_build_previous", "cross_step")
 #: the schema's contact defaults (pynet/schema.py): stiffness 1e6 N/m, skin 2 mm, no damping
 CONTACT = dict(stiffness=1.0e6, damping=0.0, skin=2.0e-3)
 MODES = {"full": dict(bench_mode="full", t_mid=0.05, window=0.02, rounds=3, driver_target_s=0.1,
-                      rhs_target_s=0.1),
+                      rhs_target_s=0.1, sweep_steps=400),
          "quick": dict(bench_mode="quick", t_mid=0.05, window=0.02, rounds=3, driver_target_s=0.03,
-                       rhs_target_s=0.03)}
+                       rhs_target_s=0.03, sweep_steps=400)}
 
 
 def build_driver(workdir: Path) -> Path:
     exe = workdir / "contact_cost"
-    sources = [str(CORE / name) for name in CORE_SOURCES] + [str(HERE / "contact_cost.f90")]
+    sources = [str(CORE / name) for name in CORE_SOURCES] + [str(PREVIOUS_SOURCE), str(HERE / "contact_cost.f90")]
     subprocess.run(["gfortran", *kernel_floor.FLAGS, *sources, "-o", str(exe)], check=True, cwd=workdir)
     return exe
 
@@ -98,19 +112,27 @@ def write_state(path: Path, mesh, x, v, thickness: float, dt: float) -> None:
         np.ascontiguousarray(v, dtype=np.float64).tofile(handle)
 
 
-def run_driver(exe: Path, state: Path, target_s: float) -> dict:
-    out = subprocess.run([str(exe), str(state), str(target_s)], check=True, capture_output=True,
-                         text=True).stdout
-    result = {"time_s": {}}
+def run_driver(exe: Path, state: Path, target_s: float, sweep_steps: int = 0) -> dict:
+    args = [str(exe), str(state), str(target_s)]
+    if sweep_steps:
+        args += [str(sweep_steps), ",".join(f"{skin:g}" for skin in SKINS)]
+    out = subprocess.run(args, check=True, capture_output=True, text=True).stdout
+    result = {"time_s": {}, "sweep": {}}
     for line in out.splitlines():
         name, *values = line.split()
-        if name == "time":
+        if name == "sweep":
+            kind = values[0] if values[0] in ("base", "cross_adaptive") else f"{values[0]}_{float(values[1]) * 1e3:g}mm"
+            result["sweep"][kind] = dict(skin_m=float(values[1]), s_per_step=float(values[2]), builds=int(values[3]),
+                                         pairs=int(values[4]), steps=int(values[5]))
+        elif name == "time":
             result["time_s"][values[0]] = float(values[1])
         elif name == "pairs":
             result.update(pairs=int(values[0]), capacity=int(values[1]), first_capacity=int(values[2]))
         elif name == "cross_pairs":
             result.update(cross_pairs=int(values[0]), cross_capacity=int(values[1]),
                           cross_crossings=int(values[2]), cross_skin_m=float(values[3]))
+        elif name in ("same", "cross_same"):
+            result[name] = values[0] == "1"
         elif name == "force_norm":
             result["force_norm"] = float(values[0])
     return result
@@ -182,9 +204,9 @@ def main(argv=None) -> int:
     pynet.threads(1)
     window = bench_core.window_case(pynet, bench_mode, mode["window"], pynet.Solver(method="verlet"))
     runs = {"off": window,
-            "crossings": window.replace(output=dataclasses.replace(window.output, crossings=True)),
-            "contact": window.replace(contact=pynet.Contact(enabled=True, **CONTACT)),
-            "contact_skin20": window.replace(contact=pynet.Contact(enabled=True, **dict(CONTACT, skin=WIDE_SKIN)))}
+            "crossings": window.replace(output=dataclasses.replace(window.output, crossings=True))}
+    for skin, run in zip(SKINS, RUNS[2:]):
+        runs[run] = window.replace(contact=pynet.Contact(enabled=True, **dict(CONTACT, skin=skin)))
     raw = {"driver": {s: [] for s in STATES}, "rhs": {s: [] for s in STATES}, "runs": {r: [] for r in RUNS},
            "loadavg": []}
     with tempfile.TemporaryDirectory(prefix="pynet-contact-") as tmp:
@@ -196,9 +218,11 @@ def main(argv=None) -> int:
         for name, (mesh, x, v, step) in cases.items():
             write_state(workdir / f"{name}.bin", mesh, x, v, thickness, step)
             sessions[name] = rhs_sessions(pynet, mesh, x, v, workdir, name, mode["rhs_target_s"])
+        run_window(pynet, runs["off"])   # warm-up, not counted
         for round_ in range(mode["rounds"]):
             for name in STATES:
-                raw["driver"][name].append(run_driver(exe, workdir / f"{name}.bin", mode["driver_target_s"]))
+                raw["driver"][name].append(run_driver(exe, workdir / f"{name}.bin", mode["driver_target_s"],
+                                                      mode["sweep_steps"] if name in SWEEP_STATES else 0))
                 timing = {}
                 for label, (session, y, count) in sessions[name].items():
                     cpu, _ = cpu_timed(lambda: session.rhs(0.0, y, repeat=count))
@@ -256,6 +280,42 @@ def main(argv=None) -> int:
               "add_forces with the list valid; pynet+c: Session.rhs with contact minus without; xbuild, xstep: "
               "the crossing detector's build and step test; pairs, cap: contact list size and capacity; "
               "xpairs: crossing list size", ""]
+    lines.append("builds before -> after (previous: bench/contact_pairs_previous.f90, same run): us per call, x RHS, "
+                 "speed-up (median of per-round ratios), lists identical")
+    lines.append(f"{'state':<7} {'previous':>9} {'x':>6} {'build':>8} {'x':>6} {'gain':>6} {'xprev':>9} {'x':>6} "
+                 f"{'xbuild':>8} {'x':>6} {'gain':>6} {'same':>5}")
+    for name in STATES:
+        d, r = raw["driver"][name], raw["rhs"][name]
+        us = {part: med([dd["time_s"][part] for dd in d]) * 1e6 for part in DRIVER_PARTS}
+        ratio = {part: med([dd["time_s"][part] / t["rhs"] for dd, t in zip(d, r)]) for part in DRIVER_PARTS}
+        gain = med([dd["time_s"]["build_previous"] / dd["time_s"]["build"] for dd in d])
+        cross_gain = med([dd["time_s"]["cross_build_previous"] / dd["time_s"]["cross_build"] for dd in d])
+        same = all(dd["same"] and dd["cross_same"] for dd in d)
+        lines.append(f"{name:<7} {us['build_previous']:9.1f} {ratio['build_previous']:6.1f} {us['build']:8.1f} "
+                     f"{ratio['build']:6.2f} {gain:6.1f} {us['cross_build_previous']:9.1f} "
+                     f"{ratio['cross_build_previous']:6.1f} {us['cross_build']:8.1f} {ratio['cross_build']:6.2f} "
+                     f"{cross_gain:6.1f} {str(same):>5}")
+        row(name, "build_gain", gain, "-", "previous build / build, median of per-round ratios")
+        row(name, "cross_build_gain", cross_gain, "-", "")
+        row(name, "lists_identical", int(same), "-", "previous and current build, every round")
+    lines += ["", f"skin sweep: {mode['sweep_steps']} steps of linear motion per skin, us per step net of the "
+              "replay (median), x RHS (per-round ratios), builds, pairs at the end"]
+    lines.append(f"{'state':<7} {'what':<16} {'skin mm':>7} {'us/step':>9} {'x RHS':>6} {'builds':>6} {'pairs':>8}")
+    for name in SWEEP_STATES:
+        d, r = raw["driver"][name], raw["rhs"][name]
+        kinds = [f"contact_{skin * 1e3:g}mm" for skin in SKINS] + [f"cross_{skin * 1e3:g}mm" for skin in SKINS] \
+            + ["cross_adaptive"]
+        for kind in kinds:
+            net = [dd["sweep"][kind]["s_per_step"] - dd["sweep"]["base"]["s_per_step"] for dd in d]
+            over = med([x / t["rhs"] for x, t in zip(net, r)])
+            last = d[-1]["sweep"][kind]
+            what, _, _ = kind.partition("_") if kind != "cross_adaptive" else (kind, "", "")
+            lines.append(f"{name:<7} {what:<16} {last['skin_m'] * 1e3:7.3g} {med(net) * 1e6:9.1f} {over:6.2f} "
+                         f"{last['builds']:6d} {last['pairs']:8d}" + ("" if last["steps"] == mode["sweep_steps"]
+                                                                   else f"  (stopped after {last['steps']} steps)"))
+            row(name, f"sweep_{kind}_us_per_step", med(net) * 1e6, "us", f"skin {last['skin_m']:.3g} m")
+            row(name, f"sweep_{kind}_over_rhs", over, "-", f"builds {last['builds']}, pairs {last['pairs']}")
+    lines.append("")
     off = raw["runs"]["off"]
     lines.append(f"Verlet window {mode['window']} s (bench_core's deployment, ground, 1 thread):")
     lines.append(f"{'run':<14} {'steps':>6} {'rejected':>8} {'CPU s':>8} {'ns/node-step':>12} {'x off':>6}")
