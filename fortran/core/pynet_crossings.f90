@@ -20,6 +20,12 @@
 !> the elements' swept boxes instead.
 !> setup reserves the list for the mesh, so that steps do
 !> not allocate unless the list outgrows 4 pairs per element.
+!>
+!> A run with contact keeps a pair list of its own (reach = thickness > 0):
+!> count_step may be given it, and then tests that list's pairs, building
+!> none of its own, whenever both ends of the step pass its rebuild test.
+!> Every position between them passes it too (needs_rebuild), so every
+!> pair that meets within the step came within the reach and is listed.
 module pynet_crossings
    use pynet_kinds, only : dp
    use pynet_segments, only : crossed_in_step
@@ -96,18 +102,28 @@ contains
    end subroutine set_active
 
    !> the crossings of the step from x_start to x_end; added to the total
-   function count_step(self, n, x_start, x_end) result(crossings)
+   function count_step(self, n, x_start, x_end, listed) result(crossings)
       class(crossing_detector), intent(inout) :: self
       !> number of nodes
       integer, intent(in) :: n
       !> node positions at the step's start and end [m], (3, n) (the leading
       !> part of a state vector may be passed)
       real(dp), intent(in) :: x_start(3, n), x_end(3, n)
+      !> a pair list of the same elements, with the same ones taking part
+      !> (contact's), used instead of the detector's own when it holds for
+      !> both ends of the step
+      type(contact_pairs), intent(in), optional :: listed
       integer :: crossings
-      real(dp) :: tau, motion, low(3), high(3), d(3), largest, pairs_per_element, mean_length, skin
-      logical :: crossed
-      integer :: p, i, a(2), b(2)
+      real(dp) :: motion, low(3), high(3), d(3), largest, pairs_per_element, mean_length, skin
+      integer :: p, i
 
+      if (present(listed)) then
+         if (.not. (listed%needs_rebuild(x_start) .or. listed%needs_rebuild(x_end))) then
+            crossings = crossings_listed(self, listed, x_start, x_end)
+            self%total = self%total + crossings
+            return
+         end if
+      end if
       if (self%pairs%needs_rebuild(x_end)) then
          ! the step's motion as needs_rebuild measures it (the shared part left out)
          low = huge(1.0_dp)
@@ -142,14 +158,26 @@ contains
             end if
          end if
       end if
+      crossings = crossings_listed(self, self%pairs, x_start, x_end)
+      self%total = self%total + crossings
+   end function count_step
+
+   !> the pairs of `list` whose chords passed through each other in the step
+   integer function crossings_listed(self, list, x_start, x_end) result(crossings)
+      class(crossing_detector), intent(in) :: self
+      type(contact_pairs), intent(in) :: list
+      real(dp), intent(in) :: x_start(:, :), x_end(:, :)
+      real(dp) :: tau
+      logical :: crossed
+      integer :: p, a(2), b(2)
+
       crossings = 0
-      do p = 1, self%pairs%n_pairs
-         a = self%element_node(:, self%pairs%pair(1, p))
-         b = self%element_node(:, self%pairs%pair(2, p))
+      do p = 1, list%n_pairs
+         a = self%element_node(:, list%pair(1, p))
+         b = self%element_node(:, list%pair(2, p))
          call crossed_in_step(x_start(:, a(1)), x_start(:, a(2)), x_start(:, b(1)), x_start(:, b(2)), &
             & x_end(:, a(1)), x_end(:, a(2)), x_end(:, b(1)), x_end(:, b(2)), crossed, tau)
          if (crossed) crossings = crossings + 1
       end do
-      self%total = self%total + crossings
-   end function count_step
+   end function crossings_listed
 end module pynet_crossings

@@ -3,10 +3,12 @@
 !> stopping short is not, and a tether swept back through counts again;
 !> the same drop while both tethers fall fast together counts once too;
 !> setup reserves the pair list, and steps keep it; in a moving tangle the
-!> detector counts what a test of every pair at every step counts.
+!> detector counts what a test of every pair at every step counts, also
+!> when given a contact pair list to use, and then builds no list itself.
 program test_crossings
    use pynet_kinds, only : dp
    use pynet_crossings, only : crossing_detector
+   use pynet_contact_pairs, only : contact_pairs
    use pynet_segments, only : crossed_in_step
    use pynet_check, only : check, finish
    implicit none
@@ -87,9 +89,10 @@ contains
       integer, parameter :: n_chord = 150, n_step = 300
       real(dp), parameter :: dt = 1.0e-3_dp
       real(dp) :: at(3, n_chord + 1), velocity(3, n_chord + 1), before(3, n_chord + 1), direction(3), tau
-      integer :: links(2, n_chord), i, e, f, step, brute, counted
+      integer :: links(2, n_chord), i, e, f, step, brute, counted, counted_listed, contact_builds
       logical :: crossed
-      type(crossing_detector) :: tangled
+      type(crossing_detector) :: tangled, borrowing
+      type(contact_pairs) :: contact
       character(len=80) :: line
 
       at(:, 1) = 0.1_dp
@@ -103,12 +106,21 @@ contains
       call random_number(velocity)
       velocity = 2*(2*velocity - 1)/sqrt(3.0_dp)
       call tangled%setup(links)
+      call borrowing%setup(links)
       brute = 0
       counted = 0
+      counted_listed = 0
+      contact_builds = 0
       do step = 1, n_step
          before = at
          at = at + dt*velocity
          counted = counted + tangled%count_step(n_chord + 1, before, at)
+         ! as a run with contact does: its list checked (and rebuilt) at the step's end
+         if (contact%needs_rebuild(at)) then
+            call contact%build(at, links, 0.5e-3_dp, 10.0e-3_dp)
+            contact_builds = contact_builds + 1
+         end if
+         counted_listed = counted_listed + borrowing%count_step(n_chord + 1, before, at, contact)
          do e = 1, n_chord
             do f = e + 2, n_chord
                call crossed_in_step(before(:, links(1, e)), before(:, links(2, e)), before(:, links(1, f)), &
@@ -121,5 +133,10 @@ contains
       write(line, "('(', i0, ' crossings, ', i0, ' builds)')") brute, tangled%pairs%n_builds
       call check(brute > 5 .and. counted == brute .and. tangled%total == brute, &
          & "a moving tangle: the detector counts every crossing of all pairs "//trim(line))
+      write(line, "('(', i0, ' builds of its own, ', i0, ' of the contact list)')") borrowing%pairs%n_builds, &
+         & contact_builds
+      call check(counted_listed == brute, "given the contact list, the same count "//trim(line))
+      call check(borrowing%pairs%n_builds < contact_builds, "building its own list only where the contact list "// &
+         & "does not hold for the step's start")
    end subroutine tangle
 end program test_crossings
