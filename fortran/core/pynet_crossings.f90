@@ -62,6 +62,10 @@ module pynet_crossings
       integer :: total = 0
       !> the current skin, in steps of motion
       real(dp) :: skin_steps = first_skin_steps
+      !> whether the last count_step tested the list it was given rather
+      !> than its own (a caller that tests the step's pairs again must test
+      !> that list)
+      logical :: counted_listed = .false.
    contains
       procedure :: setup
       procedure :: set_active
@@ -121,6 +125,7 @@ contains
          if (.not. (listed%needs_rebuild(x_start) .or. listed%needs_rebuild(x_end))) then
             crossings = crossings_listed(self, listed, x_start, x_end)
             self%total = self%total + crossings
+            self%counted_listed = .true.
             return
          end if
       end if
@@ -160,6 +165,7 @@ contains
       end if
       crossings = crossings_listed(self, self%pairs, x_start, x_end)
       self%total = self%total + crossings
+      self%counted_listed = .false.
    end function count_step
 
    !> the pairs of `list` whose chords passed through each other in the step

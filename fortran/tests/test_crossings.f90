@@ -135,7 +135,8 @@ contains
          & "a moving tangle: the detector counts every crossing of all pairs "//trim(line))
       write(line, "('(', i0, ' builds of its own, ', i0, ' of the contact list)')") borrowing%pairs%n_builds, &
          & contact_builds
-      call check(counted_listed == brute, "given the contact list, the same count "//trim(line))
+      call check(counted_listed == brute .and. borrowing%counted_listed, &
+         & "given the contact list, the same count, and it says it used it "//trim(line))
       call check(borrowing%pairs%n_builds < contact_builds, "building its own list only where the contact list "// &
          & "does not hold for the step's start")
    end subroutine tangle
