@@ -27,8 +27,9 @@
 !> key, so a cursor per row only moves forward over the whole build, O(n)
 !> in all and read in sequence (the hash table this replaces cost a
 !> scattered read per cell and per element, bench/README.md).
-!> Cells are sized by a typical element (twice the mean length, at most
-!> the longest) plus the cutoff. Two elements no longer than that
+!> Cells are sized by a typical element (the least of 1, 9/8, ..., 2 times
+!> the mean length that 99 % of the elements do not exceed, at most the
+!> longest) plus the cutoff. Two elements no longer than that
 !> ("short") whose segments come within the cutoff have midpoints less
 !> than a cell apart on each axis, so their cells are neighbours: each
 !> such pair is found once, from the element that comes first in key
@@ -40,9 +41,12 @@
 !> elements when that is cheaper), for the pairs in which it is the longer
 !> (ties: the lower number); two segments that close have midpoints at
 !> most (l_e + l_f)/2 + cutoff <= l_e + cutoff apart on each axis. The box
-!> test rejects most candidates before the segments' closest points are
-!> computed. Elements left out by set_active are not binned at all. Cost
-!> O(n) for an open net. The result is the same for any order in which the
+!> test, a shared node, and the box test on the six diagonal axes reject
+!> most candidates before the segments' closest points are computed.
+!> Elements left out by set_active are not binned at all. A net spread
+!> over more than 2^20 cells on an axis gets coarser cells (keys stay in
+!> 63 bits); the lists do not depend on the cell size. Cost O(n) for an
+!> open net. The result is the same for any order in which the
 !> cells are visited: the pairs are sorted into ascending (e, f) order,
 !> e < f. Arrays grow geometrically and are kept; reserve sizes them from
 !> the mesh up front, so that a rebuild allocates nothing unless the list
