@@ -10,15 +10,22 @@
 !> list was built (the motion all nodes share left out), which is checked
 !> at each step's end.
 !>
-!> Cost: a build costs about as much as a hundred steps' test of a sparse
-!> list (bench/contact_cost.py), so the skin, in steps of motion, adapts:
+!> Cost: a build costs about as much as 150 steps' test of a sparse list
+!> (bench/contact_cost.py), so the skin, in steps of motion, adapts:
 !> it doubles after a build that listed few pairs and halves after one
 !> that listed many. The count is exact for any skin; only the cost
 !> changes, and the skin follows the states alone, so runs stay
-!> deterministic. A step whose motion exceeds a quarter of the mean chord
-!> length gets a list of its own from the elements' swept boxes instead.
+!> deterministic. A step whose motion exceeds a tenth of the mean chord
+!> length (2.5 motions above a quarter chord) gets a list of its own from
+!> the elements' swept boxes instead.
 !> setup reserves the list for the mesh, so that steps do
 !> not allocate unless the list outgrows 4 pairs per element.
+!>
+!> A run with contact keeps a pair list of its own (reach = thickness > 0):
+!> count_step may be given it, and then tests that list's pairs, building
+!> none of its own, whenever both ends of the step pass its rebuild test.
+!> Every position between them passes it too (needs_rebuild), so every
+!> pair that meets within the step came within the reach and is listed.
 module pynet_crossings
    use pynet_kinds, only : dp
    use pynet_segments, only : crossed_in_step
@@ -34,8 +41,14 @@ module pynet_crossings
    !> the largest skin, in units of the mean chord length: a skin that stays
    !> below the elements' spacing keeps a net's list short (a large step of an
    !> adaptive method would otherwise list every pair of a compact net and
-   !> grow the list past its reserve)
-   real(dp), parameter :: most_skin_lengths = 0.25_dp
+   !> grow the list past its reserve). Half a chord: on bench_core's
+   !> deployment at 0.05 s (41 mm chords) the list of 0.25 chord was rebuilt
+   !> 32 times in 400 steps, of 0.5 chord 18 times, with 44 and 52 pairs
+   !> (bench/README.md, contact_cost)
+   real(dp), parameter :: most_skin_lengths = 0.5_dp
+   !> a step moving nodes more than swept_lengths/2.5 of the mean chord
+   !> length gets a list of its own from the swept boxes
+   real(dp), parameter :: swept_lengths = 0.25_dp
    !> listed pairs per element below which the skin doubles, and above which it halves
    real(dp), parameter :: sparse_pairs = 0.125_dp, dense_pairs = 0.5_dp
 
@@ -49,6 +62,10 @@ module pynet_crossings
       integer :: total = 0
       !> the current skin, in steps of motion
       real(dp) :: skin_steps = first_skin_steps
+      !> whether the last count_step tested the list it was given rather
+      !> than its own (a caller that tests the step's pairs again must test
+      !> that list)
+      logical :: counted_listed = .false.
    contains
       procedure :: setup
       procedure :: set_active
@@ -89,18 +106,29 @@ contains
    end subroutine set_active
 
    !> the crossings of the step from x_start to x_end; added to the total
-   function count_step(self, n, x_start, x_end) result(crossings)
+   function count_step(self, n, x_start, x_end, listed) result(crossings)
       class(crossing_detector), intent(inout) :: self
       !> number of nodes
       integer, intent(in) :: n
       !> node positions at the step's start and end [m], (3, n) (the leading
       !> part of a state vector may be passed)
       real(dp), intent(in) :: x_start(3, n), x_end(3, n)
+      !> a pair list of the same elements, with the same ones taking part
+      !> (contact's), used instead of the detector's own when it holds for
+      !> both ends of the step
+      type(contact_pairs), intent(in), optional :: listed
       integer :: crossings
-      real(dp) :: tau, motion, low(3), high(3), d(3), largest, pairs_per_element, mean_length, skin
-      logical :: crossed
-      integer :: p, i, a(2), b(2)
+      real(dp) :: motion, low(3), high(3), d(3), largest, pairs_per_element, mean_length, skin
+      integer :: p, i
 
+      if (present(listed)) then
+         if (.not. (listed%needs_rebuild(x_start) .or. listed%needs_rebuild(x_end))) then
+            crossings = crossings_listed(self, listed, x_start, x_end)
+            self%total = self%total + crossings
+            self%counted_listed = .true.
+            return
+         end if
+      end if
       if (self%pairs%needs_rebuild(x_end)) then
          ! the step's motion as needs_rebuild measures it (the shared part left out)
          low = huge(1.0_dp)
@@ -118,7 +146,7 @@ contains
             mean_length = mean_length + norm2(x_start(:, self%element_node(2, p)) - x_start(:, self%element_node(1, p)))
          end do
          mean_length = mean_length/max(size(self%element_node, 2), 1)
-         if (2.5_dp*motion > most_skin_lengths*mean_length) then
+         if (2.5_dp*motion > swept_lengths*mean_length) then
             ! a step that moves nodes this far (an adaptive method's step
             ! over a slack net): a skin of the motion would list nearly every
             ! pair; each element's own sweep lists far fewer, for this step
@@ -135,14 +163,27 @@ contains
             end if
          end if
       end if
+      crossings = crossings_listed(self, self%pairs, x_start, x_end)
+      self%total = self%total + crossings
+      self%counted_listed = .false.
+   end function count_step
+
+   !> the pairs of `list` whose chords passed through each other in the step
+   integer function crossings_listed(self, list, x_start, x_end) result(crossings)
+      class(crossing_detector), intent(in) :: self
+      type(contact_pairs), intent(in) :: list
+      real(dp), intent(in) :: x_start(:, :), x_end(:, :)
+      real(dp) :: tau
+      logical :: crossed
+      integer :: p, a(2), b(2)
+
       crossings = 0
-      do p = 1, self%pairs%n_pairs
-         a = self%element_node(:, self%pairs%pair(1, p))
-         b = self%element_node(:, self%pairs%pair(2, p))
+      do p = 1, list%n_pairs
+         a = self%element_node(:, list%pair(1, p))
+         b = self%element_node(:, list%pair(2, p))
          call crossed_in_step(x_start(:, a(1)), x_start(:, a(2)), x_start(:, b(1)), x_start(:, b(2)), &
             & x_end(:, a(1)), x_end(:, a(2)), x_end(:, b(1)), x_end(:, b(2)), crossed, tau)
          if (crossed) crossings = crossings + 1
       end do
-      self%total = self%total + crossings
-   end function count_step
+   end function crossings_listed
 end module pynet_crossings
