@@ -1,16 +1,34 @@
 !> The contact law between two tether elements (SPEC §8): a compliant
 !> normal force with damping between the closest points of the two chords,
-!> and regularised Coulomb friction, shared among the four end nodes.
+!> a barrier that keeps the chords' axes apart whatever the load, and
+!> regularised Coulomb friction, shared among the four end nodes.
 !>
 !> Normal: with d the distance between the closest points p (on a) and q
 !> (on b), n = (p - q)/d and the overlap delta = t_c - d > 0,
-!>     F_n = max(0, k delta - c d'),
+!>     F_n = max(0, k delta + F_b(d) - c d'),
 !> a Kelvin-Voigt spring-dashpot clamped at zero as the tether law is, so
 !> that contact never pulls (Schwager & Poeschel, Phys. Rev. E 75, 2007,
-!> give its restitution). Its potential k delta^2 / 2 is elastic energy;
-!> the damping's dissipation is the power of the applied force minus its
-!> elastic part, (F_n - k delta) d', which is what closes the budget when
-!> the clamp acts.
+!> give its restitution), plus, inside the barrier gap d < d_b = t_c / 2,
+!> a barrier in the manner of incremental potential contact (Li et al.,
+!> ACM TOG 39(4) 2020; codimensional IPC for rods and shells, Li et al.,
+!> ACM TOG 40(4) 2021): a potential that vanishes with its first two
+!> derivatives at d_b and diverges as d -> 0,
+!>     b(d) = k d_b^2 (1 - x)^3 / x,  x = d / d_b,  F_b = -b'(d),
+!> Why a barrier: the spring alone holds at most k t_c (500 N at the
+!> defaults); a tether driven harder reaches d = 0 and from there passes
+!> through in any step, however short (docs/contact.md, "Why a
+!> barrier"). Why inverse and not IPC's log, -k (d - d_b)^2 ln(d / d_b):
+!> IPC minimises an incremental potential, where the barrier is only a
+!> constraint; here it must absorb the approach's kinetic energy as
+!> physics. The log stores k d_b^2 ln(d_b / d), so 26 J (two 1.5 kg
+!> bullets' chords meeting at 8 m/s, measured) needs d = d_b e^-400,
+!> below rounding; the inverse barrier stores k d_b^2 d_b / d and takes
+!> it at d = d_b / 400. The outer half of the thickness keeps the linear
+!> spring alone: a brushing contact (the tests' bounce) sees the old law.
+!> Its potential k delta^2 / 2 + b(d) is elastic energy; the damping's
+!> dissipation is the power of the applied force minus its elastic part,
+!> (F_n - k delta - F_b) d', which is what closes the budget when the
+!> clamp acts.
 !> Friction: against the relative tangential velocity w at the closest
 !> points, F_t = -mu F_n w / sqrt(|w|^2 + v_slip^2): Coulomb's limit
 !> mu F_n once sliding is much faster than v_slip, viscous below it (the
@@ -26,13 +44,18 @@ module pynet_contact_law
    use pynet_segments, only : closest_points
    implicit none
    private
-   public :: contact_parameters, pair_contact
+   public :: contact_parameters, pair_contact, barrier_gap, normal_stiffness
+
+   !> the barrier acts inside this fraction of the thickness: the chords'
+   !> axes closer than half a diameter (the cores of two round tethers
+   !> pressed flat against each other)
+   real(dp), parameter :: barrier_fraction = 0.5_dp
 
    !> the law's constants
    type :: contact_parameters
       !> contact thickness t_c: the distance of the chords at first touch [m]
       real(dp) :: thickness = 0.0_dp
-      !> normal stiffness k [N/m]
+      !> normal stiffness k [N/m] of the spring, and the barrier's scale
       real(dp) :: stiffness = 0.0_dp
       !> normal damping c [N s/m]
       real(dp) :: damping = 0.0_dp
@@ -77,11 +100,12 @@ contains
       relative = weight(1)*v(:, 1) + weight(2)*v(:, 2) - weight(3)*v(:, 3) - weight(4)*v(:, 4)
       rate = dot_product(relative, normal)
       overlap = law%thickness - distance
-      elastic = law%stiffness*overlap
+      call barrier(law, distance, potential, elastic)
+      elastic = elastic + law%stiffness*overlap
       normal_force = max(0.0_dp, elastic - law%damping*rate)
-      potential = 0.5_dp*law%stiffness*overlap**2
+      potential = potential + 0.5_dp*law%stiffness*overlap**2
       ! F_n acts on a along +n; d' = rate, so the applied power on the pair
-      ! is F_n rate, and the elastic part's is elastic * rate
+      ! is F_n rate, and the elastic part's (spring and barrier) is elastic * rate
       damping_power = -(normal_force - elastic)*rate
       pair_force = normal_force*normal
       if (law%friction > 0.0_dp) then
@@ -96,4 +120,52 @@ contains
       force(:, 3) = -weight(3)*pair_force
       force(:, 4) = -weight(4)*pair_force
    end subroutine pair_contact
+
+   !> the gap below which the barrier acts, d_b = t_c / 2 [m]
+   elemental real(dp) function barrier_gap(law)
+      !> the law
+      type(contact_parameters), intent(in) :: law
+
+      barrier_gap = barrier_fraction*law%thickness
+   end function barrier_gap
+
+   !> the barrier's energy b(d) [J] and its repulsive force -b'(d) [N] at
+   !> distance d > 0; both zero from d_b on. With x = d / d_b in (0, 1):
+   !> b = k d_b^2 (1 - x)^3 / x, -b' = k d_b (1/x^2 - 3 + 2 x).
+   elemental subroutine barrier(law, distance, energy, force)
+      !> the law
+      type(contact_parameters), intent(in) :: law
+      !> distance of the closest points [m], > 0
+      real(dp), intent(in) :: distance
+      !> barrier energy [J]
+      real(dp), intent(out) :: energy
+      !> barrier force along the normal, >= 0 [N]
+      real(dp), intent(out) :: force
+      real(dp) :: gap, x
+
+      energy = 0.0_dp
+      force = 0.0_dp
+      gap = barrier_gap(law)
+      if (.not. distance < gap) return
+      x = distance/gap
+      energy = law%stiffness*gap**2*(1.0_dp - x)**3/x
+      force = law%stiffness*gap*(1.0_dp/x**2 - 3.0_dp + 2.0_dp*x)
+   end subroutine barrier
+
+   !> the normal stiffness of a pair at distance d: -dF/dd of the spring
+   !> and the barrier, k + 2 k (1/x^3 - 1) inside d_b [N/m]; 0 out of
+   !> contact. The step limit of pairs deep in contact uses it.
+   elemental real(dp) function normal_stiffness(law, distance) result(stiffness)
+      !> the law
+      type(contact_parameters), intent(in) :: law
+      !> distance of the closest points [m], > 0
+      real(dp), intent(in) :: distance
+      real(dp) :: x
+
+      stiffness = 0.0_dp
+      if (.not. (distance < law%thickness .and. distance > 0.0_dp)) return
+      stiffness = law%stiffness
+      x = distance/barrier_gap(law)
+      if (x < 1.0_dp) stiffness = stiffness + 2.0_dp*law%stiffness*(1.0_dp/x**3 - 1.0_dp)
+   end function normal_stiffness
 end module pynet_contact_law
