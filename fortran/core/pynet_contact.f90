@@ -12,7 +12,7 @@
 module pynet_contact
    use pynet_kinds, only : dp
    use pynet_threads, only : max_threads
-   use pynet_contact_law, only : contact_parameters, pair_contact
+   use pynet_contact_law, only : contact_parameters, pair_contact, barrier_gap, normal_stiffness
    use pynet_contact_pairs, only : contact_pairs
    use pynet_contact_history, only : contact_history
    use pynet_segments, only : closest_points
@@ -68,6 +68,7 @@ module pynet_contact
    contains
       procedure :: setup
       procedure :: observe
+      procedure :: barrier_step
       procedure :: set_active
       procedure :: add_forces
       procedure :: potential
@@ -129,6 +130,58 @@ contains
       end do
       call self%history%observe(t, self%touching, n_touching)
    end subroutine observe
+
+   !> the longest next step that keeps the candidate pairs at positions x,
+   !> velocities v resolved [s] (huge when no pair limits it): a pair that
+   !> approaches (or leaves) changes its distance by at most a quarter in the step (the
+   !> filter that IPC's line search takes from collision detection: the
+   !> axes cannot meet within a step at the current speed), and a pair
+   !> that can come inside the barrier gap has h omega <= 1/2 on its normal
+   !> mode (omega^2 = K sum_k w_k^2 / m_k, K the law's stiffness at the
+   !> closest distance the step allows, w the four ends' weights). The barrier's stiffness grows as 1/d^3, so no
+   !> fixed step (Verlet's) and no error control loose against the
+   !> thickness (rtol |x| is 1 mm at 8 m for rtol 1e-4) can follow it;
+   !> outside the gap the spring alone acts, which Verlet's stable step
+   !> already holds. Only pairs that are close and closing limit the step.
+   function barrier_step(self, x, v, inverse_mass) result(h)
+      class(contact_model), intent(inout) :: self
+      !> node positions [m] and velocities [m/s], (3, n_node)
+      real(dp), intent(in) :: x(:, :), v(:, :)
+      !> 1 / mass of each node, 0 for held nodes [1/kg]
+      real(dp), intent(in) :: inverse_mass(:)
+      real(dp) :: h
+      real(dp), parameter :: resolution = 0.5_dp, closing = 0.25_dp
+      integer :: p, nodes(4)
+      real(dp) :: s, u, distance, gap, weight(4), mobility, normal(3), relative(3), rate, nearest
+
+      h = huge(1.0_dp)
+      if (self%pairs%needs_rebuild(x)) &
+         & call self%pairs%build(x, self%element_node, self%law%thickness, self%skin)
+      gap = barrier_gap(self%law)
+      do p = 1, self%pairs%n_pairs
+         nodes = pair_nodes(self, self%pairs, p)
+         call closest_points(x(:, nodes(1)), x(:, nodes(2)), x(:, nodes(3)), x(:, nodes(4)), s, u, distance)
+         if (.not. distance > 0.0_dp) cycle
+         weight = [1.0_dp - s, s, 1.0_dp - u, u]
+         normal = ((x(:, nodes(1)) + s*(x(:, nodes(2)) - x(:, nodes(1)))) &
+            & - (x(:, nodes(3)) + u*(x(:, nodes(4)) - x(:, nodes(3)))))/distance
+         relative = weight(1)*v(:, nodes(1)) + weight(2)*v(:, nodes(2)) - weight(3)*v(:, nodes(3)) &
+            & - weight(4)*v(:, nodes(4))
+         rate = dot_product(relative, normal)
+         ! the closest the pair can come within the step; the limit is the
+         ! same for a pair leaving as for one arriving, so that the steps
+         ! out of a contact mirror the steps into it (a variable step keeps
+         ! Verlet's energy only when the sequence is reversible)
+         nearest = distance
+         if (rate /= 0.0_dp) then
+            h = min(h, closing*distance/abs(rate))
+            nearest = (1.0_dp - closing)*distance
+         end if
+         if (.not. nearest < gap) cycle
+         mobility = sum(weight**2*inverse_mass(nodes))
+         if (mobility > 0.0_dp) h = min(h, resolution/sqrt(normal_stiffness(self%law, nearest)*mobility))
+      end do
+   end function barrier_step
 
    !> which elements take part; the list is rebuilt at the next use
    subroutine set_active(self, active)

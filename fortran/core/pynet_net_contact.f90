@@ -12,7 +12,7 @@ module pynet_net_contact
    implicit none
    private
    public :: add_contact, enable_contact, watch_crossings, count_crossings, crossing_fractions, observe_contacts, &
-      & entanglement
+      & entanglement, contact_step_limit
 
 contains
 
@@ -147,6 +147,29 @@ contains
 
       call self%contact%observe(position, t)
    end subroutine observe_positions
+
+   !> the longest next step that keeps the close pairs of state y resolved
+   !> (pynet_contact's barrier_step) [s]; huge when none limits it or
+   !> without contact
+   function contact_step_limit(self, y) result(h)
+      !> the model
+      class(net_data), intent(inout) :: self
+      !> the state
+      real(dp), contiguous, intent(in) :: y(:)
+      real(dp) :: h
+
+      h = huge(1.0_dp)
+      if (.not. self%has_contact) return
+      h = limit_of(self, self%n_node, y)
+   end function contact_step_limit
+
+   real(dp) function limit_of(self, n, state) result(h)
+      class(net_data), intent(inout) :: self
+      integer, intent(in) :: n
+      real(dp), intent(in) :: state(3, 2*n)
+
+      h = self%contact%barrier_step(state(:, 1:n), state(:, n + 1:2*n), self%inverse_mass_free)
+   end function limit_of
 
    !> the entanglement indexes of state y at time t (zeros without contact)
    function entanglement(self, t, y) result(index)

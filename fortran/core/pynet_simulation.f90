@@ -12,6 +12,7 @@ module pynet_simulation
    use pynet_rosenbrock, only : rosenbrock_type
    use pynet_verlet, only : verlet_type
    use pynet_net_model, only : net_model
+   use pynet_net_contact, only : contact_step_limit
    use pynet_text, only : real_text, int_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
@@ -136,6 +137,7 @@ contains
       self%n_pending_crossings = 0
       ! contacts of the initial state start at t = 0
       call self%model%observe_contacts(0.0_dp, self%y_event)
+      if (self%model%has_contact) call limit_contact_step(self)
    end subroutine start_built
 
    !> the knobs of a Verlet run: its fixed step is h_init if given, else the
@@ -184,7 +186,10 @@ contains
                if (retry) cycle
             end if
             ! a step kept: which pairs touch at its end (the lasting-tangle memory)
-            if (self%model%has_contact) call self%model%observe_contacts(ode%t, ode%y)
+            if (self%model%has_contact) then
+               call self%model%observe_contacts(ode%t, ode%y)
+               call limit_contact_step(self)
+            end if
             ! the interpolant is complete before the model changes (a release below)
             if (ode%t > t_target) call ode%prepare_dense(self%model)
             call locate_triggers(self)
@@ -253,6 +258,31 @@ contains
          end if
       end associate
    end subroutine check_crossings
+
+   !> with pairs close and closing, or inside the barrier gap, end the next
+   !> step where they are still resolved (contact_step_limit: a quarter of
+   !> the gap per step, h omega <= 1/2 in the barrier); otherwise the
+   !> integrator's own end. The barrier's stiffness is unbounded, so this
+   !> is what lets Verlet's fixed step, and adaptive methods whose tolerance
+   !> is loose against the thickness, follow it, and only while a pair is
+   !> that close. A retry in progress keeps its own end, bounded too.
+   subroutine limit_contact_step(self)
+      type(simulation_type), intent(inout) :: self
+      real(dp) :: h, t_limit
+
+      associate (ode => self%integrator)
+         h = contact_step_limit(self%model, ode%y)
+         t_limit = self%t_end
+         if (h < self%t_end) t_limit = min(self%t_end, ode%t + h)
+         if (self%t_stop_kept > 0.0_dp) then
+            ! shortened after a crossing: that end stands, the one after it is ours
+            self%t_stop_kept = t_limit
+            ode%t_stop = min(ode%t_stop, t_limit)
+         else
+            ode%t_stop = t_limit
+         end if
+      end associate
+   end subroutine limit_contact_step
 
    !> the times of the step's crossings: its start plus each crossing's
    !> fraction of it (positions moving linearly over the step, as counted)

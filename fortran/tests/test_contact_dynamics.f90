@@ -5,7 +5,10 @@
 !> thickness, cross nowhere, keep linear momentum and close the energy
 !> budget; without damping they keep their energy. Verlet's error on an
 !> impact falls with its step. Without contact the detector counts the one
-!> crossing.
+!> crossing. A tether carrying two 1.5 kg bullets thrown onto a held one
+!> with 48 times the energy the spring alone can store (and forces of
+!> 1e6 N at the turn, 2000 times the spring's bound) does not pass: the
+!> barrier turns it where the law's energy says, and it bounces back.
 program test_contact_dynamics
    use pynet_kinds, only : dp
    use pynet_error, only : error_type
@@ -14,7 +17,7 @@ program test_contact_dynamics
    use pynet_net_model, only : net_model, build_net_model, energy_type
    use pynet_integrator, only : controller_type
    use pynet_simulation, only : simulation_type
-   use pynet_contact_law, only : contact_parameters
+   use pynet_contact_law, only : contact_parameters, pair_contact, barrier_gap
    use pynet_check, only : check, check_close, check_range, finish
    implicit none
 
@@ -70,6 +73,12 @@ program test_contact_dynamics
    call check_range(coarse%kinetic_error/fine%kinetic_error, 4.0_dp, huge(1.0_dp), &
       & "verlet, elastic: energy error falls at least 4x when the step falls 8x")
    call check_crossing_without_contact()
+   call check_pull_through("dopri5", 1.0e-3_dp, 1.0e-6_dp)
+   ! Verlet: the steps the barrier shortens (h omega <= 1/2, a quarter of
+   ! the gap per step: pynet_contact's barrier_step) resolve the turn to
+   ! about 1 % and keep the energy to a few 1e-3 (measured 1.2e-2 and
+   ! 2.1e-3): second order, but a varying step is not symplectic
+   call check_pull_through("verlet", 2.0e-2_dp, 5.0e-3_dp)
    call finish()
 
 contains
@@ -203,4 +212,112 @@ contains
       call check(y(9) < y(3), "without contact: B ends below A")
       call check(run%crossings == 1, "without contact: the detector counts the one crossing")
    end subroutine check_crossing_without_contact
+
+   !> tether A along x held at both ends; tether B along y, 0.6 mm above,
+   !> each end a 1.5 kg bullet, thrown down at 2 m/s, default contact law
+   !> (t_c = 0.5 mm, k = 1e6 N/m, no damping). The energy equation of the
+   !> law gives where B turns: k (t_c - d)^2 / 2 + k d_b^2 (1 - x)^3 / x
+   !> = M v^2 / 2 (x = d / d_b, M = B's mass); B then leaves at +v (A is
+   !> immovable, the contact elastic and at mid-chord: no rotation).
+   subroutine check_pull_through(method, turn_tolerance, rebound_tolerance)
+      character(len=*), intent(in) :: method
+      !> relative tolerance of the turning distance and of the rebound speed
+      real(dp), intent(in) :: turn_tolerance, rebound_tolerance
+      real(dp), parameter :: approach = 2.0_dp, bullet = 1.5_dp, t_pull = 1.0e-3_dp
+      integer, parameter :: samples = 10000
+      type(mesh_type) :: mesh
+      type(scene_type) :: scene
+      type(trigger_type) :: triggers(0)
+      type(net_model) :: model
+      type(simulation_type) :: run
+      type(controller_type) :: controller
+      type(contact_parameters) :: law
+      type(error_type), allocatable :: error
+      real(dp), allocatable :: y0(:), y(:)
+      real(dp) :: closest, mass, kinetic, low, high, turn, ends(3, 4), f(3, 4), energy, powers(2)
+      logical :: on
+      integer :: k
+
+      mesh%position = reshape([-0.5_dp, 0.0_dp, 0.0_dp, 0.5_dp, 0.0_dp, 0.0_dp, &
+         & 0.0_dp, -0.5_dp, 6.0e-4_dp, 0.0_dp, 0.5_dp, 6.0e-4_dp], [3, 4])
+      mesh%velocity = reshape([0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp, &
+         & 0.0_dp, 0.0_dp, -approach, 0.0_dp, 0.0_dp, -approach], [3, 4])
+      mesh%release_velocity = 0.0_dp*mesh%velocity
+      mesh%point_mass = [0.0_dp, 0.0_dp, bullet, bullet]
+      mesh%drag_area = [0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp]
+      mesh%hold_group = [-1, -1, 0, 0]
+      mesh%element_node = reshape([1, 2, 3, 4], [2, 2])
+      mesh%rest_length = [1.0_dp, 1.0_dp]
+      mesh%diameter = [diameter, diameter]
+      mesh%density = [density, density]
+      mesh%modulus = [2.0e11_dp, 2.0e11_dp]
+      mesh%stress_coefficients = reshape([2.0e11_dp, 0.0_dp, 0.0_dp, 0.0_dp, 2.0e11_dp, 0.0_dp, 0.0_dp, 0.0_dp], &
+         & [4, 2])
+      mesh%damping_ratio = [0.0_dp, 0.0_dp]
+      scene%kind = scene_vacuum
+      call build_net_model(mesh, scene, triggers, model, error)
+      call check(.not. allocated(error), method//", pull-through: the tethers build")
+      if (allocated(error)) return
+      allocate(y0(model%n_state()), y(model%n_state()))
+      call model%initial_state(mesh%position, mesh%velocity, y0)
+      law%thickness = thickness
+      law%stiffness = 1.0e6_dp
+      call model%enable_contact(law, skin=2.0e-3_dp)
+      call model%watch_crossings()
+      mass = model%node_mass(3) + model%node_mass(4)
+      kinetic = 0.5_dp*mass*approach**2
+      call check_range(kinetic/(0.5_dp*law%stiffness*thickness**2), 40.0_dp, huge(1.0_dp), &
+         & method//", pull-through: B carries > 40 times what the spring alone can store")
+      ! where B turns: the law's energy equation, solved by bisection on d in (0, d_b)
+      low = 0.0_dp
+      high = barrier_gap(law)
+      do k = 1, 200
+         turn = 0.5_dp*(low + high)
+         if (spring_and_barrier(turn) > kinetic) then
+            low = turn
+         else
+            high = turn
+         end if
+      end do
+      controller%rtol = 1.0e-10_dp
+      controller%atol = 1.0e-13_dp
+      controller%safety = 0.5_dp
+      call run%start(model, controller, method, y0, t_pull, error)
+      if (allocated(error)) then
+         call check(.false., method//", pull-through: the run starts: "//error%message)
+         return
+      end if
+      closest = huge(1.0_dp)
+      do k = 1, samples
+         call run%advance_to(k*(t_pull/samples), y, error)
+         if (allocated(error)) then
+            call check(.false., method//", pull-through: the run goes on: "//error%message)
+            return
+         end if
+         closest = min(closest, y(9) - y(3))
+      end do
+      call check_range(closest, 0.0_dp, huge(1.0_dp), method//", pull-through: B never reaches A's axis")
+      call check_close(closest, turn, turn_tolerance*turn, method//", pull-through: B turns where the law's energy says")
+      ends = reshape(y0(1:12), [3, 4])
+      ends(3, 3:4) = turn
+      call pair_contact(law, ends, 0.0_dp*ends, f, energy, powers(1), powers(2), on)
+      call check_range(-sum(f(3, 1:2)), 2.0e3_dp*law%stiffness*thickness, huge(1.0_dp), &
+         & method//", pull-through: the force at the turn is > 2000 times the spring's bound k t_c")
+      call check_close(y(12 + 9)/approach, 1.0_dp, rebound_tolerance, method//", pull-through: B leaves at +v")
+      call check(y(9) - y(3) > thickness, method//", pull-through: B has left the contact")
+      print '(a, i0, a, i0)', method//", pull-through: crossings prevented ", run%crossings, ", steps ", &
+         & run%integrator%stats%n_accepted
+   end subroutine check_pull_through
+
+   !> the law's potential at distance d of two chords [J] (its two parts,
+   !> as the law states them; not the code's)
+   pure real(dp) function spring_and_barrier(d) result(energy)
+      real(dp), intent(in) :: d
+      real(dp) :: gap, ratio
+
+      gap = 0.5_dp*thickness
+      ratio = d/gap
+      energy = 0.5_dp*1.0e6_dp*(thickness - d)**2
+      if (ratio < 1.0_dp) energy = energy + 1.0e6_dp*gap**2*(1.0_dp - ratio)**3/ratio
+   end function spring_and_barrier
 end program test_contact_dynamics
