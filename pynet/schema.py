@@ -152,7 +152,10 @@ GROUPS: tuple[Group, ...] = (
         Key("thickness", "real", 0.0, "m", ">= 0",
             meaning="distance of two chords at first touch; 0 = the tethers' diameter (the largest "
                     "`element_diameter` of the mesh: the law has one thickness)"),
-        Key("stiffness", "real", 1.0e6, "N/m", "> 0", meaning="normal stiffness k of the contact spring"),
+        Key("stiffness", "real", 1.0e6, "N/m", "> 0",
+            meaning="normal stiffness k of the contact spring; inside half the thickness the barrier "
+                    "k d_b^2 (1 - x)^3 / x (x = d/d_b, d_b = thickness/2) is added, so that no load brings "
+                    "the chords' axes together"),
         Key("damping", "real", 0.0, "N s/m", ">= 0",
             meaning="normal damping c of the contact dashpot (for a damping ratio zeta of a pair of reduced "
                     "mass m: c = 2 zeta sqrt(k m))"),
