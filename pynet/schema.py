@@ -162,8 +162,11 @@ GROUPS: tuple[Group, ...] = (
         Key("friction", "real", 0.0, "-", ">= 0", meaning="Coulomb friction coefficient; 0 = none"),
         Key("slip_speed", "real", 1.0e-3, "m/s", "> 0",
             meaning="sliding speed below which friction is viscous instead of Coulomb"),
-        Key("skin", "real", 2.0e-3, "m", "> 0",
-            meaning="Verlet skin of the pair list: pairs closer than thickness + skin are watched"),
+        Key("skin", "real", 1.0e-2, "m", "> 0",
+            meaning="Verlet skin of the pair list: pairs closer than thickness + skin are watched; the list is "
+                    "rebuilt when a node has moved half of it. 10 mm: detection and forces under the RHS's cost on "
+                    "the open and the deploying 10^4-node net (2 mm: 1.6x and 2.7x; 50 mm lists 152k pairs "
+                    "mid-deployment; bench/README.md, contact section)"),
         Key("tangle_time", "real", 0.1, "s", "> 0",
             meaning="a pair of elements in contact without a break for at least this long counts as a lasting "
                     "tangle (the `lasting_contacts` index); a bounce or a tether brushing past lasts far less"),

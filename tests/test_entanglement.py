@@ -283,13 +283,13 @@ def test_without_contact_the_fold_passes_through_itself(tmp_path):
 def test_contact_gives_the_same_bits_with_one_and_two_threads(tmp_path):
     # 5101 nodes, 10050 elements; each of the upper half's 4900 chords crosses
     # one of the lower half's 1.2 mm below it, within the pair list's reach
-    # (thickness + skin = 2.5 mm) from the start: the RHS's and the
+    # (thickness + skin = 2.5 mm, the skin set here) from the start: the RHS's and the
     # contact's OpenMP teams are active (2048 elements, 4096 candidate
     # pairs). The upper half lands at 0.7 ms and bounces off (restitution
     # ~0.14 with this damping).
     damping = 2.0 * math.sqrt(1.0e6 * 0.1 * TETHER_MASS)
     mesh, lower = folded_net(50, 0.1, 1.2e-3, speed=1.0)
-    case = pynet.Case(mesh, contact=pynet.Contact(enabled=True, damping=damping),
+    case = pynet.Case(mesh, contact=pynet.Contact(enabled=True, damping=damping, skin=2.0e-3),
                       solver=pynet.Solver(rtol=1e-6, atol=1e-9),
                       output=pynet.Output(t_end=1.0e-3, interval=2.5e-4))
     upper_chords = mesh.n_element - 2 * 50 * 51 - 50  # less the lower half's and the fold's
