@@ -49,10 +49,6 @@ module pynet_element_runs
       !> share of the air force (2, n_slot) [-]
       real(dp), allocatable :: rest_length(:), inverse_rest_length(:), area(:), damping_coefficient(:)
       real(dp), allocatable :: stress_coefficients(:, :), air_factor(:), air_share(:, :)
-      !> workspace: the force on each slot's first and second end [N],
-      !> (n_slot, 3), one contiguous column per axis (without air only the
-      !> first: the second is its opposite)
-      real(dp), allocatable :: first_force(:, :), second_force(:, :)
    end type element_runs
 
 contains
@@ -105,9 +101,6 @@ contains
          e = order(runs%chunk_start(c))
          runs%chunk_node(:, c) = [low(e), low(e) + offset(e)]
       end do
-      allocate(runs%first_force(m, 3), runs%second_force(m, 3))
-      runs%first_force = 0.0_dp
-      runs%second_force = 0.0_dp
    end subroutine build_runs
 
    !> the permutation that sorts key (values in 0 .. top) stably

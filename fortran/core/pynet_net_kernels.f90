@@ -11,7 +11,7 @@
 !> a node looks up its slot); each test goes the same way for the whole run.
 module pynet_net_kernels
    use pynet_kinds, only : dp
-   use pynet_threads, only : max_threads, team_share, team_size
+   use pynet_threads, only : max_threads, team_share
    use pynet_scene, only : scene_ground, scene_orbit
    use pynet_orbit_field, only : tidal_accelerations, circular_orbit
    use pynet_net_data, only : net_data, block_size, length_of
@@ -129,11 +129,16 @@ contains
       end if
    end subroutine hold_air
 
-   !> the three passes; inside a parallel region or not (orphaned
-   !> worksharing: outside one, a single thread does everything). A single
-   !> thread adds each chunk's end forces to the nodes as soon as the chunk
-   !> is done (from buffers still in L1), after the body forces: the same
-   !> operations in the same order as a team's, so the same numbers.
+   !> the passes; inside a parallel region or not (orphaned worksharing:
+   !> outside one, a single thread does everything). The body pass first (its
+   !> loop's barrier: every node's own force is in before any element adds
+   !> to it); then each thread takes the chunks that touch its own nodes (its
+   !> team_share), in the run order, evaluates them and adds their end forces
+   !> to its nodes at once, from buffers still in L1; then it divides its
+   !> nodes' forces by their masses. A chunk that straddles two threads'
+   !> nodes is evaluated by both (the same numbers); every node's sum has one
+   !> order (the run order), so the result is the same for any thread count,
+   !> and no thread waits for another's elements.
    !> With held air the element pass is the vacuum one and the node pass adds
    !> the held air forces; on a refresh they are evaluated first (air_pass).
    subroutine both_passes(self, n, position, velocity, reference, velocity_ref, held, refresh, dposition, &
@@ -145,36 +150,26 @@ contains
       !> the air forces are held; they are evaluated anew in this call
       logical, intent(in) :: held, refresh
       real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
-      logical :: alone, with_air
+      logical :: with_air
 
-      alone = team_size() == 1
       with_air = self%has_air .and. .not. held
-      if (refresh) call air_pass(self, n, position, velocity, alone)
-      if (alone) then
-         call body_forces(self, n, position, velocity, reference, velocity_ref, held, dposition)
-         call element_forces(self, n, position, velocity, with_air, alone)
-      else
-         call element_forces(self, n, position, velocity, with_air, alone)
-         ! the body pass's implicit barrier: every element's and every node's
-         ! own force is stored before any node adds its elements' forces
-         call body_forces(self, n, position, velocity, reference, velocity_ref, held, dposition)
-         call add_element_forces(self, n, with_air)
-      end if
+      if (refresh) call air_pass(self, n, position, velocity)
+      call body_forces(self, n, position, velocity, reference, velocity_ref, held, dposition)
+      call element_forces(self, n, position, velocity, with_air)
       call divide_by_mass(self, n, acceleration)
    end subroutine both_passes
 
-   !> the held air force of every node, evaluated anew: per chunk the
-   !> cross-flow force of each element (the laws of air_block) split by its
-   !> ends' shares, added to the nodes in the run order as the tension is
-   !> (add_chunk), onto each node's bluff drag. Called inside a parallel
-   !> region (it ends with a barrier: the end-force workspace is the
-   !> element pass's next) or alone.
-   subroutine air_pass(self, n, position, velocity, alone)
+   !> the held air force of every node, evaluated anew: onto each node's
+   !> bluff drag, per chunk the cross-flow force of each element (the laws
+   !> of air_block) split by its ends' shares, added to the nodes in the run
+   !> order as the tension is: each thread the chunks touching its own nodes
+   !> (as element_forces). Called inside a parallel region (it ends with a
+   !> barrier: the body pass reads every node's held force) or alone.
+   subroutine air_pass(self, n, position, velocity)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
-      logical, intent(in) :: alone
       real(dp), dimension(chunk_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, inverse_length, zero
       real(dp), dimension(chunk_size) :: first_x, first_y, first_z, second_x, second_y, second_z
       real(dp) :: length, unused_power
@@ -186,17 +181,14 @@ contains
       do i = own_first, own_last
          self%held_air(i, :) = bluff_drag(self, i, velocity(:, i))
       end do
-      if (.not. alone) then
-         !$omp barrier
-      end if
       associate (runs => self%runs)
-         !$omp do schedule(static)
          do c = 1, runs%n_chunk
             s0 = runs%chunk_start(c)
             last = runs%chunk_start(c + 1) - 1
             count = last - s0 + 1
             i = runs%chunk_node(1, c)
             j = runs%chunk_node(2, c)
+            if (.not. touches(i, j, count, own_first, own_last)) cycle
             call gather_chunk(n, position, velocity, i, j, count, dx, dy, dz, du, dv, dw)
             call mean_velocity(n, velocity, i, j, count, mx, my, mz)
             do k = 1, count
@@ -208,32 +200,20 @@ contains
                & inverse_length, fx, fy, fz, unused_power)
             call end_forces(count, zero, zero, zero, runs%air_share(:, s0:last), fx, fy, fz, &
                & first_x, first_y, first_z, second_x, second_y, second_z)
-            if (alone) then
-               call add_chunk(n, self%held_air, runs%chunk_node(:, c), count, 1, n, .true., &
-                  & first_x, first_y, first_z, second_x, second_y, second_z)
-            else
-               runs%first_force(s0:last, 1) = first_x(1:count)
-               runs%first_force(s0:last, 2) = first_y(1:count)
-               runs%first_force(s0:last, 3) = first_z(1:count)
-               runs%second_force(s0:last, 1) = second_x(1:count)
-               runs%second_force(s0:last, 2) = second_y(1:count)
-               runs%second_force(s0:last, 3) = second_z(1:count)
-            end if
+            call add_chunk(n, self%held_air, runs%chunk_node(1, c), count, own_first, own_last, .true., &
+               & first_x, first_y, first_z, second_x, second_y, second_z)
          end do
-         !$omp end do
-         if (.not. alone) then
-            do c = 1, runs%n_chunk
-               s0 = runs%chunk_start(c)
-               last = runs%chunk_start(c + 1) - 1
-               call add_chunk(n, self%held_air, runs%chunk_node(:, c), last - s0 + 1, own_first, own_last, &
-                  & .true., runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), &
-                  & runs%first_force(s0:last, 3), runs%second_force(s0:last, 1), runs%second_force(s0:last, 2), &
-                  & runs%second_force(s0:last, 3))
-            end do
-            !$omp barrier
-         end if
       end associate
+      !$omp barrier
    end subroutine air_pass
+
+   !> a chunk's nodes (i .. i + count - 1 and j .. j + count - 1) meet
+   !> first .. last
+   pure logical function touches(i, j, count, first, last)
+      integer, intent(in) :: i, j, count, first, last
+
+      touches = (i <= last .and. i + count - 1 >= first) .or. (j <= last .and. j + count - 1 >= first)
+   end function touches
 
    !> the bluff-body drag 1/2 rho Cd A |w - v| (w - v) of node i at velocity
    !> v, for a point mass that has one (none at a stowed node) [N]
@@ -336,32 +316,6 @@ contains
       end associate
    end subroutine body_forces
 
-   !> each thread adds, to the nodes it owns (its team_share), the forces of
-   !> every element end on them, chunk after chunk in the run order, first
-   !> ends before second ends within a chunk. Every node's sum has that one
-   !> order whatever the thread count, and no two threads write one node.
-   !> Called inside a parallel region.
-   subroutine add_element_forces(self, n, with_air)
-      !> the model
-      class(net_data), intent(inout) :: self
-      integer, intent(in) :: n
-      !> the ends' forces include the cross-flow force (both ends stored)
-      logical, intent(in) :: with_air
-      integer :: own_first, own_last, c, s0, last
-
-      call team_share(n, own_first, own_last)
-      associate (runs => self%runs)
-         do c = 1, runs%n_chunk
-            s0 = runs%chunk_start(c)
-            last = runs%chunk_start(c + 1) - 1
-            call add_chunk(n, self%node_force, runs%chunk_node(:, c), last - s0 + 1, own_first, own_last, &
-               & with_air, runs%first_force(s0:last, 1), runs%first_force(s0:last, 2), &
-               & runs%first_force(s0:last, 3), runs%second_force(s0:last, 1), runs%second_force(s0:last, 2), &
-               & runs%second_force(s0:last, 3))
-         end do
-      end associate
-   end subroutine add_element_forces
-
    !> one chunk's end forces added to the nodes own_first..own_last of force:
    !> its elements join nodes ends(1) + k and ends(2) + k (k from 0), so both
    !> adds are contiguous loops, clipped to the owned nodes. Without air the
@@ -418,38 +372,41 @@ contains
       end do
    end subroutine divide_by_mass
 
-   !> the element pass: per chunk of a run, gather the ends' relative
-   !> positions and velocities (consecutive nodes: two strided streams) into
-   !> short structure-of-arrays buffers, evaluate the tension law (and, with
-   !> air, the cross-flow force) on the whole chunk in loops the compiler
-   !> vectorises, then the force on each end: stored per slot for the team's
-   !> add pass, or, by a thread alone, added to the nodes at once.
+   !> the element pass: per chunk of a run that touches the calling
+   !> thread's own nodes, gather the ends' relative positions and velocities
+   !> (consecutive nodes: two strided streams) into short structure-of-arrays
+   !> buffers, evaluate the tension law (and, with air, the cross-flow force)
+   !> on the whole chunk in loops the compiler vectorises, and add the force
+   !> on each end to the thread's own nodes at once (add_chunk). The chunk's
+   !> powers are stored by the thread that owns its first node only.
    !> One gather serves both laws: the air force needs the same axis and the
    !> mean velocity, and its power needs the end velocities, which the
    !> buffers give back as mean -/+ half the difference (no second load).
-   !> Called inside a parallel region (orphaned loop, no barrier) or alone.
-   subroutine element_forces(self, n, position, velocity, with_air, alone)
+   !> Called inside a parallel region (no worksharing: each thread its own
+   !> nodes) or alone.
+   subroutine element_forces(self, n, position, velocity, with_air)
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
       real(dp), intent(in) :: position(3, n), velocity(3, n)
       !> the cross-flow force too (not when held: the node pass adds it)
       logical, intent(in) :: with_air
-      !> no team: add to the nodes at once (node_force holds the body forces)
-      logical, intent(in) :: alone
       real(dp), dimension(chunk_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz, inverse_length
       real(dp), dimension(chunk_size) :: first_x, first_y, first_z, second_x, second_y, second_z
       real(dp) :: damping_power, air_power
-      integer :: c, s0, last, count, k, i, j
+      integer :: c, s0, last, count, k, i, j, own_first, own_last
+      logical :: owner
 
+      call team_share(n, own_first, own_last)
       associate (runs => self%runs)
-         !$omp do schedule(static)
          do c = 1, runs%n_chunk
             s0 = runs%chunk_start(c)
             last = runs%chunk_start(c + 1) - 1
             count = last - s0 + 1
             i = runs%chunk_node(1, c)
             j = runs%chunk_node(2, c)
+            if (.not. touches(i, j, count, own_first, own_last)) cycle
+            owner = i >= own_first .and. i <= own_last
             ! the hot loop written out here, not a call to gather_chunk: gfortran
             ! then left it as a call, 12 % of a Verlet step more on the ground
             do k = 1, count
@@ -463,11 +420,11 @@ contains
             if (with_air) call mean_velocity(n, velocity, i, j, count, mx, my, mz)
             call tension_block(runs, self%quadratures, s0, count, dx, dy, dz, du, dv, dw, tx, ty, tz, &
                & inverse_length, damping_power)
-            self%block_damping_power(c) = damping_power
+            if (owner) self%block_damping_power(c) = damping_power
             if (with_air) then
                call air_block(runs, self%wind, self%quadratures, s0, count, dx, dy, dz, du, dv, dw, mx, my, mz, &
                   & inverse_length, fx, fy, fz, air_power)
-               self%block_air_power(c) = air_power
+               if (owner) self%block_air_power(c) = air_power
                call end_forces(count, tx, ty, tz, runs%air_share(:, s0:last), fx, fy, fz, &
                   & first_x, first_y, first_z, second_x, second_y, second_z)
             else
@@ -475,21 +432,9 @@ contains
                first_y(1:count) = ty(1:count)
                first_z(1:count) = tz(1:count)
             end if
-            if (alone) then
-               call add_chunk(n, self%node_force, runs%chunk_node(:, c), count, 1, n, with_air, &
-                  & first_x, first_y, first_z, second_x, second_y, second_z)
-            else
-               runs%first_force(s0:last, 1) = first_x(1:count)
-               runs%first_force(s0:last, 2) = first_y(1:count)
-               runs%first_force(s0:last, 3) = first_z(1:count)
-               if (with_air) then
-                  runs%second_force(s0:last, 1) = second_x(1:count)
-                  runs%second_force(s0:last, 2) = second_y(1:count)
-                  runs%second_force(s0:last, 3) = second_z(1:count)
-               end if
-            end if
+            call add_chunk(n, self%node_force, runs%chunk_node(1, c), count, own_first, own_last, with_air, &
+               & first_x, first_y, first_z, second_x, second_y, second_z)
          end do
-         !$omp end do nowait
       end associate
    end subroutine element_forces
 
