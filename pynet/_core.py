@@ -19,12 +19,17 @@ from pathlib import Path
 
 import numpy as np
 
-# Threads that wait at a barrier sleep instead of spinning, unless the user
-# chose otherwise: on a shared machine (other jobs on the cores) spinning
+# Threads that wait at a barrier spin briefly, then sleep, unless the user
+# chose otherwise: on a shared machine (other jobs on the cores) long-spinning
 # waiters made a 2-thread right-hand side 5-30x slower than one thread, while
-# sleeping ones kept it at par (docs/performance.md). Read by libgomp when
-# the extension loads, so it must be set before the import below.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# sleeping ones kept it at par; but sleeping at once made 2 threads slower
+# than 1 on an idle machine too (0.56-0.73x: a futex wake-up per barrier, a few
+# barriers a step). A spin of 10,000 rounds (microseconds) gives 1.62-1.69x on
+# 2 threads idle and no collapse under load (docs/performance.md, section 1d).
+# Read by libgomp when the extension loads, so set before the import below.
+if "OMP_WAIT_POLICY" not in os.environ:
+    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+    os.environ.setdefault("GOMP_SPINCOUNT", "10000")
 
 from . import _pynet  # noqa: E402
 from .exceptions import AccuracyWarning, InputError, SolverError, from_status
