@@ -47,7 +47,6 @@ for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_name] = "1"
 
 import argparse  # noqa: E402
-import csv  # noqa: E402
 import datetime  # noqa: E402
 import json  # noqa: E402
 import multiprocessing  # noqa: E402
@@ -343,14 +342,7 @@ def main(argv=None) -> int:
     record = {"benchmark": "deployment_methods", "mode": mode_name, "utc": stamp, "argv": sys.argv,
               "config": mode, "methods": {k: METHODS[k] for k in args.methods}, "machine": info,
               "runs": runs, "table_text": table}
-    stem.with_suffix(".json").write_text(json.dumps(bench_core.jsonable(record), indent=1) + "\n")
-    rows = table_rows(runs)
-    with open(stem.with_suffix(".csv"), "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=["mode", "method", "name", "value", "unit", "note"])
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({"mode": mode_name, **row})
-    print(f"wrote {stem}.json and {stem}.csv")
+    bench_core.write_results(stem, record, [{"mode": mode_name, **row} for row in table_rows(runs)])
     return 0
 
 
