@@ -40,8 +40,6 @@ module pynet_element_runs
       integer, allocatable :: chunk_start(:)
       !> the model's element in each slot
       integer, allocatable :: element(:)
-      !> each slot's end that is the model element's first end (1 or 2)
-      integer, allocatable :: first_end(:)
       !> the element's constants, per slot: rest length [m] and its inverse
       !> [1/m], area [m^2], damping coefficient [N s/m], stress polynomial
       !> (n_slot, 4) [Pa] (a contiguous column per coefficient, so the law's
@@ -75,7 +73,6 @@ contains
       by_low = counting_order(low, n)
       order = by_low(counting_order(offset(by_low), n))
       runs%element = order
-      runs%first_end = merge(1, 2, element_node(1, order) < element_node(2, order))
 
       allocate(chunk_first(m + 1))
       c = 0

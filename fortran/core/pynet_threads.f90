@@ -12,7 +12,7 @@ module pynet_threads
    !$    & omp_proc_bind_spread, omp_get_thread_num, omp_get_num_threads
    implicit none
    private
-   public :: openmp_enabled, max_threads, set_threads, proc_bind_name, team_share, team_size
+   public :: openmp_enabled, max_threads, set_threads, proc_bind_name, team_share
 
    !> the count set through set_threads, 0 while none: OpenMP keeps
    !> omp_set_num_threads per calling thread, so the core's parallel regions
@@ -45,12 +45,6 @@ contains
       requested_threads = threads
       !$ call omp_set_num_threads(threads)
    end subroutine set_threads
-
-   !> threads in the calling thread's team (1 outside a parallel region)
-   integer function team_size()
-      team_size = 1
-      !$ team_size = omp_get_num_threads()
-   end function team_size
 
    !> the calling thread's contiguous share first..last of the items 1..n:
    !> the team's threads split them in order, one share each (the whole

@@ -52,7 +52,7 @@ program test_element_runs
 contains
 
    !> each slot's element joins the nodes its chunk says, each element is in
-   !> one slot, first_end names its lower node, no chunk is longer than chunk
+   !> one slot, lower node first, no chunk is longer than chunk
    logical function is_valid(runs, element_node) result(valid)
       type(element_runs), intent(in) :: runs
       integer, intent(in) :: element_node(:, :)
@@ -65,8 +65,8 @@ contains
             e = runs%element(s)
             seen(e) = seen(e) + 1
             k = s - runs%chunk_start(c)
-            consistent = consistent .and. element_node(runs%first_end(s), e) == runs%chunk_node(1, c) + k &
-               & .and. element_node(3 - runs%first_end(s), e) == runs%chunk_node(2, c) + k
+            consistent = consistent .and. minval(element_node(:, e)) == runs%chunk_node(1, c) + k &
+               & .and. maxval(element_node(:, e)) == runs%chunk_node(2, c) + k
          end do
       end do
       valid = consistent .and. all(seen == 1)
