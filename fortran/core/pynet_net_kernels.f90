@@ -193,7 +193,7 @@ contains
             call mean_velocity(n, velocity, i, j, count, mx, my, mz)
             do k = 1, count
                length = sqrt(dx(k)**2 + dy(k)**2 + dz(k)**2)
-               inverse_length(k) = merge(1.0_dp/max(length, tiny(1.0_dp)), 0.0_dp, length > tiny(1.0_dp))
+               inverse_length(k) = inverse_or_zero(length)
             end do
             ! its power is the node pass's, of the held force at each call's velocities
             call air_block(runs, self%wind, .false., s0, count, dx, dy, dz, du, dv, dw, mx, my, mz, &
@@ -438,6 +438,14 @@ contains
       end associate
    end subroutine element_forces
 
+   !> 1 / length of an element, 0 for a zero length (no axis: no axial
+   !> force, fully cross-flow air) [1/m]
+   elemental real(dp) function inverse_or_zero(length)
+      real(dp), intent(in) :: length
+
+      inverse_or_zero = merge(1.0_dp/max(length, tiny(1.0_dp)), 0.0_dp, length > tiny(1.0_dp))
+   end function inverse_or_zero
+
    !> a chunk's second ends minus its first ends (nodes j + k and i + k, k
    !> from 0): relative positions [m] and velocities [m/s]
    pure subroutine gather_chunk(n, position, velocity, i, j, count, dx, dy, dz, du, dv, dw)
@@ -515,7 +523,7 @@ contains
       do k = 1, count
          e = first + k - 1
          length = sqrt(dx(k)**2 + dy(k)**2 + dz(k)**2)
-         inverse_length(k) = merge(1.0_dp/max(length, tiny(1.0_dp)), 0.0_dp, length > tiny(1.0_dp))
+         inverse_length(k) = inverse_or_zero(length)
          rate(k) = (du(k)*dx(k) + dv(k)*dy(k) + dw(k)*dz(k))*inverse_length(k)
          strain = (length - runs%rest_length(e))*runs%inverse_rest_length(e)
          elastic(k) = elastic_tension(runs%area(e), strain, runs%stress_coefficients(e, 1), &
