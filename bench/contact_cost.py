@@ -57,10 +57,8 @@ for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_name] = "1"
 
 import argparse  # noqa: E402
-import csv  # noqa: E402
 import dataclasses  # noqa: E402
 import datetime  # noqa: E402
-import json  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -340,12 +338,7 @@ def main(argv=None) -> int:
     record = {"benchmark": "contact_cost", "mode": mode_name, "utc": stamp, "flags": kernel_floor.FLAGS,
               "machine": info, "config": mode, "contact": dict(CONTACT, thickness=thickness),
               "n_node": n, "n_element": m, "raw": raw, "rows": rows, "table": lines}
-    stem.with_suffix(".json").write_text(json.dumps(bench_core.jsonable(record), indent=1))
-    with stem.with_suffix(".csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    print(f"wrote {stem}.json and .csv")
+    bench_core.write_results(stem, record, rows)
     return 0
 
 
