@@ -223,8 +223,11 @@ contains
 
    !> the cubic Hermite interpolant of a step from its end values and
    !> derivatives (order 3; what a method without its own continuous
-   !> extension offers); the end state while no step is taken yet
-   subroutine hermite_dense(self, f_old, f, t_out, y_out)
+   !> extension offers); the end state while no step is taken yet. With
+   !> second_order, the first n_error/2 components' derivatives are taken
+   !> from the state's next n_error/2 (positions' rates are the velocities),
+   !> not from f, whose position half the method then need not fill.
+   subroutine hermite_dense(self, f_old, f, t_out, y_out, second_order)
       class(integrator_type), intent(in) :: self
       !> derivatives at t_old and t
       real(dp), intent(in) :: f_old(:), f(:)
@@ -232,7 +235,10 @@ contains
       real(dp), intent(in) :: t_out
       !> the state there
       real(dp), intent(out) :: y_out(:)
+      !> the positions' rates are the state's velocities (default: from f)
+      logical, intent(in), optional :: second_order
       real(dp) :: h, s, h00, h10, h01, h11
+      integer :: n3
 
       h = self%h_done
       if (h <= 0.0_dp) then
@@ -244,7 +250,14 @@ contains
       h10 = s*(1.0_dp - s)**2
       h01 = s*s*(3.0_dp - 2.0_dp*s)
       h11 = s*s*(s - 1.0_dp)
-      y_out = h00*self%y_old + (h10*h)*f_old + h01*self%y + (h11*h)*f
+      n3 = 0
+      if (present(second_order)) then
+         if (second_order) n3 = self%n_error/2
+      end if
+      associate (y => self%y, yo => self%y_old)
+         y_out(1:n3) = h00*yo(1:n3) + (h10*h)*yo(n3 + 1:2*n3) + h01*y(1:n3) + (h11*h)*y(n3 + 1:2*n3)
+         y_out(n3 + 1:) = h00*yo(n3 + 1:) + (h10*h)*f_old(n3 + 1:) + h01*y(n3 + 1:) + (h11*h)*f(n3 + 1:)
+      end associate
    end subroutine hermite_dense
 
    !> exchange two allocatable arrays without copying

@@ -15,7 +15,7 @@ module pynet_verlet
    use pynet_threads, only : max_threads
    use pynet_error, only : error_type, fatal_error, code_nonfinite
    use pynet_ode, only : ode_system
-   use pynet_integrator, only : controller_type, integrator_type, start_state, swap
+   use pynet_integrator, only : controller_type, integrator_type, start_state, hermite_dense, swap
    use pynet_text, only : real_text
    use, intrinsic :: ieee_arithmetic, only : ieee_is_finite
    implicit none
@@ -218,23 +218,7 @@ contains
       class(verlet_type), intent(in) :: self
       real(dp), intent(in) :: t_out
       real(dp), intent(out) :: y_out(:)
-      real(dp) :: h, s, h00, h10, h01, h11
-      integer :: n3
 
-      h = self%h_done
-      if (h <= 0.0_dp) then
-         y_out = self%y
-         return
-      end if
-      n3 = self%n_error/2
-      s = (t_out - self%t_old)/h
-      h00 = (1.0_dp + 2.0_dp*s)*(1.0_dp - s)**2
-      h10 = s*(1.0_dp - s)**2
-      h01 = s*s*(3.0_dp - 2.0_dp*s)
-      h11 = s*s*(s - 1.0_dp)
-      associate (y => self%y, yo => self%y_old, f => self%f, fo => self%f_old)
-         y_out(1:n3) = h00*yo(1:n3) + (h10*h)*yo(n3 + 1:2*n3) + h01*y(1:n3) + (h11*h)*y(n3 + 1:2*n3)
-         y_out(n3 + 1:) = h00*yo(n3 + 1:) + (h10*h)*fo(n3 + 1:) + h01*y(n3 + 1:) + (h11*h)*f(n3 + 1:)
-      end associate
+      call hermite_dense(self, self%f_old, self%f, t_out, y_out, second_order=.true.)
    end subroutine dense
 end module pynet_verlet
