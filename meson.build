@@ -170,6 +170,7 @@ py.install_sources(
   'pynet/_validate.py',
   'pynet/mesh.py',
   'pynet/nets.py',
+  'pynet/fidelity.py',
   'pynet/case.py',
   'pynet/schema.py',
   'pynet/launch.py',

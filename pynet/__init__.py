@@ -28,8 +28,9 @@ from .exceptions import AccuracyWarning, InputError, OutputError, PynetError, So
 from .launch import Canister, OneStep, TwoStep, equal_energy_bullet_mass, one_step, stow, two_step
 from .mesh import KEVLAR_49, Material, Mesh, read_mesh, write_mesh
 from .nets import rhombic_net, square_net
+from .fidelity import equivalent_case, equivalent_net
 from .sweep import sweep
-from .ensemble import Perturbation, ensemble, error_against_spread
+from .ensemble import Perturbation, distribution_verdict, ensemble, error_against_spread, recommend
 from .animation import animate
 from .paraview import export_paraview
 
@@ -38,9 +39,10 @@ __version__ = _core_version()
 __all__ = [
     "Case", "Scene", "Solver", "Output", "Contact", "Trigger", "Session", "threads",
     "Mesh", "Material", "KEVLAR_49", "square_net", "rhombic_net", "read_mesh", "write_mesh",
+    "equivalent_net", "equivalent_case",
     "Canister", "OneStep", "TwoStep", "one_step", "two_step", "stow", "equal_energy_bullet_mass",
     "open_dataset", "energy_budget", "momentum", "indexes", "sweep", "ensemble", "Perturbation",
-    "error_against_spread", "animate", "export_paraview",
+    "error_against_spread", "distribution_verdict", "recommend", "animate", "export_paraview",
     "PynetError", "InputError", "OutputError", "SolverError", "AccuracyWarning",
     "__version__",
 ]

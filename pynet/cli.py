@@ -229,6 +229,31 @@ def _run(args) -> int:
     return 0
 
 
+def _equivalent(args) -> int:
+    from dataclasses import replace
+
+    from .case import Case
+    from .exceptions import InputError
+    from .fidelity import equivalent_case
+
+    source = Path(args.case)
+    output = Path(args.output) if args.output else source.with_name(f"{source.stem}_h{args.grid:g}.nml")
+    if output.suffix != ".nml":
+        raise InputError(f"pynet equivalent: the output must be a .nml file, got {str(output)!r}")
+    if output.resolve() == source.resolve():
+        raise InputError("pynet equivalent: the output would overwrite the case it is made from; give -o")
+    case = equivalent_case(Case.from_namelist(source), args.grid)
+    case = case.replace(output=replace(case.output, file=f"{output.stem}.nc"))
+    path = case.write(output.parent, output.stem)
+    net = case.mesh
+    print(f"pynet equivalent: {source} -> {path} and {output.stem}_mesh.nc: grid {net.attributes['grid']:.4g} m "
+          f"({net.n_node} nodes, {net.n_element} elements), tether diameter {1e3 * net.diameter[0]:.4g} mm, "
+          f"damping ratio {case.material.damping_ratio:.4g} (reference: grid "
+          f"{net.attributes['equivalent_reference_grid']:.4g} m, damping ratio "
+          f"{net.attributes['equivalent_reference_damping_ratio']:.4g})")
+    return 0
+
+
 def _namelist_output(path) -> str:
     """The &output file of a case file ("" if it cannot be read: the run says why)."""
     import f90nml
@@ -503,6 +528,13 @@ def main(argv=None) -> int:
     members.add_argument("--workers", type=int, help="process workers of the local cluster (default: one per core)")
     members.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     members.set_defaults(func=_ensemble)
+    equivalent = commands.add_parser("equivalent", help="write a case on the equivalent coarser (or finer) net "
+                                                        "(docs/fidelity.md)")
+    equivalent.add_argument("case", help="namelist file of a case on a rhombic net with a launch")
+    equivalent.add_argument("--grid", type=float, required=True, help="grid of the equivalent net [m]")
+    equivalent.add_argument("-o", "--output", help="namelist to write (default: CASE_hGRID.nml beside the case); "
+                                                   "its mesh goes beside it as NAME_mesh.nc")
+    equivalent.set_defaults(func=_equivalent)
     _add_picture_commands(commands)
     args = parser.parse_args(argv)
     try:

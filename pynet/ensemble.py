@@ -31,7 +31,8 @@ from .case import Case, Solver
 from .exceptions import InputError
 from .mesh import HOLD_FREE, HOLD_STOWED
 
-__all__ = ["Perturbation", "ensemble", "member_case", "statistics", "error_against_spread", "DEFAULT_QUANTILES"]
+__all__ = ["Perturbation", "ensemble", "member_case", "statistics", "error_against_spread", "distribution_verdict",
+           "recommend", "DEFAULT_QUANTILES"]
 
 #: sweep variables that describe the task, not the deployment: no statistics
 _BOOKKEEPING = ("wall_time_s", "steps_rejected_total")
@@ -252,3 +253,130 @@ def error_against_spread(result: xr.Dataset, reference: str | None = None, fract
     recommended = min(passing, key=lambda s: float(cost.sel(solver=s))) if passing else reference
     return xr.Dataset(out, attrs={"reference": reference, "fraction": fraction, "floor": floor,
                                   "recommended": str(recommended)})
+
+
+def _moments(value: xr.DataArray):
+    """Mean, sd (ddof 1) and member count over ``member``, failed members (NaN) left out."""
+    return (value.mean("member", skipna=True), value.std("member", ddof=1, skipna=True),
+            value.notnull().sum("member"))
+
+
+def distribution_verdict(reference: xr.Dataset, candidate: xr.Dataset, *, standard_errors: float = 2.0,
+                         alpha: float = 0.05, floor: float = 0.01) -> xr.Dataset:
+    """Does ``candidate`` (a cheaper setting: a method, a tolerance, a
+    coarser equivalent net) give the same distribution of each index as
+    ``reference``? Both are :func:`ensemble` results of the same deployment.
+
+    Past saturation two settings on one member differ like two members, so
+    member-by-member errors cannot pass any setting (docs/ensembles.md);
+    this compares the distributions. For each index X that both have (the
+    scalars over ``member`` and the series over ``member`` and ``time``, on
+    the times both have), at every time:
+
+    - the means agree: |mean_c - mean_r| <= ``standard_errors`` x
+      sqrt(sd_r^2 / n_r + sd_c^2 / n_c), the standard error of the
+      difference of the means;
+    - the spreads agree: sd_c^2 / sd_r^2 lies inside the two-sided F-test
+      bounds at level ``alpha`` (F(alpha/2) and F(1 - alpha/2) with
+      n_c - 1 and n_r - 1 degrees of freedom).
+
+    Where the spread is tiny (at the start, before the members part; or
+    where they happen to agree) it measures nothing: the standard error is
+    taken at least ``floor`` x the largest reference spread over time (x the
+    same sqrt(1/n_r + 1/n_c)), and the F test is skipped while both spreads
+    are below that floor. Requiring every time is stricter than the level of
+    each test (the curves are strongly correlated in time, so much less
+    than a Bonferroni factor): a setting that passes is safe to use.
+
+    Returns per index ``<X>_mean_gap`` (the largest |mean difference| /
+    standard error), ``<X>_spread_ratio_min`` and ``_max`` (of sd_c / sd_r
+    over the tested times), ``<X>_passes``; and the attributes ``passes``
+    (every index) and the F bounds on sd_c / sd_r.
+    """
+    from scipy import stats
+
+    for name, result in (("reference", reference), ("candidate", candidate)):
+        if not isinstance(result, xr.Dataset) or "member" not in result.dims:
+            raise InputError(f"distribution_verdict: {name} must be an ensemble result (a Dataset with a "
+                             "'member' dimension: pynet.ensemble)")
+    if not (standard_errors > 0 and 0 < alpha < 1 and floor >= 0):
+        raise InputError(f"distribution_verdict: standard_errors must be > 0, alpha in (0, 1) and floor >= 0; "
+                         f"got {standard_errors!r}, {alpha!r}, {floor!r}")
+    if "time" in reference.dims and "time" in candidate.dims:
+        reference, candidate = xr.align(reference, candidate, join="inner", exclude=["member"])
+    names = [n for n, v in reference.data_vars.items()
+             if n in candidate and v.dims in (("member",), ("member", "time")) and candidate[n].dims == v.dims
+             and np.issubdtype(v.dtype, np.floating) and n not in _BOOKKEEPING and n != "cpu_time_s"
+             and not n.endswith("_total")]
+    if not names:
+        raise InputError("distribution_verdict: the two ensembles have no index in common")
+    out, verdicts, bounds = {}, [], None
+    for name in names:
+        mean_r, sd_r, n_r = _moments(reference[name])
+        mean_c, sd_c, n_c = _moments(candidate[name])
+        # members that failed leave fewer degrees of freedom: the bounds use the smallest counts
+        dof_r, dof_c = int(n_r.min()) - 1, int(n_c.min()) - 1
+        if dof_r < 1 or dof_c < 1:
+            raise InputError(f"distribution_verdict: {name} needs at least 2 completed members on each side")
+        low, high = (math.sqrt(stats.f.ppf(q, dof_c, dof_r)) for q in (alpha / 2, 1 - alpha / 2))
+        bounds = (low, high) if bounds is None else (max(bounds[0], low), min(bounds[1], high))
+        scale = float(sd_r.max()) * floor
+        standard_error = np.maximum(np.sqrt(sd_r**2 / n_r + sd_c**2 / n_c), scale * np.sqrt(1 / n_r + 1 / n_c))
+        gap = abs(mean_c - mean_r) / standard_error
+        gap = gap.where(np.isfinite(gap), 0.0 if scale == 0 else np.inf)  # both spreads and the floor 0: equal or not
+        tested = np.maximum(sd_r, sd_c) > scale
+        ratio = (sd_c / sd_r).where(tested)
+        ratio_min = float(ratio.min(skipna=True)) if bool(tested.any()) else 1.0
+        ratio_max = float(ratio.max(skipna=True)) if bool(tested.any()) else 1.0
+        worst_gap = float(gap.max())
+        passes = worst_gap <= standard_errors and low <= ratio_min and ratio_max <= high
+        units = reference[name].attrs.get("units", "")
+        out[f"{name}_mean_gap"] = xr.DataArray(worst_gap, attrs={
+            "units": "1", "long_name": f"largest |mean difference| / its standard error of {name} ({units})"})
+        out[f"{name}_spread_ratio_min"] = xr.DataArray(ratio_min, attrs={
+            "units": "1", "long_name": f"smallest candidate / reference sd of {name} where tested"})
+        out[f"{name}_spread_ratio_max"] = xr.DataArray(ratio_max, attrs={
+            "units": "1", "long_name": f"largest candidate / reference sd of {name} where tested"})
+        out[f"{name}_passes"] = xr.DataArray(passes, attrs={
+            "long_name": f"mean within {standard_errors:g} standard errors and spread inside the F bounds, "
+                         f"at every time, of {name}"})
+        verdicts.append(passes)
+    return xr.Dataset(out, attrs={"passes": int(all(verdicts)), "indexes_passing": int(sum(verdicts)),
+                                  "indexes_tested": len(verdicts), "standard_errors": standard_errors,
+                                  "alpha": alpha, "floor": floor, "spread_ratio_bounds": list(bounds)})
+
+
+def recommend(reference: xr.Dataset, candidates: dict, *, indexes=None, **verdict_options) -> dict:
+    """The cheapest of ``candidates`` (name -> ensemble result) whose
+    distributions pass :func:`distribution_verdict` against ``reference``,
+    for the ``indexes`` given (default: every index both have), and for each
+    index separately. Cost: the mean process CPU time of a member
+    (``cpu_time_s``), else its right-hand-side evaluations.
+
+    Returns {"overall": name or None, "per_index": {index: name or None},
+    "cost": {name: cost}, "verdicts": {name: Dataset}}."""
+    if not isinstance(candidates, dict) or not candidates:
+        raise InputError("recommend: candidates must be a non-empty dict name -> ensemble result")
+
+    def cost(result):
+        for name in ("cpu_time_s", "rhs_evaluations_total"):
+            if name in result:
+                return float(result[name].mean("member", skipna=True))
+        return math.inf
+
+    costs = {name: cost(result) for name, result in candidates.items()}
+    verdicts = {name: distribution_verdict(reference, result, **verdict_options)
+                for name, result in candidates.items()}
+    every = sorted({k[:-len("_passes")] for v in verdicts.values() for k in v.data_vars if k.endswith("_passes")})
+    chosen = list(indexes) if indexes is not None else every
+
+    def passing(index):
+        return [n for n, v in verdicts.items() if f"{index}_passes" in v and bool(v[f"{index}_passes"])]
+
+    per_index = {}
+    for index in every:
+        names = passing(index)
+        per_index[index] = min(names, key=costs.get) if names else None
+    overall = [n for n in candidates if all(n in passing(index) for index in chosen)]
+    return {"overall": min(overall, key=costs.get) if overall else None, "per_index": per_index,
+            "cost": costs, "verdicts": verdicts}

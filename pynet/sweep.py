@@ -229,6 +229,9 @@ def _indexes(path, fraction, time_series, indexes=None):
             if name in ds.attrs:
                 # "_total": the file's own variable of that name is the counter at each record
                 out["summary"][f"{name}_total"] = (float(ds.attrs[name]), {"units": "1", "long_name": long_name})
+        if "cpu_time_s" in ds.attrs:  # the run's own process CPU time, also when the file is reused
+            out["summary"]["cpu_time_s"] = (float(ds.attrs["cpu_time_s"]),
+                                            {"units": "s", "long_name": "process CPU time of the run"})
         if series is not None and series.data_vars:
             out["series"] = {"time": ds.time.values.copy(),
                              **{name: (series[name].values.copy(), dict(series[name].attrs))
