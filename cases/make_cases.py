@@ -41,7 +41,9 @@ STUDY_SOLVER_COMMENT = (
     "! Verlet at safety 0.45 (issue 16): on the chaos floor with DOPRI5 at rtol 1e-4 for less CPU, and the\n"
     "! energy budget closed (at safety 0.9 Verlet's damping quadrature opens it, O(h^2)); rtol and atol are\n"
     "! unused by Verlet. Evidence: docs/performance.md, \"Which method for which case\".\n")
-STUDY_OUTPUT = dict(t_end=6.0, interval=0.1)
+#: to the end of effective deployment: coarse equivalent nets (h = 1.6 m) keep half the design area
+#: until 9-13.4 s and peak at 5.9-7.7 s (issue 18), so 14 s sees both in every mode
+STUDY_OUTPUT = dict(t_end=14.0, interval=0.1)
 
 
 def traction(corners: int) -> pynet.Case:
