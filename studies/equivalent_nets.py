@@ -35,6 +35,7 @@ import json
 import math
 import os
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -61,9 +62,12 @@ def _cases_module():
     return module
 
 
-def mode_case(mode: str, grid: float) -> pynet.Case:
-    """The case of ``mode`` (cases/make_cases.py) on the equivalent net of ``grid``."""
+def mode_case(mode: str, grid: float, t_end: float | None = None) -> pynet.Case:
+    """The case of ``mode`` (cases/make_cases.py) on the equivalent net of ``grid`` (0.4: the case's own
+    net), to ``t_end`` (default the case's)."""
     case = _cases_module().CASES[mode]()
+    if t_end is not None:
+        case = case.replace(output=replace(case.output, t_end=t_end))
     return pynet.equivalent_case(case, grid) if grid != 0.4 else case
 
 
@@ -74,7 +78,7 @@ def folder_of(out: Path, mode: str, grid: float) -> Path:
 def run(args) -> None:
     out = Path(args.out)
     for mode in args.modes:
-        case = mode_case(mode, args.grid)
+        case = mode_case(mode, args.grid, args.t_end)
         folder = folder_of(out, mode, args.grid)
         started = time.process_time()
         load = os.getloadavg()
@@ -210,6 +214,7 @@ def main():
     runner.add_argument("--grid", type=float, required=True)
     runner.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
     runner.add_argument("--members", type=int, default=12)
+    runner.add_argument("--t-end", type=float, help="end time [s] (default the cases' 14 s)")
     runner.add_argument("--workers", type=int, default=1)
     runner.add_argument("-q", "--quiet", action="store_true")
     reporter = commands.add_parser("report")
