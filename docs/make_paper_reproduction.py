@@ -57,6 +57,10 @@ TRENDS = (("opening_time", +1, "longer time to the maximum area", "{:.2f} s"),
           ("force_overall_mean", -1, "lower mean internal force", "{:.3f} N"),
           ("force_overall_variance", -1, "lower variance of internal force", "{:.2f} N²"),
           ("final_energy_attenuation", +1, "more energy attenuation", "{:.3f}"))
+#: what the equivalent net of h = 1.6 m serves at 56 m (docs/fidelity.md): the extents reached by the
+#: full opening; not the recoil after it (effective time and distance, t_end values), forces or attenuation
+SERVED_AT_1_6 = {"max_projected_area", "max_deployment_radius", "max_D_h", "max_internal_diameter",
+                 "max_external_diameter"}
 COLUMNS = [("max_projected_area", "max area [m²]", "{:.0f}"), ("design_area", "design area [m²]", "{:.0f}"),
            ("opening_time", "opening time [s]", "{:.2f}"), ("effective_time", "effective time [s]", "{:.2f}"),
            ("effective_distance", "effective distance [m]", "{:.1f}"),
@@ -116,10 +120,10 @@ def findings(samples: Samples, design: dict, fidelity: str, cpu: float) -> list[
     """Every finding of SPEC §5 on one set of samples (labels 'N = n', 'one-step', 'two-step')."""
     out = []
 
-    def add(finding, numbers, confidence, paper="holds"):
+    def add(finding, numbers, confidence, indexes, paper="holds"):
         out.append({"finding": finding, "numbers": numbers, "confidence": round(confidence, 4),
                     "verdict": verdict_of(confidence), "paper": paper, "fidelity": fidelity,
-                    "cpu_time_s": round(cpu, 1)})
+                    "cpu_time_s": round(cpu, 1), "indexes": list(indexes)})
 
     if "one-step" in samples.values and "two-step" in samples.values:
         for name, text in (("max_deployment_radius", "deployment radius"), ("max_projected_area", "projected area")):
@@ -127,7 +131,8 @@ def findings(samples: Samples, design: dict, fidelity: str, cpu: float) -> list[
             add(f"two-step beats one-step on {text} (in orbit, 56 m square net)",
                 f"one-step {one:.4g} ± {samples.spread('one-step', name):.2g}, "
                 f"two-step {two:.4g} ± {samples.spread('two-step', name):.2g}",
-                samples.confidence(["one-step", "two-step"], lambda m, n=name: m["two-step"][n] > m["one-step"][n]))
+                samples.confidence(["one-step", "two-step"], lambda m, n=name: m["two-step"][n] > m["one-step"][n]),
+                [name])
     modes = [f"N = {n}" for n in MODES if f"N = {n}" in samples.values]
     if len(modes) == len(MODES):  # a trend needs every mode
         def reached(m):
@@ -138,7 +143,7 @@ def findings(samples: Samples, design: dict, fidelity: str, cpu: float) -> list[
             f"{label}: {samples.mean(label, 'max_internal_diameter') / (design[label] * math.cos(math.pi / int(label[4:]))):.2f}"
             f" / {samples.mean(label, 'max_external_diameter') / design[label]:.2f}" for label in modes)
         add("all modes reach the design diameters (max internal / D_d cos(π/N) and max external / D_d ≥ 0.95)",
-            numbers, samples.confidence(modes, reached))
+            numbers, samples.confidence(modes, reached), ["max_internal_diameter", "max_external_diameter"])
         for name, sign, text, fmt in TRENDS:
             if not all(name in samples.values[label] for label in modes):
                 continue
@@ -146,7 +151,26 @@ def findings(samples: Samples, design: dict, fidelity: str, cpu: float) -> list[
 
             def trend(m, name=name, sign=sign):
                 return bool(np.all(np.sign(np.diff([m[label][name] for label in modes])) == sign))
-            add(f"more traction points: {text}", numbers, samples.confidence(modes, trend))
+            add(f"more traction points: {text}", numbers, samples.confidence(modes, trend), [name])
+    return out
+
+
+def of_record(on_full: list[dict], on_coarse: list[dict]) -> list[dict]:
+    """One entry per finding: the ensembles' where the equivalent net serves every index the finding
+    uses, else the 0.4 m runs'; the other set's verdict kept beside it as ``also``."""
+    coarse = {row["finding"]: row for row in on_coarse}
+    full = {row["finding"]: row for row in on_full}
+    out = []
+    for finding in dict.fromkeys([*full, *coarse]):
+        a, b = full.get(finding), coarse.get(finding)
+        served = b is not None and set(b["indexes"]) <= SERVED_AT_1_6
+        chosen, other = (b, a) if served or a is None else (a, b)
+        entry = dict(chosen)
+        if other is not None:
+            entry["also"] = {key: other[key] for key in ("numbers", "verdict", "confidence", "fidelity")}
+            if not served and other is b:
+                entry["also"]["note"] = "the equivalent net does not serve this index (docs/fidelity.md)"
+        out.append(entry)
     return out
 
 
@@ -283,16 +307,18 @@ def main(argv=None) -> None:
     for label, row in full_info.items():
         record["run_sets"][f"{label}, 0.4 m"] = row
     cpu_full = sum(row["cpu_time_s"] for row in full_info.values())
-    record["findings"] += findings(full_samples, full_design,
-                                   f"0.4 m, one run per mode; confidence from the square net's 0.4 m spread "
-                                   f"({spread.get('_members', 0)} runs)", cpu_full)
+    on_full = findings(full_samples, full_design,
+                       f"0.4 m, one run per mode; confidence from the square net's 0.4 m spread "
+                       f"({spread.get('_members', 0)} runs)", cpu_full)
     ens_samples, ens_design, ens_info = ensemble_samples(equivalent, 1.6)
     for label, row in ens_info.items():
         record["run_sets"][f"{label}, h = 1.6 m"] = row
+    on_coarse = []
     if ens_info:
         cpu_ens = sum(row["cpu_time_s"] for row in ens_info.values())
-        record["findings"] += findings(ens_samples, ens_design, "equivalent net h = 1.6 m, 12 members per mode, "
-                                                                "bootstrap", cpu_ens)
+        on_coarse = findings(ens_samples, ens_design, "equivalent net h = 1.6 m, 12 members per mode, bootstrap",
+                             cpu_ens)
+    record["findings"] += of_record(on_full, on_coarse)
     for name, key in (("airdrop_schemes", "airdrop"), ("launch_parameters", "launch_parameters"),
                       ("entanglement_schemes", "entanglement"), ("settings_verdict", "settings")):
         study = _study_json(studies / name / f"{name}.json")

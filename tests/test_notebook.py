@@ -14,7 +14,9 @@ images and last digits differ from one build to another), and stay small.
 
 from __future__ import annotations
 
+import json
 import re
+import shutil
 from pathlib import Path
 
 import nbclient
@@ -26,12 +28,14 @@ import pynet
 
 REPO = Path(__file__).resolve().parent.parent
 NOTEBOOK = REPO / "cases" / "analysis.ipynb"
+PAPER_JSON = REPO / "docs" / "paper_reproduction.json"
 TRACTION = (3, 4, 6, 8)
 LABELS = {**{f"{n}-point": f"traction_{n}.nc" for n in TRACTION},
           "one-step": "scheme_one_step.nc", "two-step": "scheme_two_step.nc"}
 SMALL = Path("results") / "small"
-#: figures of a run without a sweep: index curves (traction, schemes), effective bars, snapshot, 3-D view
-FIGURES = 5
+#: figures of a run without a sweep: index curves (traction, schemes), effective bars, snapshot, 3-D view,
+#: the full-scale study's indexes against N
+FIGURES = 6
 #: the shipped notebook with its outputs (72 dpi images); a bigger one has outputs it should not keep
 MAX_BYTES = 1_000_000
 #: SPEC §5, in the notebook's words: finding -> (summary variable, +1 more / -1 less with more traction points)
@@ -50,7 +54,13 @@ FINDINGS = ["two-step beats one-step on deployment radius", "all traction modes 
 
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
-    return tmp_path_factory.mktemp("notebook")
+    """The kernel's working folder: the cases/ folder of a tree with the repository's
+    docs/paper_reproduction.json beside it, as in a clone (Jupyter starts in cases/)."""
+    root = tmp_path_factory.mktemp("notebook")
+    (root / "docs").mkdir()
+    shutil.copy(PAPER_JSON, root / "docs")
+    (root / "cases").mkdir()
+    return root / "cases"
 
 
 # executing the notebook takes seconds: every test that reads it executed is slow
@@ -194,3 +204,13 @@ def test_shipped_outputs_are_a_run_of_the_shipped_notebook(executed):
     assert len(_outputs(shipped, "image/png")) == FIGURES
     printed = "\n".join(_text(cell) for cell in _code_cells(shipped))
     assert "small study: 6 runs in results/small" in printed
+
+
+@pytest.mark.slow
+def test_the_full_study_cell_prints_every_committed_finding(executed):
+    cell = next(cell for cell in executed.cells if "full-study" in cell.metadata.get("tags", []))
+    text = _text(cell)
+    paper = json.loads(PAPER_JSON.read_text())
+    assert paper["findings"], "docs/paper_reproduction.json has no findings"
+    for row in paper["findings"]:
+        assert f"{row['finding']}: {row['verdict']} ({row['confidence']:.2f})" in text, row["finding"]
