@@ -8,7 +8,7 @@ module pynet_net_contact
    use pynet_contact_law, only : contact_parameters
    use pynet_contact, only : entanglement_type
    use pynet_segments, only : crossed_in_step
-   use pynet_net_data, only : net_data, out_of_canister
+   use pynet_net_data, only : net_data, mark_out_of_canister
    implicit none
    private
    public :: add_contact, enable_contact, watch_crossings, count_crossings, crossing_fractions, observe_contacts, &
@@ -54,7 +54,8 @@ contains
       real(dp), intent(in), optional :: tangle_time
 
       call self%contact%setup(self%element_node, law, skin, tangle_time)
-      call self%contact%set_active(out_of_canister(self))
+      call mark_out_of_canister(self)
+      call self%contact%set_active(self%element_out)
       allocate(self%contact_force(3, self%n_node))
       self%contact_force = 0.0_dp
       self%has_contact = .true.
@@ -67,7 +68,8 @@ contains
       class(net_data), intent(inout) :: self
 
       call self%crossings%setup(self%element_node)
-      call self%crossings%set_active(out_of_canister(self))
+      call mark_out_of_canister(self)
+      call self%crossings%set_active(self%element_out)
       self%watches_crossings = .true.
    end subroutine watch_crossings
 

@@ -21,7 +21,7 @@ module pynet_net_data
    use pynet_element_runs, only : element_runs
    implicit none
    private
-   public :: net_data, block_size, share_air, out_of_canister, length_of
+   public :: net_data, block_size, share_air, mark_out_of_canister, length_of
 
    !> elements (and nodes) per block in the vectorised loops; also the unit
    !> of the power partial sums, so results do not depend on the thread count
@@ -106,6 +106,9 @@ module pynet_net_data
       !> chords passing through each other are looked for after each step
       logical :: watches_crossings = .false.
       type(crossing_detector) :: crossings
+      !> the elements with neither end stowed, (n_element): those that take
+      !> part in contact and the crossing watch (mark_out_of_canister)
+      logical, allocatable :: element_out(:)
    end type net_data
 
 contains
@@ -128,15 +131,20 @@ contains
       end associate
    end subroutine share_air
 
-   !> elements with neither end stowed
-   pure function out_of_canister(model) result(out)
+   !> element_out: the elements with neither end stowed
+   pure subroutine mark_out_of_canister(model)
       !> the model
-      class(net_data), intent(in) :: model
-      logical :: out(model%n_element)
+      class(net_data), intent(inout) :: model
+      integer :: e
 
-      out = model%hold_group(model%element_node(1, :)) /= hold_stowed &
-         & .and. model%hold_group(model%element_node(2, :)) /= hold_stowed
-   end function out_of_canister
+      ! in place: a step that releases nodes must not allocate (a function's
+      ! array result is a heap temporary)
+      if (.not. allocated(model%element_out)) allocate(model%element_out(model%n_element))
+      do e = 1, model%n_element
+         model%element_out(e) = model%hold_group(model%element_node(1, e)) /= hold_stowed &
+            & .and. model%hold_group(model%element_node(2, e)) /= hold_stowed
+      end do
+   end subroutine mark_out_of_canister
 
    !> Euclidean length of a 3-vector [same unit]; much cheaper than the
    !> intrinsic norm2 in gfortran, and lengths here are far from under/overflow

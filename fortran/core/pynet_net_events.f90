@@ -4,7 +4,7 @@
 module pynet_net_events
    use pynet_kinds, only : dp
    use pynet_mesh, only : hold_free, hold_stowed
-   use pynet_net_data, only : net_data, share_air, out_of_canister, length_of
+   use pynet_net_data, only : net_data, share_air, mark_out_of_canister, length_of
    implicit none
    private
    public :: trigger_value, fire_trigger, release_pulled
@@ -83,7 +83,8 @@ contains
       end do
       self%n_stowed = self%n_stowed - released
       if (released > 0) call share_air(self)
-      if (released > 0 .and. self%has_contact) call self%contact%set_active(out_of_canister(self))
-      if (released > 0 .and. self%watches_crossings) call self%crossings%set_active(out_of_canister(self))
+      if (released > 0 .and. (self%has_contact .or. self%watches_crossings)) call mark_out_of_canister(self)
+      if (released > 0 .and. self%has_contact) call self%contact%set_active(self%element_out)
+      if (released > 0 .and. self%watches_crossings) call self%crossings%set_active(self%element_out)
    end function release_pulled
 end module pynet_net_events
