@@ -50,7 +50,9 @@
 !> cells are visited: the pairs are sorted into ascending (e, f) order,
 !> e < f. Arrays grow geometrically and are kept; reserve sizes them from
 !> the mesh up front, so that a rebuild allocates nothing unless the list
-!> outgrows 4 pairs per element.
+!> outgrows 4 pairs per element (a net of up to 2^16 pairs: all of them).
+!> The grid stays after a build: near lists the elements whose boxes at
+!> the build come within a distance of a given box.
 module pynet_contact_pairs
    use pynet_kinds, only : dp
    use pynet_segments, only : closest_points
@@ -64,6 +66,9 @@ module pynet_contact_pairs
    integer, parameter :: digit_bits = 11
    !> the most cells per axis: the product of three stays below 2^63
    integer(i8), parameter :: most_cells = 2_i8**20
+   !> a net with no more pairs than this reserves them all (1 MB with the
+   !> found pairs' copy): its lists never grow
+   integer(i8), parameter :: whole_net_pairs = 2_i8**16
 
    !> the candidate pairs and what is needed to rebuild them
    type :: contact_pairs
@@ -100,6 +105,14 @@ module pynet_contact_pairs
       !> memory in sequence
       integer, allocatable, private :: sorted_element(:), sorted_node(:, :)
       real(dp), allocatable, private :: sorted_length(:), sorted_box(:, :)
+      !> the grid of the last build, kept for near: its lowest midpoint,
+      !> cell size, cells per axis, the longest element binned as short and
+      !> the rounding margin [m]; the binned elements and, of them, the long
+      !> ones' places in key order (1:n_long)
+      real(dp), private :: grid_origin(3) = 0.0_dp, grid_cell = 0.0_dp, grid_short = 0.0_dp, grid_margin = 0.0_dp
+      integer(i8), private :: grid_extent(3) = 0_i8
+      integer, private :: n_binned = 0, n_long = 0
+      integer, allocatable, private :: long_slot(:)
    contains
       procedure :: reserve
       procedure :: build
@@ -108,27 +121,35 @@ module pynet_contact_pairs
       procedure :: capacity
       procedure :: invalidate
       procedure :: set_active
+      procedure :: near
    end type contact_pairs
 
 contains
 
    !> allocate everything a build uses, for a mesh of n_node nodes and
    !> n_element elements, with room for 4 pairs per element (a net lying
-   !> as a surface, even stowed, has fewer: bench/README.md "contact_cost");
-   !> a build after it allocates nothing unless the list outgrows that
+   !> as a surface, even stowed, has fewer: bench/README.md "contact_cost"),
+   !> or for every pair of a net of at most whole_net_pairs pairs (a small
+   !> slack net's swept list, tests/test_reliability.py's hexagon, lists
+   !> more than 4 per element); a build after it allocates nothing unless
+   !> the list outgrows that
    pure subroutine reserve(self, n_node, n_element)
       class(contact_pairs), intent(inout) :: self
       !> number of nodes and of elements of the mesh
       integer, intent(in) :: n_node, n_element
-      integer :: m
+      integer :: m, room
+      integer(i8) :: all_pairs
 
       m = max(n_element, 1)
+      all_pairs = int(m, i8)*(m - 1)/2
+      room = max(16, 4*m)
+      if (all_pairs <= whole_net_pairs) room = max(16, int(all_pairs))
       if (allocated(self%position_at_build)) then
          if (size(self%position_at_build, 2) /= n_node) deallocate(self%position_at_build)
       end if
       if (.not. allocated(self%position_at_build)) allocate(self%position_at_build(3, n_node))
       call ensure_workspace(self, m)
-      call ensure_pairs(self, max(16, 4*m))
+      call ensure_pairs(self, room)
    end subroutine reserve
 
    !> room for this many pairs now (the list grows by doubling past it)
@@ -232,6 +253,9 @@ contains
          n = n + 1
          self%order(n) = e
       end do
+      ! near finds nothing until a grid of two or more elements stands
+      self%n_binned = 0
+      self%n_long = 0
       if (n < 2) return
       origin = huge(1.0_dp)
       top = -huge(1.0_dp)
@@ -296,6 +320,12 @@ contains
       end do
       ! a sentinel above every key ends the cursors' runs
       self%key(n + 1) = huge(1_i8)
+      self%grid_origin = origin
+      self%grid_cell = cell_size
+      self%grid_short = short_limit
+      self%grid_margin = margin
+      self%grid_extent = extent
+      self%n_binned = n
 
       ! the rows ahead of a cell: (y + 1, z), (y - 1, z + 1), (y, z + 1), (y + 1, z + 1)
       row_offset = [extent(1), extent(1)*extent(2) - extent(1), extent(1)*extent(2), &
@@ -306,6 +336,8 @@ contains
       n_found = 0
       do i = 1, n
          if (self%sorted_length(i) > short_limit) then
+            self%n_long = self%n_long + 1
+            self%long_slot(self%n_long) = i
             call search_long(self, i, n, extent, cell_size, margin, cutoff, position, exact, n_found)
             cycle
          end if
@@ -561,6 +593,67 @@ contains
       self%n_pairs = n_found
    end subroutine sort_found
 
+   !> the elements binned by the last build (build or build_swept) whose
+   !> boxes there came within `cutoff` of the box [low, high] on every axis
+   !> (touching counts), in key order: a query of the build's grid, for the
+   !> elements of a few nodes that moved too far for the list (pynet_crossings).
+   !> A short element's midpoint lies within half the short limit of its
+   !> box's edges, so the cells of midpoints within that and the cutoff of
+   !> the box hold every short one; the long ones are tested one by one.
+   !> Cost: per row of cells in range two binary searches, then a box test
+   !> per element in the range.
+   pure subroutine near(self, low, high, cutoff, element, n_element)
+      class(contact_pairs), intent(in) :: self
+      !> the box [m]
+      real(dp), intent(in) :: low(3), high(3)
+      !> distance [m], >= 0
+      real(dp), intent(in) :: cutoff
+      !> the elements found (1:n_element), room for every binned element
+      integer, intent(out) :: element(:)
+      integer, intent(out) :: n_element
+      real(dp) :: reach
+      integer(i8) :: low_cell(3), high_cell(3), y, z, low_key, high_key
+      integer :: k, j, a, b
+
+      n_element = 0
+      if (self%n_binned < 2) return
+      reach = cutoff + 0.5_dp*self%grid_short + self%grid_margin
+      ! the cells' numbering of search (floor is monotone, so the range is whole)
+      low_cell = min(max(floor((low - reach - self%grid_origin)/self%grid_cell, i8) + 1, 1_i8), &
+         & self%grid_extent - 2)
+      high_cell = min(max(floor((high + reach - self%grid_origin)/self%grid_cell, i8) + 1, 1_i8), &
+         & self%grid_extent - 2)
+      do z = low_cell(3), high_cell(3)
+         do y = low_cell(2), high_cell(2)
+            low_key = low_cell(1) + self%grid_extent(1)*(y + self%grid_extent(2)*z)
+            high_key = high_cell(1) + self%grid_extent(1)*(y + self%grid_extent(2)*z)
+            a = lower_bound(self%key, self%n_binned, low_key)
+            b = lower_bound(self%key, self%n_binned, high_key + 1)
+            do k = a, b - 1
+               if (self%sorted_length(k) > self%grid_short) cycle
+               if (.not. box_near(self, k, low, high, cutoff)) cycle
+               n_element = n_element + 1
+               element(n_element) = self%sorted_element(k)
+            end do
+         end do
+      end do
+      do j = 1, self%n_long
+         k = self%long_slot(j)
+         if (.not. box_near(self, k, low, high, cutoff)) cycle
+         n_element = n_element + 1
+         element(n_element) = self%sorted_element(k)
+      end do
+   end subroutine near
+
+   !> whether the box of the element at `slot` (key order) is within cutoff of [low, high] on every axis
+   pure logical function box_near(self, slot, low, high, cutoff)
+      type(contact_pairs), intent(in) :: self
+      integer, intent(in) :: slot
+      real(dp), intent(in) :: low(3), high(3), cutoff
+
+      box_near = .not. (any(self%sorted_box(slot, 1:3) - high > cutoff) .or. any(low - self%sorted_box(slot, 4:6) > cutoff))
+   end function box_near
+
    !> whether the list may miss a pair: a node has moved more than skin/2
    !> since the build, not counting the motion all nodes share (always true
    !> before the first build and after invalidate). The shared part taken
@@ -620,11 +713,12 @@ contains
       if (allocated(self%length)) then
          if (size(self%length) < m) deallocate(self%box_low, self%box_high, self%length, self%row_start, &
             & self%key, self%key_swap, self%order, self%order_swap, self%sorted_element, self%sorted_node, &
-            & self%sorted_length, self%sorted_box)
+            & self%sorted_length, self%sorted_box, self%long_slot)
       end if
       if (.not. allocated(self%length)) allocate(self%box_low(3, m), self%box_high(3, m), self%length(m), &
          & self%row_start(m + 1), self%key(m + 1), self%key_swap(m), self%order(m), self%order_swap(m), &
-         & self%sorted_element(m), self%sorted_node(m, 2), self%sorted_length(m), self%sorted_box(m, 6))
+         & self%sorted_element(m), self%sorted_node(m, 2), self%sorted_length(m), self%sorted_box(m, 6), &
+         & self%long_slot(m))
       if (allocated(self%digit_count)) then
          if (size(self%digit_count) < 2*m + 1) deallocate(self%digit_count)
       end if
