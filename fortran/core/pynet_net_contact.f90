@@ -7,7 +7,6 @@ module pynet_net_contact
    use pynet_kinds, only : dp
    use pynet_contact_law, only : contact_parameters
    use pynet_contact, only : entanglement_type
-   use pynet_segments, only : crossed_in_step
    use pynet_net_data, only : net_data, mark_out_of_canister
    implicit none
    private
@@ -67,7 +66,7 @@ contains
       !> the model
       class(net_data), intent(inout) :: self
 
-      call self%crossings%setup(self%element_node)
+      call self%crossings%setup(self%element_node, self%n_node)
       call mark_out_of_canister(self)
       call self%crossings%set_active(self%element_out)
       self%watches_crossings = .true.
@@ -75,56 +74,32 @@ contains
 
    !> pairs of chords that passed through each other over a step from
    !> y_start to y_end (positions moving linearly)
-   function count_crossings(self, y_start, y_end) result(crossings)
+   function count_crossings(self, y_start, y_end, continues) result(crossings)
       !> the model
       class(net_data), intent(inout) :: self
       !> states at the step's start and end
       real(dp), intent(in) :: y_start(:), y_end(:)
+      !> y_start is the y_end of the last call
+      logical, intent(in) :: continues
       integer :: crossings
 
-      crossings = self%crossings%count_step(self%n_node, y_start, y_end)
+      crossings = self%crossings%count_step(self%n_node, y_start, y_end, continues=continues)
    end function count_crossings
 
    !> when in the step each crossing that count_crossings just counted
    !> happened: the fraction of the step [-], one per crossing, in the
-   !> detector's pair order. Asked only for a step with crossings (rare), so
-   !> the pairs are tested again rather than the detector's count slowed.
-   subroutine crossing_fractions(self, y_start, y_end, fraction, n_found)
+   !> order the detector found them (it notes them as it counts)
+   subroutine crossing_fractions(self, fraction, n_found)
       !> the model
       class(net_data), intent(in) :: self
-      !> the states count_crossings was given
-      real(dp), contiguous, intent(in) :: y_start(:), y_end(:)
       !> fraction of the step at each crossing [-], (>= the count)
       real(dp), intent(out) :: fraction(:)
       !> crossings found (the count, unless fraction is too short)
       integer, intent(out) :: n_found
 
-      call fractions_of(self, self%n_node, y_start, y_end, fraction, n_found)
+      n_found = min(self%crossings%n_fractions, size(fraction))
+      fraction(1:n_found) = self%crossings%fraction(1:n_found)
    end subroutine crossing_fractions
-
-   subroutine fractions_of(self, n, x_start, x_end, fraction, n_found)
-      class(net_data), intent(in) :: self
-      integer, intent(in) :: n
-      real(dp), intent(in) :: x_start(3, n), x_end(3, n)
-      real(dp), intent(out) :: fraction(:)
-      integer, intent(out) :: n_found
-      integer :: p, a(2), b(2)
-      logical :: crossed
-      real(dp) :: tau
-
-      n_found = 0
-      associate (pairs => self%crossings%pairs)
-         do p = 1, pairs%n_pairs
-            a = self%element_node(:, pairs%pair(1, p))
-            b = self%element_node(:, pairs%pair(2, p))
-            call crossed_in_step(x_start(:, a(1)), x_start(:, a(2)), x_start(:, b(1)), x_start(:, b(2)), &
-               & x_end(:, a(1)), x_end(:, a(2)), x_end(:, b(1)), x_end(:, b(2)), crossed, tau)
-            if (.not. crossed .or. n_found >= size(fraction)) cycle
-            n_found = n_found + 1
-            fraction(n_found) = tau
-         end do
-      end associate
-   end subroutine fractions_of
 
    !> note the pairs in contact in state y at time t, a state the run keeps
    !> (pynet_contact_history); nothing without contact

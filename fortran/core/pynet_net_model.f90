@@ -268,16 +268,14 @@ contains
    end subroutine enable_contact
 
    !> the fraction of the step at each crossing count_crossings just counted (pynet_net_contact)
-   subroutine crossing_fractions(self, y_start, y_end, fraction, n_found)
+   subroutine crossing_fractions(self, fraction, n_found)
       class(net_model), intent(in) :: self
-      !> the states count_crossings was given
-      real(dp), contiguous, intent(in) :: y_start(:), y_end(:)
       !> fraction of the step at each crossing [-]
       real(dp), intent(out) :: fraction(:)
       !> crossings found
       integer, intent(out) :: n_found
 
-      call net_crossing_fractions(self, y_start, y_end, fraction, n_found)
+      call net_crossing_fractions(self, fraction, n_found)
    end subroutine crossing_fractions
 
    !> note the pairs in contact in a state the run keeps (pynet_net_contact)
@@ -312,13 +310,15 @@ contains
 
    !> pairs of chords that passed through each other over a step from
    !> y_start to y_end (positions moving linearly)
-   function count_crossings(self, y_start, y_end) result(crossings)
+   function count_crossings(self, y_start, y_end, continues) result(crossings)
       class(net_model), intent(inout) :: self
       !> states at the step's start and end
       real(dp), intent(in) :: y_start(:), y_end(:)
+      !> y_start is the y_end of the last call (its positions tested then)
+      logical, intent(in) :: continues
       integer :: crossings
 
-      crossings = net_count_crossings(self, y_start, y_end)
+      crossings = net_count_crossings(self, y_start, y_end, continues)
    end function count_crossings
 
    !> the error layout of the net's state: positions and velocities

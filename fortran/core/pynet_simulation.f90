@@ -45,11 +45,16 @@ module pynet_simulation
       !> (without contact) or prevented by taking the step again (with it)
       integer :: crossings = 0
       !> when the crossings not yet reported happened [s] (1:n_pending_crossings),
-      !> so that each output record counts those of its own interval
+      !> so that each output record counts those of its own interval; those
+      !> before the start of the last step that had crossings are only
+      !> counted (n_crossings_before: they all belong to the next record)
       real(dp), allocatable :: crossing_time(:)
-      integer :: n_pending_crossings = 0
+      integer :: n_pending_crossings = 0, n_crossings_before = 0
       !> the stop time of the integrator while a step is shortened after a crossing
       real(dp), private :: t_stop_kept = -1.0_dp
+      !> the next step starts where the last one counted ended (none taken
+      !> back or cut by an event since): the detector need not test its start
+      logical, private :: crossings_continue = .false.
    contains
       !> copy a built model in and start
       procedure :: start
@@ -135,6 +140,16 @@ contains
       self%pending = 0
       self%crossings = 0
       self%n_pending_crossings = 0
+      self%n_crossings_before = 0
+      self%crossings_continue = .false.
+      ! the pending crossings' times, reserved: a step allocates nothing
+      ! unless one step has more crossings than the net has elements
+      if (self%model%watches_crossings) then
+         if (allocated(self%crossing_time)) then
+            if (size(self%crossing_time) < max(64, self%model%n_element)) deallocate(self%crossing_time)
+         end if
+         if (.not. allocated(self%crossing_time)) allocate(self%crossing_time(max(64, self%model%n_element)))
+      end if
       ! contacts of the initial state start at t = 0
       call self%model%observe_contacts(0.0_dp, self%y_event)
       if (self%model%has_contact) call limit_contact_step(self)
@@ -226,8 +241,10 @@ contains
 
       associate (ode => self%integrator)
          n3 = 3*self%model%n_node
-         crossings = self%model%count_crossings(ode%y_old(1:n3), ode%y(1:n3))
+         crossings = self%model%count_crossings(ode%y_old(1:n3), ode%y(1:n3), self%crossings_continue)
          retry = crossings > 0 .and. self%model%has_contact
+         ! a step taken back starts again from y_old, not from this end
+         self%crossings_continue = .not. retry
          shortened = self%t_stop_kept > 0.0_dp
          ! a retried step's crossings are those already counted
          if (.not. shortened .and. crossings > 0) then
@@ -285,30 +302,42 @@ contains
    end subroutine limit_contact_step
 
    !> the times of the step's crossings: its start plus each crossing's
-   !> fraction of it (positions moving linearly over the step, as counted)
+   !> fraction of it (positions moving linearly over the step, as counted).
+   !> The noted crossings before the step's start are only counted from now
+   !> on: a step starts only once every record up to its start has taken its
+   !> crossings (advance_to steps while the target is ahead), and a trigger
+   !> cuts the run only inside the last step, so they all belong to the next
+   !> record. The list then holds this step's (and a retried step's), in
+   !> storage reserved at the start that grows by doubling past it.
    subroutine note_crossing_times(self, crossings)
       type(simulation_type), intent(inout) :: self
       !> how many the step had
       integer, intent(in) :: crossings
       real(dp), allocatable :: grown(:)
-      integer :: n3, n_found, k, n
+      integer :: n_found, k, n
 
-      if (.not. allocated(self%crossing_time)) allocate(self%crossing_time(max(64, crossings)))
-      n = self%n_pending_crossings
-      if (size(self%crossing_time) < n + crossings) then
-         allocate(grown(max(2*size(self%crossing_time), n + crossings)))
-         grown(1:n) = self%crossing_time(1:n)
-         call move_alloc(grown, self%crossing_time)
-      end if
       associate (ode => self%integrator)
-         n3 = 3*self%model%n_node
-         call self%model%crossing_fractions(ode%y_old(1:n3), ode%y(1:n3), self%crossing_time(n + 1:n + crossings), &
-            & n_found)
+         n = 0
+         do k = 1, self%n_pending_crossings
+            if (self%crossing_time(k) <= ode%t_old) then
+               self%n_crossings_before = self%n_crossings_before + 1
+            else
+               n = n + 1
+               self%crossing_time(n) = self%crossing_time(k)
+            end if
+         end do
+         if (.not. allocated(self%crossing_time)) allocate(self%crossing_time(max(64, crossings)))
+         if (size(self%crossing_time) < n + crossings) then
+            allocate(grown(max(2*size(self%crossing_time), n + crossings)))
+            grown(1:n) = self%crossing_time(1:n)
+            call move_alloc(grown, self%crossing_time)
+         end if
+         call self%model%crossing_fractions(self%crossing_time(n + 1:n + crossings), n_found)
          do k = n + 1, n + n_found
             self%crossing_time(k) = ode%t_old + self%crossing_time(k)*(ode%t - ode%t_old)
          end do
-         ! the detector's count is the truth; a crossing it counted that the
-         ! second look did not find (none expected) is put at the step's end
+         ! the detector's count is the truth; a crossing it counted without
+         ! a fraction (none expected) is put at the step's end
          self%crossing_time(n + n_found + 1:n + crossings) = ode%t
       end associate
       self%n_pending_crossings = n + crossings
@@ -322,7 +351,8 @@ contains
       real(dp), intent(in) :: t
       integer :: k, kept
 
-      count = 0
+      count = self%n_crossings_before
+      self%n_crossings_before = 0
       kept = 0
       do k = 1, self%n_pending_crossings
          if (self%crossing_time(k) <= t) then
@@ -355,6 +385,8 @@ contains
          ode%y = self%y_event
          ode%t = self%fired_time(self%pending)
          call self%model%fire_trigger(self%pending, ode%y)
+         ! the next step starts at the event, inside the last one
+         self%crossings_continue = .false.
          released = self%model%release_pulled(ode%y)
          call ode%restart()
          ! the run goes on from the event: contacts seen after it are forgotten,

@@ -4,7 +4,11 @@
 !> the same drop while both tethers fall fast together counts once too;
 !> setup reserves the pair list, and steps keep it; in a moving tangle the
 !> detector counts what a test of every pair at every step counts, also
-!> when given a contact pair list to use, and then builds no list itself.
+!> when given a contact pair list to use, and then builds no list itself;
+!> a tether thrown through a resting net is counted as every pair counts,
+!> its elements tested apart as movers, the list rarely rebuilt, the same
+!> when told that each step continues the last; nets of no and of one
+!> element count none.
 program test_crossings
    use pynet_kinds, only : dp
    use pynet_crossings, only : crossing_detector
@@ -77,6 +81,8 @@ program test_crossings
    call check(detector%count_step(6, x_old, x) == 0, "a 0.3 m step sideways below A: none")
    call check(detector%pairs%capacity() == 16, "large steps kept the reserved list")
    call tangle()
+   call thrown_through_net()
+   call no_pairs()
    call finish()
 
 contains
@@ -140,4 +146,85 @@ contains
       call check(borrowing%pairs%n_builds < contact_builds, "building its own list only where the contact list "// &
          & "does not hold for the step's start")
    end subroutine tangle
+   !> a 10 x 10 net at rest (nodes 4 cm apart, 1 mm of jitter off its
+   !> plane) and a 10 cm tether thrown down through it at 2.2 m/s: only
+   !> the tether's nodes leave the skin, so they are movers and the list of
+   !> the net's pairs stands; the count is every pair's, also told that
+   !> each step continues the last
+   subroutine thrown_through_net()
+      integer, parameter :: side = 10, n_net = side*side, n_step = 200
+      integer, parameter :: n_link = 2*side*(side - 1) + 1
+      real(dp), parameter :: dt = 1.0e-3_dp, velocity(3) = [1.0_dp, 0.3_dp, -2.0_dp]
+      real(dp) :: at(3, n_net + 2), before(3, n_net + 2), jitter, tau
+      integer :: links(2, n_link), i, j, e, f, step, brute, counted, counted_continuing, n_links
+      logical :: crossed
+      type(crossing_detector) :: plain, continuing
+      character(len=80) :: line
+
+      n_links = 0
+      do j = 1, side
+         do i = 1, side
+            call random_number(jitter)
+            at(:, i + side*(j - 1)) = [0.04_dp*i, 0.04_dp*j, 1.0e-3_dp*(jitter - 0.5_dp)]
+            if (i < side) then
+               n_links = n_links + 1
+               links(:, n_links) = [i + side*(j - 1), i + 1 + side*(j - 1)]
+            end if
+            if (j < side) then
+               n_links = n_links + 1
+               links(:, n_links) = [i + side*(j - 1), i + side*j]
+            end if
+         end do
+      end do
+      at(:, n_net + 1) = [0.1_dp, 0.15_dp, 0.05_dp]
+      at(:, n_net + 2) = [0.17_dp, 0.22_dp, 0.06_dp]
+      n_links = n_links + 1
+      links(:, n_links) = [n_net + 1, n_net + 2]
+      call plain%setup(links)
+      call continuing%setup(links)
+      brute = 0
+      counted = 0
+      counted_continuing = 0
+      do step = 1, n_step
+         before = at
+         at(:, n_net + 1:) = at(:, n_net + 1:) + dt*spread(velocity, 2, 2)
+         counted = counted + plain%count_step(n_net + 2, before, at)
+         counted_continuing = counted_continuing + continuing%count_step(n_net + 2, before, at, continues=step > 1)
+         do e = 1, n_links
+            do f = e + 1, n_links
+               if (any(links(:, e) == links(1, f)) .or. any(links(:, e) == links(2, f))) cycle
+               call crossed_in_step(before(:, links(1, e)), before(:, links(2, e)), before(:, links(1, f)), &
+                  & before(:, links(2, f)), at(:, links(1, e)), at(:, links(2, e)), at(:, links(1, f)), &
+                  & at(:, links(2, f)), crossed, tau)
+               if (crossed) brute = brute + 1
+            end do
+         end do
+      end do
+      write(line, "('(', i0, ' crossings, ', i0, ' builds, ', i0, ' steps with movers)')") brute, &
+         & plain%pairs%n_builds, plain%n_mover_steps
+      call check(brute >= 1 .and. counted == brute .and. counted_continuing == brute, &
+         & "a tether thrown through a resting net: every crossing of all pairs "//trim(line))
+      call check(plain%n_mover_steps > n_step/2 .and. plain%pairs%n_builds < n_step/10, &
+         & "its nodes are movers and the net's list is rarely rebuilt")
+      call check(continuing%pairs%n_builds == plain%pairs%n_builds, "continuing steps build the same lists")
+   end subroutine thrown_through_net
+
+   !> nets with no element and with one: nothing to pair, nothing counted
+   subroutine no_pairs()
+      type(crossing_detector) :: empty, single
+      integer :: none(2, 0)
+      real(dp) :: x0(3, 2), x1(3, 2)
+      integer :: counts(2)
+
+      x0 = reshape([0.0_dp, 0.0_dp, 0.0_dp, 1.0_dp, 0.0_dp, 0.0_dp], [3, 2])
+      x1 = x0 + 0.5_dp
+      call empty%setup(none, 2)
+      counts(1) = empty%count_step(2, x0, x1)
+      counts(2) = empty%count_step(2, x1, x0, continues=.true.)
+      call check(all(counts == 0), "a net of no element counts none")
+      call single%setup(reshape([1, 2], [2, 1]))
+      counts(1) = single%count_step(2, x0, x1)
+      counts(2) = single%count_step(2, x1, x0, continues=.true.)
+      call check(all(counts == 0), "a net of one element counts none")
+   end subroutine no_pairs
 end program test_crossings
