@@ -95,7 +95,8 @@ def assert_clean(report, warnings=()):
 # ------------------------------------------------------------ trajectories
 @pytest.fixture(scope="module")
 def trajectories(tmp_path_factory):
-    """One case run by both doors, and a net without elements."""
+    """One case run by both doors, and a net without elements, all with the
+    defaults (the crossing watch on)."""
     folder = tmp_path_factory.mktemp("cf-trajectories")
     case = small_case()
     namelist = case.write(folder, "case")
@@ -122,10 +123,14 @@ def test_trajectory_passes_the_checker_without_a_warning(trajectories, tables, n
     with netCDF4.Dataset(path) as nc:
         assert nc.Conventions == CONVENTIONS and nc.featureType == "trajectory" and nc.status == "completed"
         assert ("element" in nc.dimensions) == (name != "no_elements.nc")  # both schemas are checked
-        # only what the run modelled: contact indexes with contact, a crossing count with either
+        # only what the run modelled: contact indexes with contact, a crossing
+        # count with either (the watch is on by default: every run without contact)
         assert ("pairs_in_contact" in nc.variables) == (name == "contact.nc")
         assert ("crossings_prevented" in nc.variables) == (name == "contact.nc")
-        assert ("crossings_occurred" in nc.variables) == (name == "crossings.nc")
+        assert ("crossings_occurred" in nc.variables) == (name != "contact.nc")
+        if name == "no_elements.nc":
+            # a net with no element has no pair to cross
+            assert nc.variables["crossings_occurred"][:].tolist() == [0, 0, 0]
     assert_clean(cfchecks(path, tables))
 
 
