@@ -174,6 +174,17 @@ def of_record(on_full: list[dict], on_coarse: list[dict]) -> list[dict]:
     return out
 
 
+def effective_end(ds) -> float:
+    """The last record at which the projected area is at least the effective threshold (half the
+    design area), if a later record is below it: when effective deployment ended (NaN: not by t_end)."""
+    area = pynet.indexes.projected_area(ds).values
+    threshold = pynet.indexes.DEFAULT_EFFECTIVE_FRACTION * float(ds.pynet.summary().design_area)
+    above = np.flatnonzero(area >= threshold)
+    if len(above) == 0 or above[-1] == len(area) - 1:
+        return math.nan
+    return float(ds.time.values[above[-1]])
+
+
 def full_grid_samples(folder: Path, spread: dict) -> tuple[Samples, dict, dict, dict]:
     """The 0.4 m runs as samples of one value each, with the square net's measured 0.4 m spread."""
     runs, values, design, info = {}, {}, {}, {}
@@ -194,6 +205,8 @@ def full_grid_samples(folder: Path, spread: dict) -> tuple[Samples, dict, dict, 
         design[label] = float(ds.attrs["design_diameter"])
         info[label] = {"t_end": float(ds.time[-1]), "cpu_time_s": float(ds.attrs.get("cpu_time_s", math.nan)),
                        "nodes": int(ds.sizes["node"]), "members": 1, "fidelity": "0.4 m (the paper's grid)",
+                       "energy_closure": float(ds.attrs.get("energy_closure", math.nan)),
+                       "effective_deployment_ended_s": effective_end(ds),
                        "indexes": {name: v[0] for name, v in values[label].items()}}
     return Samples(values, spread), design, info, datasets
 
@@ -207,7 +220,7 @@ def ensemble_samples(folder: Path, grid: float) -> tuple[Samples, dict, dict]:
         path = folder / f"{mode}_h{grid:g}" / "sweep.nc"
         if not path.exists():
             continue
-        with xr.open_dataset(path) as result:
+        with xr.open_dataset(path, decode_timedelta=False) as result:
             result = result.load()
         result = result.where(result.status == "completed", drop=True)
         names = [n for n, v in result.data_vars.items() if v.dims == ("member",) and v.dtype.kind == "f"]
@@ -227,7 +240,7 @@ def measured_spread(folder: Path, full_run: Path) -> dict:
     path = folder / "traction_4_h0.4" / "sweep.nc"
     if not path.exists():
         return {}
-    with xr.open_dataset(path) as result:
+    with xr.open_dataset(path, decode_timedelta=False) as result:
         result = result.load()
     result = result.where(result.status == "completed", drop=True)
     spread = {}

@@ -49,7 +49,7 @@ SCENES = ("ground", "orbit")
 T_END, INTERVAL = 2.5, 0.02
 CAP = dict(cap_speed=10.0, cap_mass=1.0, ignition_length=1.0)
 SOLVER = pynet.Solver(method="verlet", safety=0.45)
-COMPARED = ("max_deployment_radius", "max_projected_area", "max_D_h")
+COMPARED = ("max_deployment_radius", "mean_deployment_radius", "max_projected_area", "max_D_h")
 
 
 def _cases_module():
@@ -108,8 +108,13 @@ def report(args) -> None:
             for scheme in SCHEMES:
                 path = folder_of(out, net, scheme, scene) / "sweep.nc"
                 if path.exists():
-                    with xr.open_dataset(path) as result:
-                        results[(net, scheme, scene)] = result.load()
+                    with xr.open_dataset(path, decode_timedelta=False) as result:
+                        result = result.load()
+                    # the radius averaged over the window: Fig 11 compares curves, and both schemes
+                    # reach the design radius (its maximum) within millimetres
+                    result["mean_deployment_radius"] = result.deployment_radius.mean("time").assign_attrs(
+                        units="m", long_name="deployment radius averaged over [0, t_end]")
+                    results[(net, scheme, scene)] = result
     record = {"date": time.strftime("%Y-%m-%d %H:%M"), "load_average": os.getloadavg(), "pynet": pynet.__version__,
               "t_end": T_END, "cap": CAP, "solver": "verlet, safety 0.45", "sets": {}, "findings": {}}
     for key, result in results.items():

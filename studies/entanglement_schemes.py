@@ -86,7 +86,7 @@ def report(args) -> None:
     for path in sorted(out.glob("*_h*/sweep.nc")):
         mode, grid = path.parent.name.rsplit("_h", 1)
         label = {v: k for k, v in SETS.items()}[mode]
-        with xr.open_dataset(path) as result:
+        with xr.open_dataset(path, decode_timedelta=False) as result:
             result = result.load()
         result = result.where(result.status == "completed", drop=True)
         values[(label, grid)] = result.crossings_occurred_total.values

@@ -108,7 +108,7 @@ def _ensembles(out: Path) -> dict:
     for sweep in sorted(out.glob("*_h*/sweep.nc")):
         mode, grid = sweep.parent.name.rsplit("_h", 1)
         grid = float(grid)
-        with xr.open_dataset(sweep) as result:
+        with xr.open_dataset(sweep, decode_timedelta=False) as result:
             result = result.load()
         actual = float(mode_case(mode, grid).mesh.attributes["grid"])
         found[(mode, grid)] = _per_width(result.where(result.status == "completed", drop=True), actual)
@@ -173,6 +173,49 @@ def report(args) -> None:
     path = out / "equivalent_nets.json"
     path.write_text(json.dumps(record, indent=1))
     print(f"wrote {path}")
+    if full_dir:
+        figure(ensembles, full_dir, ROOT / "docs" / "figures" / "fidelity_56m.png")
+        print("wrote docs/figures/fidelity_56m.png")
+
+
+def figure(ensembles: dict, full_dir: Path, path: Path) -> None:
+    """Projected area / design area and deployment radius over time: the 0.4 m run of each mode
+    against the bands (5-95 %) of its ensembles on the equivalent nets."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    modes = [m for m in MODES if (full_dir / f"{m}.nc").exists() and any(k[0] == m for k in ensembles)]
+    fig, axes = plt.subplots(2, max(len(modes), 1), figsize=(3.6 * max(len(modes), 1), 6), squeeze=False,
+                             sharex=True)
+    colours = {0.4: "k", 0.8: "tab:orange", 1.6: "tab:blue"}
+    for col, mode in enumerate(modes):
+        with pynet.open_dataset(full_dir / f"{mode}.nc") as ds:
+            design = float(pynet.indexes.summary(ds).design_area)
+            full = {"projected_area": pynet.indexes.projected_area(ds) / design,
+                    "deployment_radius": pynet.indexes.deployment_radius(ds)}
+        for row, name in enumerate(("projected_area", "deployment_radius")):
+            ax = axes[row][col]
+            for (m, grid), result in sorted(ensembles.items()):
+                if m != mode or name not in result:
+                    continue
+                value = result[name] / (result.design_area if name == "projected_area" else 1.0)
+                q = value.quantile([0.05, 0.95], dim="member")
+                ax.fill_between(result.time, q.isel(quantile=0), q.isel(quantile=1), alpha=0.35, lw=0,
+                                color=colours.get(grid, "tab:green"),
+                                label=f"h = {grid:g} m, {result.sizes['member']} members")
+            ax.plot(full[name].time, full[name], color="k", lw=1.2, label="0.4 m, the case's run")
+            ax.set_title(f"{mode}", fontsize=9)
+            ax.set_ylabel("area / design area" if name == "projected_area" else "deployment radius [m]")
+            ax.grid(alpha=0.3)
+            if row == 1:
+                ax.set_xlabel("time [s]")
+        axes[0][col].legend(fontsize=6)
+    fig.suptitle("56 m nets: the 0.4 m grid against equivalent coarse nets (bands: 5-95 % of the members)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
 
 
 def _print_mode(mode, entry):

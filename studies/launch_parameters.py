@@ -124,7 +124,7 @@ def run(args) -> None:
 
 
 def _table(out: Path, corners: int) -> xr.Dataset:
-    with xr.open_dataset(out / f"N{corners}" / "sweep.nc") as result:
+    with xr.open_dataset(out / f"N{corners}" / "sweep.nc", decode_timedelta=False) as result:
         result = result.load()
     result = result.where(result.status == "completed", drop=True)
     result["area_fraction"] = result.max_projected_area / result.design_area
@@ -187,7 +187,7 @@ def report(args) -> None:
         for label in ("optimum", "base"):
             path = out / f"N{corners}_{label}" / "sweep.nc"
             if path.exists():
-                with xr.open_dataset(path) as ens:
+                with xr.open_dataset(path, decode_timedelta=False) as ens:
                     fraction = (ens.max_projected_area / ens.design_area).values
                     entry[f"ensemble_at_{label}"] = {"area_fraction": [float(fraction.mean()),
                                                                        float(fraction.std(ddof=1))],
