@@ -184,6 +184,7 @@ def report(args) -> None:
         entry = {"cpu_time_s_total": float(table.cpu_time_s.sum()), "runs": int(table.sizes["run"])}
         entry["response_surface"] = {objective: response_surface(table, objective) for objective in OBJECTIVES}
         entry["schemes"] = _scheme_comparison(table)
+        entry["two_step_beats_one_step"] = region_beating_one_step(table)
         for label in ("optimum", "base"):
             path = out / f"N{corners}_{label}" / "sweep.nc"
             if path.exists():
@@ -200,6 +201,30 @@ def report(args) -> None:
     if tables:
         figure(tables, ROOT / "docs" / "figures" / "paper" / "launch_parameters_map.png")
     print(f"wrote {out / 'launch_parameters.json'}")
+
+
+def one_step_base(table: xr.Dataset, name: str) -> float:
+    """The one-step scheme's mean of ``name`` at the base bullets (block B, alpha 25, 15 m/s)."""
+    pick = ((table.block.values == "B") & (table.scheme.values == "one_step") & (table.alpha.values == BASE["alpha"])
+            & (table.v2.values == BASE["v2"]))
+    return float(table[name].values[pick].mean())
+
+
+def region_beating_one_step(table: xr.Dataset) -> dict:
+    """Block A's points (cap mass, v1, L_s) where the two-step members' mean beats the one-step
+    scheme's at the same bullets, for area and radius; and the share of the box they make."""
+    a = table.where(table.block == "A", drop=True)
+    out = {}
+    for name in ("area_fraction", "max_deployment_radius", "effective_time"):
+        reference = one_step_base(table, name)
+        points = []
+        for values in itertools.product(*BLOCK_A.values()):
+            pick = np.all([a[k].values == v for k, v in zip(BLOCK_A, values)], axis=0)
+            mean = float(a[name].values[pick].mean())
+            points.append({**dict(zip(BLOCK_A, values)), "two_step": mean, "beats": bool(mean > reference)})
+        out[name] = {"one_step": reference, "share_of_points": float(np.mean([p["beats"] for p in points])),
+                     "points": [p for p in points if p["beats"]]}
+    return out
 
 
 def _scheme_comparison(table: xr.Dataset) -> list[dict]:
@@ -238,14 +263,17 @@ def figure(tables: dict, path: Path) -> None:
                     values = at.area_fraction.values[(at.v1.values == v1) & (at.L_s.values == ls)]
                     grid[i, j] = values.mean() if len(values) else np.nan
             image = ax.imshow(grid, origin="lower", vmin=0.6, vmax=1.0, cmap="viridis")
+            one = one_step_base(table, "area_fraction")
             ax.set_xticks(range(3), [f"{v:g}" for v in BLOCK_A["L_s"]])
             ax.set_yticks(range(3), [f"{v:g}" for v in BLOCK_A["v1"]])
             ax.set_xlabel("ignition length L_s [m]")
             ax.set_ylabel("cap speed v1 [m/s]")
-            ax.set_title(f"N = {corners}, cap {cap_mass:g} kg: area / design", fontsize=9)
             for i in range(3):
                 for j in range(3):
-                    ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", color="w", fontsize=8)
+                    mark = "*" if grid[i, j] > one else ""
+                    ax.text(j, i, f"{grid[i, j]:.2f}{mark}", ha="center", va="center", color="w", fontsize=8)
+            ax.set_title(f"N = {corners}, cap {cap_mass:g} kg: area / design (* beats one-step {one:.2f})",
+                         fontsize=8)
         fig.colorbar(image, ax=axes[row][2], shrink=0.8)
         ax = axes[row][3]
         b = table.where(table.block == "B", drop=True)
