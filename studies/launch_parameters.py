@@ -79,8 +79,9 @@ def design_case(corners=4, scheme="two_step", cap_mass=1.0, v1=10.0, L_s=3.0, al
         launch = pynet.two_step(v1, v2, alpha, L_s, cap_mass=cap_mass, **bullets)
     else:
         launch = pynet.one_step(v2, alpha, **bullets)
+    # no crossing watch: the sweep's indexes do not use it, and it would double a coarse run's cost
     base = pynet.Case(net, launch, scene="orbit", solver=cases.STUDY_SOLVER,
-                      output=pynet.Output(**cases.STUDY_OUTPUT))
+                      output=pynet.Output(**cases.STUDY_OUTPUT, crossings=False))
     return pynet.equivalent_case(base, GRID)
 
 

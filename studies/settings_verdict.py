@@ -27,6 +27,7 @@ Writes studies/results/settings_verdict.json and prints one table per net.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import json
 import os
@@ -86,7 +87,9 @@ def main():
         results = {}
         for k, (name, solver) in enumerate(settings.items()):
             folder = out / f"{net}m_{name.replace(' ', '_')}"
-            results[name] = pynet.ensemble(case.replace(solver=solver), args.members, seed=1000 * k + 1,
+            # no crossing watch: the verdict's indexes do not use it
+            member = case.replace(solver=solver, output=dataclasses.replace(case.output, crossings=False))
+            results[name] = pynet.ensemble(member, args.members, seed=1000 * k + 1,
                                            folder=folder, n_workers=args.workers)
         choice = pynet.recommend(results[reference], {n: r for n, r in results.items() if n != reference})
         entry = {"reference": reference, "recommended": choice["overall"], "per_index": choice["per_index"],
