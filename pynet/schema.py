@@ -142,11 +142,11 @@ GROUPS: tuple[Group, ...] = (
         Key("write_velocity", "logical", True, meaning="write node velocities"),
         Key("write_tension", "logical", True, meaning="write element tensions"),
         Key("overwrite", "logical", False, meaning="replace an existing file (`--overwrite` does the same)"),
-        Key("crossings", "logical", True,
+        Key("crossings", "logical", False,
             meaning="in a run without contact, count the chords passing through each other after each step "
                     "(with contact they are always looked for: a step through which chords passed is taken back); "
-                    "on by default, so that a run tells whether contact would have mattered (about 11 % of a "
-                    "Verlet step at 10^4 nodes: docs/contact.md)"),
+                    "off by default: in a deployment from the canister it costs 1.75x the demo's CPU and "
+                    "several times a 56 m run's (docs/contact.md)"),
     )),
     Group("contact", (
         Key("enabled", "logical", False, meaning="tether elements touch and push each other apart"),

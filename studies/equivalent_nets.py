@@ -79,6 +79,8 @@ def run(args) -> None:
     out = Path(args.out)
     for mode in args.modes:
         case = mode_case(mode, args.grid, args.t_end)
+        # no crossing watch: these indexes do not use it, and in a stowed deployment it costs several RHS a step
+        case = case.replace(output=replace(case.output, crossings=False))
         folder = folder_of(out, mode, args.grid)
         started = time.process_time()
         load = os.getloadavg()

@@ -95,8 +95,8 @@ def assert_clean(report, warnings=()):
 # ------------------------------------------------------------ trajectories
 @pytest.fixture(scope="module")
 def trajectories(tmp_path_factory):
-    """One case run by both doors, and a net without elements, all with the
-    defaults (the crossing watch on)."""
+    """One case run by both doors, and a net without elements (with the
+    crossing watch on), a run with contact and one with the watch."""
     folder = tmp_path_factory.mktemp("cf-trajectories")
     case = small_case()
     namelist = case.write(folder, "case")
@@ -106,7 +106,9 @@ def trajectories(tmp_path_factory):
     case.run(folder / "python.nc").close()
     loose = pynet.Mesh(position=[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], element_nodes=np.zeros((0, 2), int),
                        rest_length=[], diameter=[], point_mass=[1.0, 2.0])
-    pynet.Case(loose, output=pynet.Output(t_end=0.01, interval=0.005)).run(folder / "no_elements.nc").close()
+    # with the crossing watch: a net with no element has no pair to cross, and its counts are still CF-clean
+    pynet.Case(loose, output=pynet.Output(t_end=0.01, interval=0.005, crossings=True)).run(
+        folder / "no_elements.nc").close()
     # the entanglement indexes: with contact (pairs, clusters, lasting
     # contacts, crossings prevented) from Python, the crossing watch from the executable
     case.replace(contact=pynet.Contact(enabled=True)).run(folder / "contact.nc").close()
@@ -124,10 +126,10 @@ def test_trajectory_passes_the_checker_without_a_warning(trajectories, tables, n
         assert nc.Conventions == CONVENTIONS and nc.featureType == "trajectory" and nc.status == "completed"
         assert ("element" in nc.dimensions) == (name != "no_elements.nc")  # both schemas are checked
         # only what the run modelled: contact indexes with contact, a crossing
-        # count with either (the watch is on by default: every run without contact)
+        # count with either (the watch is off by default)
         assert ("pairs_in_contact" in nc.variables) == (name == "contact.nc")
         assert ("crossings_prevented" in nc.variables) == (name == "contact.nc")
-        assert ("crossings_occurred" in nc.variables) == (name != "contact.nc")
+        assert ("crossings_occurred" in nc.variables) == (name in ("crossings.nc", "no_elements.nc"))
         if name == "no_elements.nc":
             # a net with no element has no pair to cross
             assert nc.variables["crossings_occurred"][:].tolist() == [0, 0, 0]
