@@ -283,8 +283,8 @@ def distribution_verdict(reference: xr.Dataset, candidate: xr.Dataset, *, standa
     Where the spread is tiny (at the start, before the members part; or
     where they happen to agree) it measures nothing: the standard error is
     taken at least ``floor`` x the largest reference spread over time (x the
-    same sqrt(1/n_r + 1/n_c)), and the F test is skipped while both spreads
-    are below that floor. Requiring every time is stricter than the level of
+    same sqrt(1/n_r + 1/n_c)); the F test compares the spreads raised to
+    that floor, and is skipped while both are below it. Requiring every time is stricter than the level of
     each test (the curves are strongly correlated in time, so much less
     than a Bonferroni factor): a setting that passes is safe to use.
 
@@ -324,8 +324,11 @@ def distribution_verdict(reference: xr.Dataset, candidate: xr.Dataset, *, standa
         standard_error = np.maximum(np.sqrt(sd_r**2 / n_r + sd_c**2 / n_c), scale * np.sqrt(1 / n_r + 1 / n_c))
         gap = abs(mean_c - mean_r) / standard_error
         gap = gap.where(np.isfinite(gap), 0.0 if scale == 0 else np.inf)  # both spreads and the floor 0: equal or not
+        # a spread below the floor measures nothing: it is raised to the floor on both sides, so a
+        # time where one ensemble happens to agree to the bit (a tension of 0 before the first snap)
+        # does not make an infinite ratio
         tested = np.maximum(sd_r, sd_c) > scale
-        ratio = (sd_c / sd_r).where(tested)
+        ratio = (np.maximum(sd_c, scale) / np.maximum(sd_r, scale)).where(tested)
         ratio_min = float(ratio.min(skipna=True)) if bool(tested.any()) else 1.0
         ratio_max = float(ratio.max(skipna=True)) if bool(tested.any()) else 1.0
         worst_gap = float(gap.max())

@@ -235,3 +235,16 @@ def test_recommend_picks_the_cheapest_setting_that_passes():
     assert choice["overall"] == "b"
     assert choice["cost"] == pytest.approx({"a": 5.0, "b": 1.0, "c": 0.1}, rel=1e-12)
     assert not bool(choice["verdicts"]["c"]["D_h_passes"])
+
+
+def test_a_spread_below_the_floor_measures_nothing():
+    # before the first snap every member's tension is exactly 0 in the reference, and a
+    # candidate's members differ by round-off: no infinite spread ratio, no failure
+    rng = np.random.default_rng(3)
+    reference, candidate = _ensemble_like(rng, 12), _ensemble_like(rng, 12)
+    reference["D_h"][:, :3] = 10.0
+    candidate["D_h"][:, :3] = 10.0 + 1e-12 * rng.standard_normal((12, 3))
+    verdict = pynet.distribution_verdict(reference, candidate)
+    assert np.isfinite(float(verdict["D_h_spread_ratio_max"]))
+    assert float(verdict["D_h_mean_gap"]) < 1e-6 or bool(verdict["D_h_passes"]) == bool(
+        pynet.distribution_verdict(reference.isel(time=slice(3, None)), candidate.isel(time=slice(3, None)))["D_h_passes"])
