@@ -245,6 +245,8 @@ def test_a_spread_below_the_floor_measures_nothing():
     reference["D_h"][:, :3] = 10.0
     candidate["D_h"][:, :3] = 10.0 + 1e-12 * rng.standard_normal((12, 3))
     verdict = pynet.distribution_verdict(reference, candidate)
+    later = pynet.distribution_verdict(reference.isel(time=slice(3, None)), candidate.isel(time=slice(3, None)))
     assert np.isfinite(float(verdict["D_h_spread_ratio_max"]))
-    assert float(verdict["D_h_mean_gap"]) < 1e-6 or bool(verdict["D_h_passes"]) == bool(
-        pynet.distribution_verdict(reference.isel(time=slice(3, None)), candidate.isel(time=slice(3, None)))["D_h_passes"])
+    # the three agreeing times change nothing: the verdict is that of the times after them
+    for key in ("D_h_mean_gap", "D_h_spread_ratio_min", "D_h_spread_ratio_max", "D_h_passes"):
+        assert float(verdict[key]) == pytest.approx(float(later[key]), rel=1e-12), key
