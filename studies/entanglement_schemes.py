@@ -40,8 +40,11 @@ import pynet
 HERE = Path(__file__).resolve().parent
 SETS = {"one-step N = 4": "scheme_one_step", "two-step N = 4": "traction_4", "two-step N = 6": "traction_6"}
 T_END = 8.0
-COMPARISONS = (("two-step N = 4", "one-step N = 4", "the two-step scheme has fewer crossings than the one-step"),
-               ("two-step N = 6", "two-step N = 4", "the hexagon (N = 6) has fewer crossings than the square"))
+#: (fewer, more, finding, per element): nets of different sizes compare per element (the hexagon has
+#: more elements than the square on the same grid), one net's two launches compare as counts
+COMPARISONS = (("two-step N = 4", "one-step N = 4", "the two-step scheme has fewer crossings than the one-step", False),
+               ("two-step N = 6", "two-step N = 4", "the hexagon (N = 6) has fewer crossings per element than the square",
+                True))
 INDEXES = ("crossings_occurred_total", "first_crossing_occurred_time")
 
 
@@ -82,7 +85,7 @@ def report(args) -> None:
     out = Path(args.out)
     record = {"date": time.strftime("%Y-%m-%d %H:%M"), "load_average": os.getloadavg(), "pynet": pynet.__version__,
               "t_end": T_END, "sets": {}, "findings": {}}
-    values = {}
+    values, elements = {}, {}
     for path in sorted(out.glob("*_h*/sweep.nc")):
         mode, grid = path.parent.name.rsplit("_h", 1)
         label = {v: k for k, v in SETS.items()}[mode]
@@ -90,15 +93,19 @@ def report(args) -> None:
             result = result.load()
         result = result.where(result.status == "completed", drop=True)
         values[(label, grid)] = result.crossings_occurred_total.values
+        elements[(label, grid)] = set_case(mode, float(grid)).mesh.n_element
         record["sets"][f"{label}, h = {grid} m"] = {
             "members": int(result.sizes["member"]), "cpu_time_s_mean": float(result.cpu_time_s.mean()),
+            "elements": elements[(label, grid)],
             **{name: [float(result[name].mean()), float(result[name].std(ddof=1))] for name in INDEXES if name in result}}
     grids = sorted({g for _, g in values}, key=float)
-    for fewer, more, text in COMPARISONS:
+    for fewer, more, text, per_element in COMPARISONS:
         per_grid = {}
         for grid in grids:
             if (fewer, grid) in values and (more, grid) in values:
                 a, b = values[(fewer, grid)], values[(more, grid)]
+                if per_element:
+                    a, b = a / elements[(fewer, grid)], b / elements[(more, grid)]
                 per_grid[grid] = {"confidence": bootstrap_less(a, b), fewer: [float(a.mean()), float(a.std(ddof=1))],
                                   more: [float(b.mean()), float(b.std(ddof=1))], "ratio": float(a.mean() / b.mean())}
         if not per_grid:
@@ -108,8 +115,8 @@ def report(args) -> None:
         confidence = min(confidences) if np.mean(confidences) >= 0.5 else max(confidences)
         verdict = ("holds" if confidence >= 0.95 else "does not hold" if confidence <= 0.05 else "undecided")
         record["findings"][f"entanglement: {text} (crossing watch, 56 m, 0-{T_END:g} s)"] = {
-            "numbers": "; ".join(f"h = {g} m: {v[fewer][0]:.0f} ± {v[fewer][1]:.0f} against {v[more][0]:.0f} ± "
-                                 f"{v[more][1]:.0f} (ratio {v['ratio']:.2f})" for g, v in per_grid.items()),
+            "numbers": "; ".join(f"h = {g} m: {v[fewer][0]:.4g} ± {v[fewer][1]:.2g} against {v[more][0]:.4g} ± "
+                                 f"{v[more][1]:.2g} (ratio {v['ratio']:.2f})" for g, v in per_grid.items()),
             "confidence": confidence, "verdict": verdict if agree or len(per_grid) == 1 else "undecided (grids disagree)",
             "fidelity": "equivalent nets h = " + ", ".join(per_grid) + " m, 12 members each; judged per grid",
             "cpu_time_s": float(sum(record["sets"][k]["cpu_time_s_mean"] * record["sets"][k]["members"]
