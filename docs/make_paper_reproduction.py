@@ -57,10 +57,12 @@ TRENDS = (("opening_time", +1, "longer time to the maximum area", "{:.2f} s"),
           ("force_overall_mean", -1, "lower mean internal force", "{:.3f} N"),
           ("force_overall_variance", -1, "lower variance of internal force", "{:.2f} N²"),
           ("final_energy_attenuation", +1, "more energy attenuation", "{:.3f}"))
-#: what the equivalent net of h = 1.6 m serves at 56 m (docs/fidelity.md): the extents reached by the
-#: full opening; not the recoil after it (effective time and distance, t_end values), forces or attenuation
-SERVED_AT_1_6 = {"max_projected_area", "max_deployment_radius", "max_D_h", "max_internal_diameter",
-                 "max_external_diameter"}
+#: what the equivalent net of h = 1.6 m serves at 56 m as the finding of record: nothing. Its extents
+#: (area, radius, D_h, diameters at full opening) are within 1-4 % of the 0.4 m runs', but that is a
+#: grid error many times its members' spread, so a bootstrap on it would be overconfident; the recoil
+#: after full opening (effective time and distance, t_end values), forces and attenuation it does not
+#: serve at all (docs/fidelity.md). Its verdicts are kept beside the 0.4 m ones, as "also".
+SERVED_AT_1_6: set = set()
 COLUMNS = [("max_projected_area", "max area [m²]", "{:.0f}"), ("design_area", "design area [m²]", "{:.0f}"),
            ("opening_time", "opening time [s]", "{:.2f}"), ("effective_time", "effective time [s]", "{:.2f}"),
            ("effective_distance", "effective distance [m]", "{:.1f}"),
