@@ -63,6 +63,9 @@ TRENDS = (("opening_time", +1, "longer time to the maximum area", "{:.2f} s"),
 #: after full opening (effective time and distance, t_end values), forces and attenuation it does not
 #: serve at all (docs/fidelity.md). Its verdicts are kept beside the 0.4 m ones, as "also".
 SERVED_AT_1_6: set = set()
+#: indexes the square net's 0.4 m members (to 10 s) and its 14 s run share (measured_spread)
+POOLED = {"opening_time", "max_projected_area", "effective_time", "effective_distance", "max_D_h",
+          "max_internal_diameter", "max_external_diameter", "max_deployment_radius", "design_area"}
 COLUMNS = [("max_projected_area", "max area [m²]", "{:.0f}"), ("design_area", "design area [m²]", "{:.0f}"),
            ("opening_time", "opening time [s]", "{:.2f}"), ("effective_time", "effective time [s]", "{:.2f}"),
            ("effective_distance", "effective distance [m]", "{:.1f}"),
@@ -252,8 +255,10 @@ def measured_spread(folder: Path, full_run: Path) -> dict:
         if v.dims != ("member",) or v.dtype.kind != "f":
             continue
         values = list(v.values)
-        # the case's own run joins where its window (14 s) does not change the index (not the t_end ones)
-        if own is not None and name in own and name not in ("final_energy_attenuation",):
+        # the case's own run (to 14 s) joins for the indexes its longer window does not change: those
+        # set by 10 s (the opening at 5.6 s, the end of effective deployment at 8.6 s), not the
+        # averages over the records, the forces' largest (a snap may come later) or t_end values
+        if own is not None and name in own and name in POOLED:
             values.append(float(own[name]))
         spread[name] = float(np.std(values, ddof=1))
     spread["_members"] = int(result.sizes["member"]) + (own is not None)
