@@ -160,7 +160,7 @@ def report(args) -> None:
                                                           float(verdict[name.replace("_passes", "_spread_ratio_max")])]}
                 for name in verdict.data_vars if name.endswith("_passes")}
         full = _full_run(full_dir, mode) if full_dir else None
-        if full is not None:
+        if full is not None and full[2] == "completed":
             values, cpu, status, t_end = full
             z = {}
             for grid in grids:
@@ -180,6 +180,14 @@ def report(args) -> None:
         print("wrote docs/figures/fidelity_56m.png")
 
 
+def _seconds(times) -> np.ndarray:
+    """Times as seconds, whether a file decoded them as dates, timedeltas or not at all."""
+    times = np.asarray(times)
+    if times.dtype.kind == "M":  # CF time decoded as dates: seconds since the first record (the launch)
+        times = times - times[0]
+    return times / np.timedelta64(1, "s") if times.dtype.kind == "m" else times.astype(float)
+
+
 def figure(ensembles: dict, full_dir: Path, path: Path) -> None:
     """Projected area / design area and deployment radius over time: the 0.4 m run of each mode
     against the bands (5-95 %) of its ensembles on the equivalent nets."""
@@ -188,7 +196,8 @@ def figure(ensembles: dict, full_dir: Path, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    modes = [m for m in MODES if (full_dir / f"{m}.nc").exists() and any(k[0] == m for k in ensembles)]
+    modes = [m for m in MODES if _full_run(full_dir, m) is not None and _full_run(full_dir, m)[2] == "completed"
+             and any(k[0] == m for k in ensembles)]
     fig, axes = plt.subplots(2, max(len(modes), 1), figsize=(3.6 * max(len(modes), 1), 6), squeeze=False,
                              sharex=True)
     colours = {0.4: "k", 0.8: "tab:orange", 1.6: "tab:blue"}
@@ -204,10 +213,10 @@ def figure(ensembles: dict, full_dir: Path, path: Path) -> None:
                     continue
                 value = result[name] / (result.design_area if name == "projected_area" else 1.0)
                 q = value.quantile([0.05, 0.95], dim="member")
-                ax.fill_between(result.time, q.isel(quantile=0), q.isel(quantile=1), alpha=0.35, lw=0,
+                ax.fill_between(_seconds(result.time.values), q.isel(quantile=0), q.isel(quantile=1), alpha=0.35, lw=0,
                                 color=colours.get(grid, "tab:green"),
                                 label=f"h = {grid:g} m, {result.sizes['member']} members")
-            ax.plot(full[name].time, full[name], color="k", lw=1.2, label="0.4 m, the case's run")
+            ax.plot(_seconds(full[name].time.values), full[name], color="k", lw=1.2, label="0.4 m, the case's run")
             ax.set_title(f"{mode}", fontsize=9)
             ax.set_ylabel("area / design area" if name == "projected_area" else "deployment radius [m]")
             ax.grid(alpha=0.3)
