@@ -225,7 +225,7 @@ def ensemble_samples(folder: Path, grid: float) -> tuple[Samples, dict, dict]:
         path = folder / f"{mode}_h{grid:g}" / "sweep.nc"
         if not path.exists():
             continue
-        with xr.open_dataset(path, decode_timedelta=False) as result:
+        with xr.open_dataset(path, decode_times=False, decode_timedelta=False) as result:
             result = result.load()
         result = result.where(result.status == "completed", drop=True)
         names = [n for n, v in result.data_vars.items() if v.dims == ("member",) and v.dtype.kind == "f"]
@@ -245,7 +245,7 @@ def measured_spread(folder: Path, full_run: Path) -> dict:
     path = folder / "traction_4_h0.4" / "sweep.nc"
     if not path.exists():
         return {}
-    with xr.open_dataset(path, decode_timedelta=False) as result:
+    with xr.open_dataset(path, decode_times=False, decode_timedelta=False) as result:
         result = result.load()
     result = result.where(result.status == "completed", drop=True)
     spread = {}

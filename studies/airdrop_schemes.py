@@ -132,9 +132,13 @@ def report(args) -> None:
                 a, b = one[name].dropna("member").values, two[name].dropna("member").values
                 confidence = bootstrap(a, b)
                 verdict = "holds" if confidence >= 0.95 else "does not hold" if confidence <= 0.05 else "undecided"
-                record["findings"][f"{net}/{scene}: two-step beats one-step on {name}"] = {
+                record["findings"][f"Fig 11, {net} ({scene}): two-step beats one-step on {name}"] = {
+                    "numbers": f"one-step {a.mean():.4g} ± {a.std(ddof=1):.2g}, two-step {b.mean():.4g} ± "
+                               f"{b.std(ddof=1):.2g} m{'²' if 'area' in name else ''}",
                     "one_step": [float(a.mean()), float(a.std(ddof=1))], "two_step": [float(b.mean()), float(b.std(ddof=1))],
-                    "confidence": confidence, "verdict": verdict, "members": [len(a), len(b)]}
+                    "confidence": confidence, "verdict": verdict, "members": [len(a), len(b)],
+                    "fidelity": "0.4 m grid (the airdrop nets), 12 members per scheme, bootstrap",
+                    "cpu_time_s": float(one.cpu_time_s.sum() + two.cpu_time_s.sum())}
                 print(f"{net:<10s} {scene:<7s} {name:<22s} {a.mean():9.3f} +- {a.std(ddof=1):5.3f} "
                       f"{b.mean():9.3f} +- {b.std(ddof=1):5.3f} {confidence:13.3f}")
     path = out / "airdrop_schemes.json"
