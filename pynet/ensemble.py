@@ -35,7 +35,7 @@ __all__ = ["Perturbation", "ensemble", "member_case", "statistics", "error_again
            "recommend", "DEFAULT_QUANTILES"]
 
 #: sweep variables that describe the task, not the deployment: no statistics
-_BOOKKEEPING = ("wall_time_s", "steps_rejected_total")
+_BOOKKEEPING = ("wall_time_s", "cpu_time_s", "steps_rejected_total")
 #: quantiles reported over the members
 DEFAULT_QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 
@@ -306,7 +306,7 @@ def distribution_verdict(reference: xr.Dataset, candidate: xr.Dataset, *, standa
         reference, candidate = xr.align(reference, candidate, join="inner", exclude=["member"])
     names = [n for n, v in reference.data_vars.items()
              if n in candidate and v.dims in (("member",), ("member", "time")) and candidate[n].dims == v.dims
-             and np.issubdtype(v.dtype, np.floating) and n not in _BOOKKEEPING and n != "cpu_time_s"
+             and np.issubdtype(v.dtype, np.floating) and n not in _BOOKKEEPING
              and not n.endswith("_total")]
     if not names:
         raise InputError("distribution_verdict: the two ensembles have no index in common")

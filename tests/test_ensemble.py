@@ -79,7 +79,8 @@ def test_seeded_ensemble_reproduces_bit_for_bit(cluster, tmp_path):
     assert (a.status == "completed").all()
     assert a.projected_area.dims == ("member", "time")
     for name, value in a.data_vars.items():
-        if np.issubdtype(value.dtype, np.floating) and not name.startswith("wall_time_s"):
+        # the deployment to the bit; the timings of the runs (wall and CPU) are not the deployment
+        if np.issubdtype(value.dtype, np.floating) and not name.startswith(("wall_time_s", "cpu_time_s")):
             np.testing.assert_array_equal(value.values, b[name].values, err_msg=name)
     # members differ from each other and from another seed's
     assert len(np.unique(a.max_projected_area.values)) == 3
