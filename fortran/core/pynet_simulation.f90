@@ -349,20 +349,9 @@ contains
       class(simulation_type), intent(inout) :: self
       !> output time [s]
       real(dp), intent(in) :: t
-      integer :: k, kept
 
-      count = self%n_crossings_before
+      count = self%n_crossings_before + remove_pending_crossings(self, t, later=.false.)
       self%n_crossings_before = 0
-      kept = 0
-      do k = 1, self%n_pending_crossings
-         if (self%crossing_time(k) <= t) then
-            count = count + 1
-         else
-            kept = kept + 1
-            self%crossing_time(kept) = self%crossing_time(k)
-         end if
-      end do
-      self%n_pending_crossings = kept
    end function take_crossings
 
    !> end of the interval on which the current state or interpolant holds: the
@@ -401,19 +390,27 @@ contains
    subroutine forget_crossings_after(self, t)
       type(simulation_type), intent(inout) :: self
       real(dp), intent(in) :: t
+
+      self%crossings = self%crossings - remove_pending_crossings(self, t, later=.true.)
+   end subroutine forget_crossings_after
+
+   !> remove from the pending crossing times those later than t (later) or at
+   !> or before it (not later), keeping the others in order; the number removed
+   integer function remove_pending_crossings(self, t, later) result(removed)
+      type(simulation_type), intent(inout) :: self
+      real(dp), intent(in) :: t
+      logical, intent(in) :: later
       integer :: k, kept
 
       kept = 0
       do k = 1, self%n_pending_crossings
-         if (self%crossing_time(k) > t) then
-            self%crossings = self%crossings - 1
-         else
-            kept = kept + 1
-            self%crossing_time(kept) = self%crossing_time(k)
-         end if
+         if ((self%crossing_time(k) > t) .eqv. later) cycle
+         kept = kept + 1
+         self%crossing_time(kept) = self%crossing_time(k)
       end do
+      removed = self%n_pending_crossings - kept
       self%n_pending_crossings = kept
-   end subroutine forget_crossings_after
+   end function remove_pending_crossings
 
    !> find the earliest trigger that crossed zero in the last step; it is applied
    !> (the step cut there) only once every output before it has been served
