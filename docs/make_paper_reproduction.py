@@ -57,12 +57,6 @@ TRENDS = (("opening_time", +1, "longer time to the maximum area", "{:.2f} s"),
           ("force_overall_mean", -1, "lower mean internal force", "{:.3f} N"),
           ("force_overall_variance", -1, "lower variance of internal force", "{:.2f} N²"),
           ("final_energy_attenuation", +1, "more energy attenuation", "{:.3f}"))
-#: what the equivalent net of h = 1.6 m serves at 56 m as the finding of record: nothing. Its extents
-#: (area, radius, D_h, diameters at full opening) are within 1-4 % of the 0.4 m runs', but that is a
-#: grid error many times its members' spread, so a bootstrap on it would be overconfident; the recoil
-#: after full opening (effective time and distance, t_end values), forces and attenuation it does not
-#: serve at all (docs/fidelity.md). Its verdicts are kept beside the 0.4 m ones, as "also".
-SERVED_AT_1_6: set = set()
 #: indexes the square net's 0.4 m members (to 10 s) and its 14 s run share (measured_spread)
 POOLED = {"opening_time", "max_projected_area", "effective_time", "effective_distance", "max_D_h",
           "max_internal_diameter", "max_external_diameter", "max_deployment_radius", "design_area"}
@@ -161,22 +155,21 @@ def findings(samples: Samples, design: dict, fidelity: str, cpu: float) -> list[
 
 
 def of_record(on_full: list[dict], on_coarse: list[dict]) -> list[dict]:
-    """One entry per finding: the ensembles' where the equivalent net serves every index the finding
-    uses, else the 0.4 m runs'; the other set's verdict kept beside it as ``also``."""
+    """One entry per finding: the 0.4 m runs' verdict, with the equivalent-net ensembles' beside it
+    as ``also``; a finding only the ensembles have is theirs. The ensembles are not the record: their
+    extents are within 1-4 % of the 0.4 m runs', a grid error many times their members' spread, so a
+    bootstrap on them would be overconfident, and the recoil, forces and attenuation they do not
+    serve at all (docs/fidelity.md)."""
     coarse = {row["finding"]: row for row in on_coarse}
-    full = {row["finding"]: row for row in on_full}
     out = []
-    for finding in dict.fromkeys([*full, *coarse]):
-        a, b = full.get(finding), coarse.get(finding)
-        served = b is not None and set(b["indexes"]) <= SERVED_AT_1_6
-        chosen, other = (b, a) if served or a is None else (a, b)
-        entry = dict(chosen)
+    for row in on_full:
+        entry = dict(row)
+        other = coarse.pop(row["finding"], None)
         if other is not None:
             entry["also"] = {key: other[key] for key in ("numbers", "verdict", "confidence", "fidelity")}
-            if not served and other is b:
-                entry["also"]["note"] = "the equivalent net does not serve this index (docs/fidelity.md)"
+            entry["also"]["note"] = "the equivalent net does not serve this index (docs/fidelity.md)"
         out.append(entry)
-    return out
+    return out + [dict(row) for row in coarse.values()]
 
 
 def effective_end(ds) -> float:
