@@ -17,6 +17,8 @@
 !>             and by index arithmetic on elements sorted into runs
 !>             (gather_runs): what the first step of pynet's element pass
 !>             costs, and whether a structured order would make it cheaper;
+!>             and the runs' gather from a structure-of-arrays state
+!>             (gather_runs_soa): what a (n, 3) state would save;
 !>   lattice - a complete velocity-Verlet node-step of the vacuum net with
 !>             structure-of-arrays state on the structured grid: each element's
 !>             ends are found by index arithmetic (no index arrays), forces
@@ -195,7 +197,7 @@ contains
    !> node's right and upper element in turn, as square_net numbers them),
    !> and sorted into runs (rows of nx - 1, then the n - nx vertical ones)
    subroutine run_gather()
-      real(dp), allocatable :: x(:, :), v(:, :)
+      real(dp), allocatable :: x(:, :), v(:, :), x_soa(:, :), v_soa(:, :)
       integer, allocatable :: ends(:, :), sorted(:, :), run_first(:), run_length(:)
       real(dp) :: t0, trials(5), s
       integer :: i, j, p, e, r, trial, n_run
@@ -258,6 +260,20 @@ contains
       ! a use of s the compiler cannot drop; it never prints (|s| is finite)
       if (.not. abs(s) < huge(s)) print *, s
       call report("gather_runs", median_of(trials), repeats)
+      ! the same runs from a structure-of-arrays state (n, 3): what pynet's
+      ! (3, n) state costs the gather, i.e. the lever of a SoA state
+      x_soa = transpose(x)
+      v_soa = transpose(v)
+      do trial = 1, 5
+         t0 = seconds()
+         do r = 1, repeats
+            call gather_runs_soa(x_soa, v_soa, sorted, run_first(1:n_run), run_length(1:n_run))
+            s = s + gathered(64, 6)
+         end do
+         trials(trial) = seconds() - t0
+      end do
+      if (.not. abs(s) < huge(s)) print *, s
+      call report("gather_runs_soa", median_of(trials), repeats)
    end subroutine run_gather
 
    !> pynet's gather (element_forces): each block's ends through the index
@@ -308,6 +324,30 @@ contains
          end do
       end do
    end subroutine gather_runs
+
+   !> gather_runs from a structure-of-arrays state: unit-stride streams, vectorised
+   subroutine gather_runs_soa(x, v, sorted, run_first, run_length)
+      real(dp), intent(in) :: x(n, 3), v(n, 3)
+      integer, intent(in) :: sorted(2, m), run_first(:), run_length(:)
+      integer :: run, first, count, k, i0, j0, done
+
+      do run = 1, size(run_first)
+         do done = 0, run_length(run) - 1, 64
+            first = run_first(run) + done
+            count = min(64, run_length(run) - done)
+            i0 = sorted(1, first) - 1
+            j0 = sorted(2, first) - 1
+            do k = 1, count
+               gathered(k, 1) = x(j0 + k, 1) - x(i0 + k, 1)
+               gathered(k, 2) = x(j0 + k, 2) - x(i0 + k, 2)
+               gathered(k, 3) = x(j0 + k, 3) - x(i0 + k, 3)
+               gathered(k, 4) = v(j0 + k, 1) - v(i0 + k, 1)
+               gathered(k, 5) = v(j0 + k, 2) - v(i0 + k, 2)
+               gathered(k, 6) = v(j0 + k, 3) - v(i0 + k, 3)
+            end do
+         end do
+      end do
+   end subroutine gather_runs_soa
 
    subroutine run_lattice()
       real(dp), allocatable :: x(:, :), v(:, :), a(:, :), a_old(:, :), f(:, :), inverse_mass(:)

@@ -16,7 +16,8 @@ what pynet's general kernel must do, on a square net of the same size:
 - ``gather_index``, ``gather_runs``: the element pass's gather of both
   ends' positions and velocities from the (3, n) state, through the element
   index in pynet's order, and by index arithmetic on elements sorted into
-  runs;
+  runs; ``gather_runs_soa``: the runs' gather from a structure-of-arrays
+  (n, 3) state, the saving a SoA state would buy;
 - ``lattice``: a complete vacuum velocity-Verlet step, structure-of-arrays,
   elements found by index arithmetic on the structured grid (no index
   arrays), no energy quadrature, no output: the fastest complete step we can
@@ -71,6 +72,7 @@ LABELS = {
     "law": "tension law (eq. 2), contiguous",
     "gather_index": "gather of both ends, by index",
     "gather_runs": "gather of both ends, by runs",
+    "gather_runs_soa": "  the same from a SoA (n, 3) state",
     "lattice": "lattice Verlet step, vacuum, SoA",
     "lattice_fused": "lattice step, kick+drift fused",
     "pynet_rhs": "pynet vacuum RHS (Session.rhs)",

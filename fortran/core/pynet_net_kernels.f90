@@ -427,13 +427,14 @@ contains
                if (owner) self%block_air_power(c) = air_power
                call end_forces(count, tx, ty, tz, runs%air_share(:, s0:last), fx, fy, fz, &
                   & first_x, first_y, first_z, second_x, second_y, second_z)
+               call add_chunk(n, self%node_force, runs%chunk_node(1, c), count, own_first, own_last, .true., &
+                  & first_x, first_y, first_z, second_x, second_y, second_z)
             else
-               first_x(1:count) = tx(1:count)
-               first_y(1:count) = ty(1:count)
-               first_z(1:count) = tz(1:count)
+               ! the tension itself is the first end's force (no copy: it was a
+               ! memmove, 2 % of a vacuum Verlet step)
+               call add_chunk(n, self%node_force, runs%chunk_node(1, c), count, own_first, own_last, .false., &
+                  & tx, ty, tz, tx, ty, tz)
             end if
-            call add_chunk(n, self%node_force, runs%chunk_node(1, c), count, own_first, own_last, with_air, &
-               & first_x, first_y, first_z, second_x, second_y, second_z)
          end do
       end associate
    end subroutine element_forces
