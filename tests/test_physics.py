@@ -616,7 +616,7 @@ def test_energy_budget_closes_on_a_damped_net_in_wind():
     mesh = damped_net()
     scene = pynet.Scene("ground", wind=(3.0, 1.0, 0.5))
     closure = {}
-    for rtol in (1e-6, 1e-9):
+    for rtol in (1e-6, 1e-10):
         ds = run(mesh, scene, pynet.Material(damping_ratio=0.1), rtol=rtol, atol=rtol, t_end=0.2,
                  interval=0.004)
         budget = pynet.energy_budget(ds)
@@ -631,10 +631,14 @@ def test_energy_budget_closes_on_a_damped_net_in_wind():
     # demands. Measured (docs/model.md): closure 2.8e-5, 4.2e-6, 2.4e-7 at rtol
     # 1e-6, 1e-8, 1e-10, i.e. about rtol**0.55. Assert that rate, with margin:
     # it must keep falling with rtol (a quadrature left out of error control
-    # stays flat at ~2e-5, which this catches).
+    # stays flat at ~2e-5, which this catches). Four decades apart: between
+    # neighbouring tolerances the closure is not monotone (a jump's step lands
+    # where the last bits put it: 2.0e-5, 3.7e-5, 4.6e-6, 1.7e-6 at 1e-6 to
+    # 1e-9 on one build, 7.1e-6, 2.1e-5, 3.7e-6, 2.2e-6 on another); over four
+    # decades it falls 49-74x (1.5e-7 to 2.7e-7 at 1e-10).
     assert closure[1e-6] < 1e-4, closure
-    assert closure[1e-9] < 3e-6, closure
-    assert closure[1e-9] < closure[1e-6] / 8, closure
+    assert closure[1e-10] < 1e-6, closure
+    assert closure[1e-10] < closure[1e-6] / 8, closure
 
 
 # ---------------------------------------------------------------------------

@@ -191,6 +191,7 @@ contains
       real(c_double), intent(out) :: dydt(n)
       integer(c_int), intent(out) :: stat
       character(len=16384), intent(out) :: errmsg
+      real(c_double), allocatable :: y_state(:), rates(:)
       integer :: k
 
       dydt = 0.0_c_double
@@ -201,9 +202,13 @@ contains
             write(errmsg, '(a, i0, a, i0)') "y has length ", n, ", the state of this run has ", model%n_state()
             return
          end if
+         ! Python's flat state is node-major; the core's is (n, 3) blocks
+         allocate(y_state(n), rates(n))
+         call model%from_node_major(y, y_state)
          do k = 1, max(repeat, 1)
-            call model%rhs(t, y, dydt)
+            call model%rhs(t, y_state, rates)
          end do
+         call model%to_node_major(rates, dydt)
       end associate
    end subroutine api_evaluate_rhs
 

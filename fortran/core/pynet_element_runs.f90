@@ -6,8 +6,9 @@
 !> element -> node index every end is a gather, and every force goes through
 !> a store per end and a second gather per node (bench/kernel_floor.py:
 !> the gather by index costs twice the gather by runs). Along a run the ends'
-!> positions are two strided streams and their forces are added to two
-!> strided streams of nodes, which the compiler vectorises. A polygon net's
+!> positions are two unit-stride streams per component (the state is
+!> structure-of-arrays, pynet_net_model) and their forces are added to two
+!> such streams of nodes, which the compiler vectorises. A polygon net's
 !> rows make long runs (mean 24-194 elements on the 56 m nets, 0-566 runs of
 !> one); any mesh works, an irregular one only makes shorter runs.
 !>

@@ -24,18 +24,22 @@ contains
       !> number of nodes
       integer, intent(in) :: n
       !> node positions [m] and velocities [m/s]
-      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(in) :: position(n, 3), velocity(n, 3)
       !> node accelerations, the contact's added [m/s^2]
-      real(dp), intent(inout) :: acceleration(3, n)
+      real(dp), intent(inout) :: acceleration(n, 3)
       !> power dissipated by contact [W]
       real(dp), intent(out) :: dissipated_power
       real(dp) :: damping_power, friction_power
       integer :: i
 
       self%contact_force = 0.0_dp
-      call self%contact%add_forces(position, velocity, self%contact_force, damping_power, friction_power)
+      ! the contact code works on (3, n) columns
+      self%node_columns = transpose(position)
+      self%velocity_columns = transpose(velocity)
+      call self%contact%add_forces(self%node_columns, self%velocity_columns, self%contact_force, damping_power, &
+         & friction_power)
       do i = 1, n
-         acceleration(:, i) = acceleration(:, i) + self%contact_force(:, i)*self%inverse_mass_free(i)
+         acceleration(i, :) = acceleration(i, :) + self%contact_force(:, i)*self%inverse_mass_free(i)
       end do
       dissipated_power = damping_power + friction_power
    end subroutine add_contact
@@ -57,6 +61,7 @@ contains
       call self%contact%set_active(self%element_out)
       allocate(self%contact_force(3, self%n_node))
       self%contact_force = 0.0_dp
+      call allocate_columns(self)
       self%has_contact = .true.
    end subroutine enable_contact
 
@@ -69,8 +74,31 @@ contains
       call self%crossings%setup(self%element_node, self%n_node)
       call mark_out_of_canister(self)
       call self%crossings%set_active(self%element_out)
+      call allocate_columns(self)
       self%watches_crossings = .true.
    end subroutine watch_crossings
+
+   !> the (3, n_node) workspaces of the contact and crossing codes (the
+   !> state's positions are (n_node, 3)); allocated once, at setup
+   subroutine allocate_columns(self)
+      class(net_data), intent(inout) :: self
+
+      if (allocated(self%node_columns)) return
+      allocate(self%node_columns(3, self%n_node), self%velocity_columns(3, self%n_node), &
+         & self%start_columns(3, self%n_node))
+      self%node_columns = 0.0_dp
+      self%velocity_columns = 0.0_dp
+      self%start_columns = 0.0_dp
+   end subroutine allocate_columns
+
+   !> the positions (n, 3) of a state's leading block as columns (3, n)
+   pure subroutine to_columns(n, position, columns)
+      integer, intent(in) :: n
+      real(dp), intent(in) :: position(n, 3)
+      real(dp), intent(out) :: columns(3, n)
+
+      columns = transpose(position)
+   end subroutine to_columns
 
    !> pairs of chords that passed through each other over a step from
    !> y_start to y_end (positions moving linearly)
@@ -83,7 +111,9 @@ contains
       logical, intent(in) :: continues
       integer :: crossings
 
-      crossings = self%crossings%count_step(self%n_node, y_start, y_end, continues=continues)
+      call to_columns(self%n_node, y_start, self%start_columns)
+      call to_columns(self%n_node, y_end, self%node_columns)
+      crossings = self%crossings%count_step(self%n_node, self%start_columns, self%node_columns, continues=continues)
    end function count_crossings
 
    !> when in the step each crossing that count_crossings just counted
@@ -119,10 +149,11 @@ contains
    subroutine observe_positions(self, n, position, t)
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
-      real(dp), intent(in) :: position(3, n)
+      real(dp), intent(in) :: position(n, 3)
       real(dp), intent(in) :: t
 
-      call self%contact%observe(position, t)
+      self%node_columns = transpose(position)
+      call self%contact%observe(self%node_columns, t)
    end subroutine observe_positions
 
    !> the longest next step that keeps the close pairs of state y resolved
@@ -143,9 +174,11 @@ contains
    real(dp) function limit_of(self, n, state) result(h)
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
-      real(dp), intent(in) :: state(3, 2*n)
+      real(dp), intent(in) :: state(n, 6)
 
-      h = self%contact%barrier_step(state(:, 1:n), state(:, n + 1:2*n), self%inverse_mass_free)
+      self%node_columns = transpose(state(:, 1:3))
+      self%velocity_columns = transpose(state(:, 4:6))
+      h = self%contact%barrier_step(self%node_columns, self%velocity_columns, self%inverse_mass_free)
    end function limit_of
 
    !> the entanglement indexes of state y at time t (zeros without contact)
@@ -159,6 +192,6 @@ contains
       type(entanglement_type) :: index
 
       if (.not. self%has_contact) return
-      index = self%contact%entanglement(reshape(y(1:3*self%n_node), [3, self%n_node]), t)
+      index = self%contact%entanglement(transpose(reshape(y(1:3*self%n_node), [self%n_node, 3])), t)
    end function entanglement
 end module pynet_net_contact

@@ -21,7 +21,8 @@ module pynet_net_data
    use pynet_element_runs, only : element_runs
    implicit none
    private
-   public :: net_data, block_size, share_air, mark_out_of_canister, length_of
+   public :: net_data, block_size, share_air, mark_out_of_canister, length_of, node_position, node_velocity, &
+      & set_node_velocity
 
    !> elements (and nodes) per block in the vectorised loops; also the unit
    !> of the power partial sums, so results do not depend on the thread count
@@ -103,6 +104,10 @@ module pynet_net_data
       type(contact_model) :: contact
       !> contact forces on the nodes [N], (3, n_node); only with contact
       real(dp), allocatable :: contact_force(:, :)
+      !> positions and velocities in the (3, n_node) layout of the contact
+      !> and crossing codes (the state's is (n_node, 3)), and the positions
+      !> at the start of a crossing-watch step; allocated with either
+      real(dp), allocatable :: node_columns(:, :), velocity_columns(:, :), start_columns(:, :)
       !> chords passing through each other are looked for after each step
       logical :: watches_crossings = .false.
       type(crossing_detector) :: crossings
@@ -153,4 +158,34 @@ contains
 
       length_of = sqrt(vector(1)**2 + vector(2)**2 + vector(3)**2)
    end function length_of
+
+   !> node i's position in the state y of n nodes (positions (n, 3) first) [m]
+   pure function node_position(n, y, i) result(position)
+      integer, intent(in) :: n, i
+      real(dp), intent(in) :: y(:)
+      real(dp) :: position(3)
+
+      position = [y(i), y(n + i), y(2*n + i)]
+   end function node_position
+
+   !> node i's velocity in the state y of n nodes (velocities (n, 3) after
+   !> the positions) [m/s]
+   pure function node_velocity(n, y, i) result(velocity)
+      integer, intent(in) :: n, i
+      real(dp), intent(in) :: y(:)
+      real(dp) :: velocity(3)
+
+      velocity = [y(3*n + i), y(4*n + i), y(5*n + i)]
+   end function node_velocity
+
+   !> set node i's velocity in the state y of n nodes [m/s]
+   pure subroutine set_node_velocity(n, y, i, velocity)
+      integer, intent(in) :: n, i
+      real(dp), intent(inout) :: y(:)
+      real(dp), intent(in) :: velocity(3)
+
+      y(3*n + i) = velocity(1)
+      y(4*n + i) = velocity(2)
+      y(5*n + i) = velocity(3)
+   end subroutine set_node_velocity
 end module pynet_net_data

@@ -7,7 +7,7 @@ module pynet_net_energies
    use pynet_energy, only : energy_type
    use pynet_tether_law, only : element_tension, elastic_energy
    use pynet_orbit_field, only : tidal_potential, circular_orbit
-   use pynet_net_data, only : net_data, length_of
+   use pynet_net_data, only : net_data, length_of, node_position, node_velocity
    implicit none
    private
    public :: tensions, energies
@@ -29,9 +29,9 @@ contains
       do e = 1, self%n_element
          i = self%element_node(1, e)
          j = self%element_node(2, e)
-         axis = y(3*j - 2:3*j) - y(3*i - 2:3*i)
+         axis = node_position(n, y, j) - node_position(n, y, i)
          length = length_of(axis)
-         length_rate = dot_product(y(3*n + 3*j - 2:3*n + 3*j) - y(3*n + 3*i - 2:3*n + 3*i), axis) &
+         length_rate = dot_product(node_velocity(n, y, j) - node_velocity(n, y, i), axis) &
             & /max(length, tiny(1.0_dp))
          call element_tension(length, length_rate, self%rest_length(e), self%inverse_rest_length(e), &
             & self%area(e), self%damping_coefficient(e), self%stress_coefficients(1, e), &
@@ -57,8 +57,8 @@ contains
       n = self%n_node
       call circular_orbit(self%orbit_radius, self%mean_motion, t, reference, velocity_ref)
       do i = 1, n
-         r = y(3*i - 2:3*i)
-         v = y(3*n + 3*i - 2:3*n + 3*i)
+         r = node_position(n, y, i)
+         v = node_velocity(n, y, i)
          select case (self%scene)
          case (scene_orbit)
             energy%kinetic = energy%kinetic + 0.5_dp*self%node_mass(i)*dot_product(v, v)
@@ -73,7 +73,7 @@ contains
       do e = 1, self%n_element
          a = self%element_node(1, e)
          b = self%element_node(2, e)
-         axis = y(3*b - 2:3*b) - y(3*a - 2:3*a)
+         axis = node_position(n, y, b) - node_position(n, y, a)
          strain = (length_of(axis) - self%rest_length(e))*self%inverse_rest_length(e)
          if (strain > 0.0_dp) then
             c = self%stress_coefficients(:, e)
@@ -82,7 +82,7 @@ contains
          end if
       end do
       if (self%has_contact) energy%elastic = energy%elastic + &
-         & self%contact%potential(reshape(y(1:3*n), [3, n]))
+         & self%contact%potential(transpose(reshape(y(1:3*n), [n, 3])))
       energy%damping = y(6*n + 1)
       energy%air = y(6*n + 2)
       energy%input = self%released_energy

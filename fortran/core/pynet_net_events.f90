@@ -4,7 +4,8 @@
 module pynet_net_events
    use pynet_kinds, only : dp
    use pynet_mesh, only : hold_free, hold_stowed
-   use pynet_net_data, only : net_data, share_air, mark_out_of_canister, length_of
+   use pynet_net_data, only : net_data, share_air, mark_out_of_canister, length_of, node_position, &
+      & set_node_velocity
    implicit none
    private
    public :: trigger_value, fire_trigger, release_pulled
@@ -24,7 +25,7 @@ contains
       integer :: i
 
       i = self%trigger(k)%node
-      value = dot_product(self%trigger(k)%axis, y(3*i - 2:3*i) - self%trigger_origin(:, k)) &
+      value = dot_product(self%trigger(k)%axis, node_position(self%n_node, y, i) - self%trigger_origin(:, k)) &
          & - self%trigger(k)%distance
    end function trigger_value
 
@@ -47,7 +48,7 @@ contains
             self%inverse_mass_free(i) = 1.0_dp/self%node_mass(i)
             v = self%release_velocity(:, i)
             self%released_energy = self%released_energy + 0.5_dp*self%node_mass(i)*dot_product(v, v)
-            y(3*n + 3*i - 2:3*n + 3*i) = v
+            call set_node_velocity(n, y, i, v)
          end if
       end do
    end subroutine fire_trigger
@@ -71,7 +72,7 @@ contains
       do e = 1, self%n_element
          node = self%element_node(:, e)
          if (self%hold_group(node(1)) /= hold_stowed .and. self%hold_group(node(2)) /= hold_stowed) cycle
-         axis = y(3*node(2) - 2:3*node(2)) - y(3*node(1) - 2:3*node(1))
+         axis = node_position(self%n_node, y, node(2)) - node_position(self%n_node, y, node(1))
          if (length_of(axis) <= self%rest_length(e)) cycle
          do k = 1, 2
             if (self%hold_group(node(k)) == hold_stowed) then

@@ -49,9 +49,9 @@ contains
       !> number of nodes
       integer, intent(in) :: n
       !> node positions [m] and velocities [m/s]
-      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(in) :: position(n, 3), velocity(n, 3)
       !> their rates: velocities [m/s] and accelerations [m/s^2]
-      real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
+      real(dp), intent(out) :: dposition(n, 3), acceleration(n, 3)
       !> power dissipated by damping, of air on the system, of the frame's field [W]
       real(dp), intent(out) :: damping_power, air_power, frame_power
       real(dp) :: reference(3), velocity_ref(3)
@@ -146,10 +146,10 @@ contains
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
-      real(dp), intent(in) :: position(3, n), velocity(3, n), reference(3), velocity_ref(3)
+      real(dp), intent(in) :: position(n, 3), velocity(n, 3), reference(3), velocity_ref(3)
       !> the air forces are held; they are evaluated anew in this call
       logical, intent(in) :: held, refresh
-      real(dp), intent(out) :: dposition(3, n), acceleration(3, n)
+      real(dp), intent(out) :: dposition(n, 3), acceleration(n, 3)
       logical :: with_air
 
       with_air = self%has_air .and. .not. held
@@ -169,7 +169,7 @@ contains
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
-      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(in) :: position(n, 3), velocity(n, 3)
       real(dp), dimension(chunk_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, fx, fy, fz, inverse_length, zero
       real(dp), dimension(chunk_size) :: first_x, first_y, first_z, second_x, second_y, second_z
       real(dp) :: length, unused_power
@@ -179,7 +179,7 @@ contains
       call team_share(n, own_first, own_last)
       ! each node's own part first: its bluff drag (0 without one)
       do i = own_first, own_last
-         self%held_air(i, :) = bluff_drag(self, i, velocity(:, i))
+         self%held_air(i, :) = bluff_drag(self, i, velocity(i, :))
       end do
       associate (runs => self%runs)
          do c = 1, runs%n_chunk
@@ -241,13 +241,13 @@ contains
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
-      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(in) :: position(n, 3), velocity(n, 3)
       !> the orbit's reference point and its velocity [m, m/s]
       real(dp), intent(in) :: reference(3), velocity_ref(3)
       !> add the held air forces (and their power), not the bluff drag
       logical, intent(in) :: held
-      real(dp), intent(out) :: dposition(3, n)
-      real(dp) :: tidal(3, block_size), drag(3), r3, s, weight
+      real(dp), intent(out) :: dposition(n, 3)
+      real(dp) :: tidal(3, block_size), block_position(3, block_size), drag(3), r3, s, weight
       integer :: b, first, last, count, i, k, slot
 
       r3 = self%orbit_radius**3
@@ -266,7 +266,9 @@ contains
                   force(i, 3) = weight*self%gravity(3)
                end do
             case (scene_orbit)
-               call tidal_accelerations(self%mu, reference, count, position(:, first:last), tidal)
+               ! the field's law takes (3, count) positions
+               block_position(:, 1:count) = transpose(position(first:last, :))
+               call tidal_accelerations(self%mu, reference, count, block_position, tidal)
                do k = 1, count
                   i = first + k - 1
                   weight = self%node_mass(i)*self%support(i)
@@ -279,14 +281,14 @@ contains
                   do k = 1, count
                      i = first + k - 1
                      s = s - self%node_mass(i)*(dot_product(tidal(:, k), velocity_ref) &
-                        & + self%mu*dot_product(velocity_ref, position(:, i))/r3)
+                        & + self%mu*dot_product(velocity_ref, position(i, :))/r3)
                   end do
                   self%block_frame_power(b) = s
                end if
             case default
                force(first:last, :) = 0.0_dp
             end select
-            if (self%first_half_rates) dposition(:, first:last) = velocity(:, first:last)
+            if (self%first_half_rates) dposition(first:last, :) = velocity(first:last, :)
             if (held) then
                s = 0.0_dp
                do i = first, last
@@ -296,8 +298,8 @@ contains
                end do
                if (self%quadratures) then
                   do i = first, last
-                     s = s + (self%held_air(i, 1)*velocity(1, i) + self%held_air(i, 2)*velocity(2, i) &
-                        & + self%held_air(i, 3)*velocity(3, i))
+                     s = s + (self%held_air(i, 1)*velocity(i, 1) + self%held_air(i, 2)*velocity(i, 2) &
+                        & + self%held_air(i, 3)*velocity(i, 3))
                   end do
                end if
                self%block_held_air_power(b) = s
@@ -305,8 +307,8 @@ contains
                do i = first, last
                   slot = self%drag_slot(i)
                   if (slot > 0) then
-                     drag = bluff_drag(self, i, velocity(:, i))
-                     self%drag_power(slot) = dot_product(drag, velocity(:, i))
+                     drag = bluff_drag(self, i, velocity(i, :))
+                     self%drag_power(slot) = dot_product(drag, velocity(i, :))
                      force(i, :) = force(i, :) + drag
                   end if
                end do
@@ -361,20 +363,20 @@ contains
       !> the model
       class(net_data), intent(in) :: self
       integer, intent(in) :: n
-      real(dp), intent(out) :: acceleration(3, n)
+      real(dp), intent(out) :: acceleration(n, 3)
       integer :: own_first, own_last, i
 
       call team_share(n, own_first, own_last)
       do i = own_first, own_last
-         acceleration(1, i) = self%node_force(i, 1)*self%inverse_mass_free(i)
-         acceleration(2, i) = self%node_force(i, 2)*self%inverse_mass_free(i)
-         acceleration(3, i) = self%node_force(i, 3)*self%inverse_mass_free(i)
+         acceleration(i, 1) = self%node_force(i, 1)*self%inverse_mass_free(i)
+         acceleration(i, 2) = self%node_force(i, 2)*self%inverse_mass_free(i)
+         acceleration(i, 3) = self%node_force(i, 3)*self%inverse_mass_free(i)
       end do
    end subroutine divide_by_mass
 
    !> the element pass: per chunk of a run that touches the calling
    !> thread's own nodes, gather the ends' relative positions and velocities
-   !> (consecutive nodes: two strided streams) into short structure-of-arrays
+   !> (consecutive nodes: two unit-stride streams a component) into short
    !> buffers, evaluate the tension law (and, with air, the cross-flow force)
    !> on the whole chunk in loops the compiler vectorises, and add the force
    !> on each end to the thread's own nodes at once (add_chunk). The chunk's
@@ -388,7 +390,7 @@ contains
       !> the model
       class(net_data), intent(inout) :: self
       integer, intent(in) :: n
-      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(in) :: position(n, 3), velocity(n, 3)
       !> the cross-flow force too (not when held: the node pass adds it)
       logical, intent(in) :: with_air
       real(dp), dimension(chunk_size) :: dx, dy, dz, du, dv, dw, mx, my, mz, tx, ty, tz, fx, fy, fz, inverse_length
@@ -410,12 +412,12 @@ contains
             ! the hot loop written out here, not a call to gather_chunk: gfortran
             ! then left it as a call, 12 % of a Verlet step more on the ground
             do k = 1, count
-               dx(k) = position(1, j + k - 1) - position(1, i + k - 1)
-               dy(k) = position(2, j + k - 1) - position(2, i + k - 1)
-               dz(k) = position(3, j + k - 1) - position(3, i + k - 1)
-               du(k) = velocity(1, j + k - 1) - velocity(1, i + k - 1)
-               dv(k) = velocity(2, j + k - 1) - velocity(2, i + k - 1)
-               dw(k) = velocity(3, j + k - 1) - velocity(3, i + k - 1)
+               dx(k) = position(j + k - 1, 1) - position(i + k - 1, 1)
+               dy(k) = position(j + k - 1, 2) - position(i + k - 1, 2)
+               dz(k) = position(j + k - 1, 3) - position(i + k - 1, 3)
+               du(k) = velocity(j + k - 1, 1) - velocity(i + k - 1, 1)
+               dv(k) = velocity(j + k - 1, 2) - velocity(i + k - 1, 2)
+               dw(k) = velocity(j + k - 1, 3) - velocity(i + k - 1, 3)
             end do
             if (with_air) call mean_velocity(n, velocity, i, j, count, mx, my, mz)
             call tension_block(runs, self%quadratures, s0, count, dx, dy, dz, du, dv, dw, tx, ty, tz, &
@@ -451,31 +453,31 @@ contains
    !> from 0): relative positions [m] and velocities [m/s]
    pure subroutine gather_chunk(n, position, velocity, i, j, count, dx, dy, dz, du, dv, dw)
       integer, intent(in) :: n, i, j, count
-      real(dp), intent(in) :: position(3, n), velocity(3, n)
+      real(dp), intent(in) :: position(n, 3), velocity(n, 3)
       real(dp), intent(out), dimension(count) :: dx, dy, dz, du, dv, dw
       integer :: k
 
       do k = 1, count
-         dx(k) = position(1, j + k - 1) - position(1, i + k - 1)
-         dy(k) = position(2, j + k - 1) - position(2, i + k - 1)
-         dz(k) = position(3, j + k - 1) - position(3, i + k - 1)
-         du(k) = velocity(1, j + k - 1) - velocity(1, i + k - 1)
-         dv(k) = velocity(2, j + k - 1) - velocity(2, i + k - 1)
-         dw(k) = velocity(3, j + k - 1) - velocity(3, i + k - 1)
+         dx(k) = position(j + k - 1, 1) - position(i + k - 1, 1)
+         dy(k) = position(j + k - 1, 2) - position(i + k - 1, 2)
+         dz(k) = position(j + k - 1, 3) - position(i + k - 1, 3)
+         du(k) = velocity(j + k - 1, 1) - velocity(i + k - 1, 1)
+         dv(k) = velocity(j + k - 1, 2) - velocity(i + k - 1, 2)
+         dw(k) = velocity(j + k - 1, 3) - velocity(i + k - 1, 3)
       end do
    end subroutine gather_chunk
 
    !> the mean velocity of each element of a chunk's two ends [m/s]
    pure subroutine mean_velocity(n, velocity, i, j, count, mx, my, mz)
       integer, intent(in) :: n, i, j, count
-      real(dp), intent(in) :: velocity(3, n)
+      real(dp), intent(in) :: velocity(n, 3)
       real(dp), intent(out), dimension(count) :: mx, my, mz
       integer :: k
 
       do k = 1, count
-         mx(k) = 0.5_dp*(velocity(1, i + k - 1) + velocity(1, j + k - 1))
-         my(k) = 0.5_dp*(velocity(2, i + k - 1) + velocity(2, j + k - 1))
-         mz(k) = 0.5_dp*(velocity(3, i + k - 1) + velocity(3, j + k - 1))
+         mx(k) = 0.5_dp*(velocity(i + k - 1, 1) + velocity(j + k - 1, 1))
+         my(k) = 0.5_dp*(velocity(i + k - 1, 2) + velocity(j + k - 1, 2))
+         mz(k) = 0.5_dp*(velocity(i + k - 1, 3) + velocity(j + k - 1, 3))
       end do
    end subroutine mean_velocity
 

@@ -3,8 +3,10 @@
 !> of the model's concerns (the data and its building, the right-hand-side
 !> kernels, energies and tensions, events, step bounds, contact).
 !>
-!> State layout, length 6 n + 3: positions (3, n) [m], velocities (3, n) [m/s],
-!> then three quadratures that close the energy budget: the energy dissipated
+!> State layout, length 6 n + 3: positions (n, 3) [m], velocities (n, 3) [m/s]
+!> (structure of arrays: every node's x, then every y, then every z, so that
+!> the element pass gathers consecutive nodes in unit-stride streams;
+!> docs/performance.md, section 1d), then three quadratures that close the energy budget: the energy dissipated
 !> by damping [J], the work done by air on the system [J], and the work done
 !> by the orbit frame's tidal field [J] (zero off orbit).
 module pynet_net_model
@@ -42,6 +44,8 @@ module pynet_net_model
       procedure :: error_layout => net_error_layout
       procedure :: n_state
       procedure :: initial_state
+      procedure :: from_node_major
+      procedure :: to_node_major
       procedure :: tensions
       procedure :: energies
       procedure :: trigger_value
@@ -86,17 +90,45 @@ contains
    !> state vector from initial positions and velocities; quadratures start at 0
    pure subroutine initial_state(self, position, velocity, y)
       class(net_model), intent(in) :: self
-      !> node positions [m] and velocities [m/s], (3, n_node)
+      !> node positions [m] and velocities [m/s], (3, n_node) (the mesh's layout)
       real(dp), intent(in) :: position(:, :), velocity(:, :)
       !> the state
       real(dp), intent(out) :: y(:)
       integer :: n
 
       n = self%n_node
-      y(1:3*n) = reshape(position, [3*n])
-      y(3*n + 1:6*n) = reshape(velocity, [3*n])
+      y(1:3*n) = reshape(transpose(position), [3*n])
+      y(3*n + 1:6*n) = reshape(transpose(velocity), [3*n])
       y(6*n + 1:) = 0.0_dp
    end subroutine initial_state
+
+   !> the state from its node-major form (each node's x, y, z together:
+   !> positions (3, n) then velocities (3, n), the quadratures after them), the
+   !> layout Python's flat arrays use ((n, 3) in C order)
+   pure subroutine from_node_major(self, node_major, y)
+      class(net_model), intent(in) :: self
+      real(dp), intent(in) :: node_major(:)
+      real(dp), intent(out) :: y(:)
+      integer :: n
+
+      n = self%n_node
+      y(1:3*n) = reshape(transpose(reshape(node_major(1:3*n), [3, n])), [3*n])
+      y(3*n + 1:6*n) = reshape(transpose(reshape(node_major(3*n + 1:6*n), [3, n])), [3*n])
+      y(6*n + 1:) = node_major(6*n + 1:)
+   end subroutine from_node_major
+
+   !> the node-major form of the state y (or of its rates), as from_node_major reads it
+   pure subroutine to_node_major(self, y, node_major)
+      class(net_model), intent(in) :: self
+      real(dp), intent(in) :: y(:)
+      real(dp), intent(out) :: node_major(:)
+      integer :: n
+
+      n = self%n_node
+      node_major(1:3*n) = reshape(transpose(reshape(y(1:3*n), [n, 3])), [3*n])
+      node_major(3*n + 1:6*n) = reshape(transpose(reshape(y(3*n + 1:6*n), [n, 3])), [3*n])
+      node_major(6*n + 1:) = y(6*n + 1:)
+   end subroutine to_node_major
 
    !> dy/dt of the whole system (pynet_net_kernels)
    subroutine net_rhs(self, t, y, dydt)

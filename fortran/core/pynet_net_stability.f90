@@ -5,7 +5,7 @@ module pynet_net_stability
    use pynet_kinds, only : dp
    use pynet_mesh, only : hold_fixed
    use pynet_tether_law, only : stress_slope
-   use pynet_net_data, only : net_data
+   use pynet_net_data, only : net_data, node_position
    implicit none
    private
    public :: stable_step, node_stiffness_per_mass, derivative_noise
@@ -104,9 +104,11 @@ contains
       n = self%n_node
       noise = 0.0_dp
       do i = 1, n
-         level = 0.5_dp*epsilon(1.0_dp)*(maxval(abs(y(3*i - 2:3*i))) + self%longest_rest_length) &
+         level = 0.5_dp*epsilon(1.0_dp)*(maxval(abs(node_position(n, y, i))) + self%longest_rest_length) &
             & *self%stiffness_per_mass(i)
-         noise(3*n + 3*i - 2:3*n + 3*i) = level
+         noise(3*n + i) = level
+         noise(4*n + i) = level
+         noise(5*n + i) = level
       end do
    end subroutine derivative_noise
 

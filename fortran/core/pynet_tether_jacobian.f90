@@ -44,6 +44,9 @@ module pynet_tether_jacobian
       real(dp), allocatable :: r(:, :), z(:, :), p(:, :), q(:, :)
       !> right-hand side of the velocity form, (3, n_node)
       real(dp), allocatable :: rhs(:, :)
+      !> the velocity form's position and velocity parts in the operator's
+      !> (3, n_node) layout (the state's is (n_node, 3))
+      real(dp), allocatable :: position_part(:, :), velocity_part(:, :)
    contains
       procedure :: linearise
       procedure :: apply
@@ -66,7 +69,7 @@ contains
       !> number of nodes
       integer, intent(in) :: nn
       !> node positions [m] and velocities [m/s]
-      real(dp), intent(in) :: position(3, nn), velocity(3, nn)
+      real(dp), intent(in) :: position(nn, 3), velocity(nn, 3)
       !> g = gamma h [s], > 0
       real(dp), intent(in) :: shift
       real(dp) :: d(3), n(3), length, strain, elastic, tension, slope, c(4), e_axial, e_lateral, det, rate
@@ -76,7 +79,8 @@ contains
       m = size(element_node, 2)
       if (.not. allocated(self%axis)) then
          allocate(self%axis(3, m), self%active(m), self%axial(m), self%lateral(m), self%damping(m), self%block(6, nn), &
-            & self%r(3, nn), self%z(3, nn), self%p(3, nn), self%q(3, nn), self%rhs(3, nn))
+            & self%r(3, nn), self%z(3, nn), self%p(3, nn), self%q(3, nn), self%rhs(3, nn), &
+            & self%position_part(3, nn), self%velocity_part(3, nn))
       end if
       self%mass = node_mass
       self%free = merge(1.0_dp, 0.0_dp, inverse_mass_free > 0.0_dp)
@@ -86,7 +90,7 @@ contains
       do e = 1, m
          i = element_node(1, e)
          j = element_node(2, e)
-         d = position(:, j) - position(:, i)
+         d = position(j, :) - position(i, :)
          length = sqrt(d(1)**2 + d(2)**2 + d(3)**2)
          self%axial(e) = 0.0_dp
          self%lateral(e) = 0.0_dp
@@ -97,7 +101,7 @@ contains
          n = d/length
          c = stress_coefficients(:, e)
          strain = (length - rest_length(e))/rest_length(e)
-         rate = dot_product(n, velocity(:, j) - velocity(:, i))
+         rate = dot_product(n, velocity(j, :) - velocity(i, :))
          if (strain > 0.0_dp) then
             elastic = elastic_tension(area(e), strain, c(1), c(2), c(3), c(4))
             tension = elastic + damping_coefficient(e)*rate
@@ -220,10 +224,11 @@ contains
       class(tether_jacobian), intent(inout) :: self
       integer, intent(in) :: element_node(:, :)
       integer, intent(in) :: nn
-      !> right-hand side: position part [m/s] and velocity part [m/s^2]
-      real(dp), intent(in) :: rx(3, nn), rv(3, nn)
+      !> right-hand side: position part [m/s] and velocity part [m/s^2], in
+      !> the state's layout (n, 3)
+      real(dp), intent(in) :: rx(nn, 3), rv(nn, 3)
       !> solution, likewise
-      real(dp), intent(out) :: kx(3, nn), kv(3, nn)
+      real(dp), intent(out) :: kx(nn, 3), kv(nn, 3)
       real(dp), intent(in) :: tolerance
       integer, intent(in) :: max_iterations
       integer, intent(out) :: iterations
@@ -232,12 +237,16 @@ contains
       integer :: i
 
       call move_alloc(self%rhs, rhs)
-      ! g K rx into kx (as scratch), then M rv - g K rx
-      call self%apply(element_node, nn, rx, 0.0_dp, self%shift, 0.0_dp, kx)
+      ! the operator works on (3, n): rx into it, g K rx into velocity_part
+      ! (as scratch), then M rv - g K rx
+      self%position_part = transpose(rx)
+      call self%apply(element_node, nn, self%position_part, 0.0_dp, self%shift, 0.0_dp, self%velocity_part)
       do i = 1, nn
-         rhs(:, i) = self%mass(i)*rv(:, i) - kx(:, i)
+         rhs(:, i) = self%mass(i)*rv(i, :) - self%velocity_part(:, i)
       end do
-      call self%solve(element_node, nn, rhs, kv, tolerance, max_iterations, iterations, converged)
+      call self%solve(element_node, nn, rhs, self%velocity_part, tolerance, max_iterations, iterations, &
+         & converged)
+      kv = transpose(self%velocity_part)
       kx = rx + self%shift*kv
       call move_alloc(rhs, self%rhs)
    end subroutine solve_velocity_form

@@ -86,6 +86,8 @@ module pynet_output
       character(len=:), allocatable :: path
       logical :: with_velocity = .true., with_tension = .true.
       integer, private :: time_id, position_id, velocity_id, tension_id
+      !> one record's positions or velocities as the file's (3, n_node)
+      real(dp), allocatable, private :: columns(:, :)
       integer, private :: kinetic_id, elastic_id, gravity_id, damping_id, air_id, input_id, frame_id
       integer, private :: accepted_id, rejected_id, rhs_id, trigger_time_id = -1
       !> the entanglement indexes (with contact) and the crossings (with
@@ -429,10 +431,15 @@ contains
 
       n = (size(y) - 3)/6
       r = self%record + 1
+      if (.not. allocated(self%columns)) allocate(self%columns(3, n))
       associate (ncid => self%ncid)
-         call check(nf90_put_var(ncid, self%position_id, y(1:3*n), start=[1, 1, r], count=[3, n, 1]))
-         if (self%with_velocity) call check(nf90_put_var(ncid, self%velocity_id, y(3*n + 1:6*n), &
-            & start=[1, 1, r], count=[3, n, 1]))
+         ! the state's blocks are (n, 3); the file's are (3, n) per record
+         call to_columns(n, y(1:3*n), self%columns)
+         call check(nf90_put_var(ncid, self%position_id, self%columns, start=[1, 1, r], count=[3, n, 1]))
+         if (self%with_velocity) then
+            call to_columns(n, y(3*n + 1:6*n), self%columns)
+            call check(nf90_put_var(ncid, self%velocity_id, self%columns, start=[1, 1, r], count=[3, n, 1]))
+         end if
          if (self%with_tension .and. size(tension) > 0) call check(nf90_put_var(ncid, self%tension_id, &
             & tension, start=[1, r], count=[size(tension), 1]))
          call check(nf90_put_var(ncid, self%kinetic_id, energy%kinetic, start=[r]))
@@ -619,4 +626,13 @@ contains
       end if
       close(unit, iostat=stat)
    end subroutine set_record_count
+
+   !> a state's (n, 3) block as (3, n) columns
+   pure subroutine to_columns(n, block, columns)
+      integer, intent(in) :: n
+      real(dp), intent(in) :: block(n, 3)
+      real(dp), intent(out) :: columns(3, n)
+
+      columns = transpose(block)
+   end subroutine to_columns
 end module pynet_output

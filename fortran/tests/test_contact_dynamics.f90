@@ -15,6 +15,7 @@ program test_contact_dynamics
    use pynet_mesh, only : mesh_type
    use pynet_scene, only : scene_type, trigger_type, scene_vacuum
    use pynet_net_model, only : net_model, build_net_model, energy_type
+   use pynet_net_data, only : node_position, node_velocity
    use pynet_integrator, only : controller_type
    use pynet_simulation, only : simulation_type
    use pynet_contact_law, only : contact_parameters, pair_contact, barrier_gap
@@ -82,6 +83,26 @@ program test_contact_dynamics
    call finish()
 
 contains
+
+   !> node k's height z in a state of the four-node scenes below [m]
+   pure real(dp) function height(y, k)
+      real(dp), intent(in) :: y(:)
+      integer, intent(in) :: k
+      real(dp) :: position(3)
+
+      position = node_position(4, y, k)
+      height = position(3)
+   end function height
+
+   !> node k's vertical velocity in a state of the four-node scenes [m/s]
+   pure real(dp) function sink(y, k)
+      real(dp), intent(in) :: y(:)
+      integer, intent(in) :: k
+      real(dp) :: velocity(3)
+
+      velocity = node_velocity(4, y, k)
+      sink = velocity(3)
+   end function sink
 
    !> tether A along x at z = 0, tether B along y 2 mm above, both 1 m
    !> single elements at rest length; B moves down at `speed`
@@ -181,15 +202,15 @@ contains
             call check(.false., method//": the run goes on: "//error%message)
             return
          end if
-         measured%closest = min(measured%closest, y(9) - y(3))
+         measured%closest = min(measured%closest, height(y, 3) - height(y, 1))
       end do
-      measured%restitution_error = abs((y(12 + 9) - y(12 + 3))/speed - analytic_restitution(reduced_mass, law%damping))
+      measured%restitution_error = abs((sink(y, 3) - sink(y, 1))/speed - analytic_restitution(reduced_mass, law%damping))
       now = run%model%energies(t, y)
       measured%budget_error = abs(now%kinetic + now%elastic + now%damping - start%kinetic)/start%kinetic
       measured%kinetic_error = abs(now%kinetic - start%kinetic)/start%kinetic
       momentum = 0.0_dp
       do k = 1, 4
-         momentum = momentum + run%model%node_mass(k)*y(12 + 3*k - 2:12 + 3*k)
+         momentum = momentum + run%model%node_mass(k)*node_velocity(4, y, k)
       end do
       measured%momentum_error = norm2(momentum - [0.0_dp, 0.0_dp, -tether_mass*speed])
       measured%crossings = run%crossings
@@ -209,7 +230,7 @@ contains
       allocate(y(size(y0)))
       call run%advance_to(t_end, y, error)
       call check(.not. allocated(error), "without contact: the run completes")
-      call check(y(9) < y(3), "without contact: B ends below A")
+      call check(height(y, 3) < height(y, 1), "without contact: B ends below A")
       call check(run%crossings == 1, "without contact: the detector counts the one crossing")
    end subroutine check_crossing_without_contact
 
@@ -294,17 +315,17 @@ contains
             call check(.false., method//", pull-through: the run goes on: "//error%message)
             return
          end if
-         closest = min(closest, y(9) - y(3))
+         closest = min(closest, height(y, 3) - height(y, 1))
       end do
       call check_range(closest, 0.0_dp, huge(1.0_dp), method//", pull-through: B never reaches A's axis")
       call check_close(closest, turn, turn_tolerance*turn, method//", pull-through: B turns where the law's energy says")
-      ends = reshape(y0(1:12), [3, 4])
+      ends = mesh%position
       ends(3, 3:4) = turn
       call pair_contact(law, ends, 0.0_dp*ends, f, energy, powers(1), powers(2), on)
       call check_range(-sum(f(3, 1:2)), 2.0e3_dp*law%stiffness*thickness, huge(1.0_dp), &
          & method//", pull-through: the force at the turn is > 2000 times the spring's bound k t_c")
-      call check_close(y(12 + 9)/approach, 1.0_dp, rebound_tolerance, method//", pull-through: B leaves at +v")
-      call check(y(9) - y(3) > thickness, method//", pull-through: B has left the contact")
+      call check_close(sink(y, 3)/approach, 1.0_dp, rebound_tolerance, method//", pull-through: B leaves at +v")
+      call check(height(y, 3) - height(y, 1) > thickness, method//", pull-through: B has left the contact")
       print '(a, i0, a, i0)', method//", pull-through: crossings prevented ", run%crossings, ", steps ", &
          & run%integrator%stats%n_accepted
    end subroutine check_pull_through

@@ -11,6 +11,7 @@ program test_tether_law
    use pynet_scene, only : scene_type, trigger_type, scene_vacuum
    use pynet_net_model, only : net_model, build_net_model, energy_type
    use pynet_tether_law, only : law_tension => elastic_tension, stress_slope
+   use pynet_net_data, only : node_velocity
    use pynet_check, only : check, check_close, finish
    implicit none
 
@@ -123,18 +124,19 @@ contains
          & 2*relative*max(elastic_energy(abs(strain)), 1.0e-30_dp), "elastic energy is l0 A int sigma, "//trim(label))
       ! the force on node 2 is -T along the axis and equal and opposite on node 1
       call model%rhs(0.0_dp, y, dydt)
-      force = dydt(3*n + 4:3*n + 6)*model%node_mass(2)
+      force = node_velocity(n, dydt, 2)*model%node_mass(2)
       call check_close(norm2(force + expected*direction), 0.0_dp, relative*max(expected, 1.0_dp), &
          & "force on the far node is -T along the axis, "//trim(label))
-      call check_close(norm2(dydt(3*n + 1:3*n + 3)*model%node_mass(1) + force), 0.0_dp, &
+      call check_close(norm2(node_velocity(n, dydt, 1)*model%node_mass(1) + force), 0.0_dp, &
          & relative*max(expected, 1.0_dp), "the forces on the two ends balance, "//trim(label))
       ! and it is minus the derivative of the elastic energy along the axis
       if (strain > 0.0_dp) then
          step = 1.0e-4_dp*strain*rest_length
          y_plus = y
          y_minus = y
-         y_plus(4:6) = y(4:6) + step*direction
-         y_minus(4:6) = y(4:6) - step*direction
+         ! node 2's position: components 2, n + 2, 2 n + 2 of the state
+         y_plus(2:2*n + 2:n) = y(2:2*n + 2:n) + step*direction
+         y_minus(2:2*n + 2:n) = y(2:2*n + 2:n) - step*direction
          plus = model%energies(0.0_dp, y_plus)
          minus = model%energies(0.0_dp, y_minus)
          derivative = (plus%elastic - minus%elastic)/(2*step)
@@ -179,7 +181,7 @@ contains
       allocate(dydt(size(y)))
       call model%rhs(0.0_dp, y, dydt)
       expected = area*stress(strain) + c*rate
-      force = dydt(3*n + 4:3*n + 6)*model%node_mass(2)
+      force = node_velocity(n, dydt, 2)*model%node_mass(2)
       call check_close(-dot_product(force, direction), expected, 1.0e-12_dp*expected, &
          & "tension with damping is A sigma + 2 zeta sqrt(lambda E A) ldot")
       ! the damping power c ldot^2 enters the dissipation quadrature
@@ -188,7 +190,7 @@ contains
       rate = -2.0_dp*area*stress(strain)/c
       y = state_at(model, strain, rate)
       call model%rhs(0.0_dp, y, dydt)
-      call check_close(norm2(dydt(3*n + 4:3*n + 6)), 0.0_dp, 0.0_dp, "a tether never pushes: the clamp at T = 0")
+      call check_close(norm2(node_velocity(n, dydt, 2)), 0.0_dp, 0.0_dp, "a tether never pushes: the clamp at T = 0")
       ! clamped: the applied force is 0, so the damping power is A sigma |ldot|,
       ! the power of the elastic part that the clamp removes
       call check_close(dydt(6*n + 1), -area*stress(strain)*rate, 1.0e-12_dp*abs(area*stress(strain)*rate), &
