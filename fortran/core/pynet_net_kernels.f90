@@ -200,7 +200,7 @@ contains
                & inverse_length, fx, fy, fz, unused_power)
             call end_forces(count, zero, zero, zero, runs%air_share(:, s0:last), fx, fy, fz, &
                & first_x, first_y, first_z, second_x, second_y, second_z)
-            call add_chunk(n, self%held_air, runs%chunk_node(1, c), count, own_first, own_last, .true., &
+            call add_chunk(n, self%held_air, runs%chunk_node(1, c), count, own_first, own_last, 1.0_dp, &
                & first_x, first_y, first_z, second_x, second_y, second_z)
          end do
       end associate
@@ -319,20 +319,48 @@ contains
    end subroutine body_forces
 
    !> one chunk's end forces added to the nodes own_first..own_last of force:
-   !> its elements join nodes ends(1) + k and ends(2) + k (k from 0), so both
-   !> adds are contiguous loops, clipped to the owned nodes. Without air the
-   !> second end's force is the first's opposite (second_* are not read).
-   pure subroutine add_chunk(n, force, ends, count, own_first, own_last, has_second, &
+   !> its elements join nodes ends(1) + k and ends(2) + k (k from 0), so the
+   !> adds are contiguous loops, clipped to the owned nodes. The second end
+   !> gets second_sign times second_* (-1 and the tension itself without air:
+   !> -1 x is exact, so a + (-1) b is a - b to the bit).
+   !> When the two ends' node ranges overlap (a row of the net: ends(2) -
+   !> ends(1) = 1), one pass over the nodes makes both adds: two passes made
+   !> the second read back, one element off, what the first had just stored,
+   !> and such loads wait for the stores to reach the cache (store-to-load
+   !> forwarding fails on a misaligned overlap). Each node's two adds keep
+   !> their order (first end, then second), so the sums are the same to the bit.
+   pure subroutine add_chunk(n, force, ends, count, own_first, own_last, second_sign, &
          & first_x, first_y, first_z, second_x, second_y, second_z)
       integer, intent(in) :: n
       !> the force on each node [N], (n, 3)
       real(dp), intent(inout) :: force(n, 3)
       integer, intent(in) :: ends(2), count, own_first, own_last
-      logical, intent(in) :: has_second
+      real(dp), intent(in) :: second_sign
       real(dp), intent(in), dimension(count) :: first_x, first_y, first_z, second_x, second_y, second_z
-      integer :: i0, lo, hi, k
+      integer :: i0, d, lo, hi, k
 
       i0 = ends(1)
+      d = ends(2) - ends(1)
+      if (d < count) then
+         lo = max(0, own_first - i0)
+         hi = min(count + d - 1, own_last - i0)
+         do k = lo, min(hi, d - 1)
+            force(i0 + k, 1) = force(i0 + k, 1) + first_x(k + 1)
+            force(i0 + k, 2) = force(i0 + k, 2) + first_y(k + 1)
+            force(i0 + k, 3) = force(i0 + k, 3) + first_z(k + 1)
+         end do
+         do k = max(lo, d), min(hi, count - 1)
+            force(i0 + k, 1) = (force(i0 + k, 1) + first_x(k + 1)) + second_sign*second_x(k - d + 1)
+            force(i0 + k, 2) = (force(i0 + k, 2) + first_y(k + 1)) + second_sign*second_y(k - d + 1)
+            force(i0 + k, 3) = (force(i0 + k, 3) + first_z(k + 1)) + second_sign*second_z(k - d + 1)
+         end do
+         do k = max(lo, count), hi
+            force(i0 + k, 1) = force(i0 + k, 1) + second_sign*second_x(k - d + 1)
+            force(i0 + k, 2) = force(i0 + k, 2) + second_sign*second_y(k - d + 1)
+            force(i0 + k, 3) = force(i0 + k, 3) + second_sign*second_z(k - d + 1)
+         end do
+         return
+      end if
       lo = max(0, own_first - i0)
       hi = min(count - 1, own_last - i0)
       do k = lo, hi
@@ -343,19 +371,11 @@ contains
       i0 = ends(2)
       lo = max(0, own_first - i0)
       hi = min(count - 1, own_last - i0)
-      if (has_second) then
-         do k = lo, hi
-            force(i0 + k, 1) = force(i0 + k, 1) + second_x(k + 1)
-            force(i0 + k, 2) = force(i0 + k, 2) + second_y(k + 1)
-            force(i0 + k, 3) = force(i0 + k, 3) + second_z(k + 1)
-         end do
-      else
-         do k = lo, hi
-            force(i0 + k, 1) = force(i0 + k, 1) - first_x(k + 1)
-            force(i0 + k, 2) = force(i0 + k, 2) - first_y(k + 1)
-            force(i0 + k, 3) = force(i0 + k, 3) - first_z(k + 1)
-         end do
-      end if
+      do k = lo, hi
+         force(i0 + k, 1) = force(i0 + k, 1) + second_sign*second_x(k + 1)
+         force(i0 + k, 2) = force(i0 + k, 2) + second_sign*second_y(k + 1)
+         force(i0 + k, 3) = force(i0 + k, 3) + second_sign*second_z(k + 1)
+      end do
    end subroutine add_chunk
 
    !> accelerations of the calling thread's own nodes (its team_share): force / mass, 0 if held
@@ -429,12 +449,12 @@ contains
                if (owner) self%block_air_power(c) = air_power
                call end_forces(count, tx, ty, tz, runs%air_share(:, s0:last), fx, fy, fz, &
                   & first_x, first_y, first_z, second_x, second_y, second_z)
-               call add_chunk(n, self%node_force, runs%chunk_node(1, c), count, own_first, own_last, .true., &
+               call add_chunk(n, self%node_force, runs%chunk_node(1, c), count, own_first, own_last, 1.0_dp, &
                   & first_x, first_y, first_z, second_x, second_y, second_z)
             else
                ! the tension itself is the first end's force (no copy: it was a
                ! memmove, 2 % of a vacuum Verlet step)
-               call add_chunk(n, self%node_force, runs%chunk_node(1, c), count, own_first, own_last, .false., &
+               call add_chunk(n, self%node_force, runs%chunk_node(1, c), count, own_first, own_last, -1.0_dp, &
                   & tx, ty, tz, tx, ty, tz)
             end if
          end do
