@@ -152,14 +152,27 @@ contains
       logical, intent(out) :: crossed
       !> the fraction of the step at the first crossing [-]; 1 when none
       real(dp), intent(out) :: tau
-      real(dp) :: c(0:3), breaks(4), low, high, v_low, v_high, noise, root
+      real(dp) :: c(0:3), breaks(4), low, high, v_low, v_high, noise, root, coordinate
+      real(dp), dimension(3) :: x0, x1, y0, y1, z0, z1
       integer :: n_breaks, k
 
-      call volume_cubic(a0_start, a1_start, b0_start, b1_start, a0_end, a1_end, b0_end, b1_end, c, noise)
-      ! the cubic is monotone between the roots of its derivative
-      call monotone_breaks(c, breaks, n_breaks)
       crossed = .false.
       tau = 1.0_dp
+      call step_vectors(a0_start, a1_start, b0_start, b1_start, a0_end, a1_end, b0_end, b1_end, x0, x1, y0, y1, &
+         & z0, z1)
+      call volume_cubic(x0, x1, y0, y1, z0, z1, c)
+      ! most pairs a step tests stay apart: V keeps one sign, clear of its
+      ! rounding, over the whole step. On [0, 1] the cubic lies within the
+      ! range of its Bernstein coefficients, and volume_noise_bound bounds
+      ! the rounding bound from above without square roots, so this exits
+      ! exactly when the full test below would find nothing (it spent most
+      ! of its time in the rounding bound's seven norms)
+      coordinate = largest_coordinate(a0_start, a1_start, b0_start, b1_start, a0_end, a1_end, b0_end, b1_end)
+      if (clear_of_zero(c, volume_noise_bound(x0, x1, y0, y1, z0, z1, a0_start - a1_start, b0_start - b1_start, &
+         & coordinate))) return
+      noise = volume_noise(x0, x1, y0, y1, z0, z1, a0_start - a1_start, b0_start - b1_start, coordinate)
+      ! the cubic is monotone between the roots of its derivative
+      call monotone_breaks(c, breaks, n_breaks)
       do k = 1, n_breaks - 1
          low = breaks(k)
          high = breaks(k + 1)
@@ -205,37 +218,92 @@ contains
    end function lerp
 
    !> coefficients of V(tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 with every
-   !> end moving linearly, and a bound on V's rounding error [m^3].
+   !> end moving linearly, from the step's vectors (step_vectors) [m^3].
    !> V is a product of three vectors each linear in tau: the coefficients
    !> come from expanding the triple product term by term.
-   pure subroutine volume_cubic(a0s, a1s, b0s, b1s, a0e, a1e, b0e, b1e, c, noise)
-      real(dp), intent(in) :: a0s(3), a1s(3), b0s(3), b1s(3), a0e(3), a1e(3), b0e(3), b1e(3)
-      real(dp), intent(out) :: c(0:3), noise
-      real(dp) :: x0(3), x1(3), y0(3), y1(3), z0(3), z1(3), size_x, size_y, size_z
+   pure subroutine volume_cubic(x0, x1, y0, y1, z0, z1, c)
+      real(dp), intent(in), dimension(3) :: x0, x1, y0, y1, z0, z1
+      real(dp), intent(out) :: c(0:3)
 
-      ! x = a1 - a0, y = b1 - b0, z = b0 - a0, each x0 + tau x1
+      c(0) = triple(x0, y0, z0)
+      c(1) = triple(x1, y0, z0) + triple(x0, y1, z0) + triple(x0, y0, z1)
+      c(2) = triple(x1, y1, z0) + triple(x1, y0, z1) + triple(x0, y1, z1)
+      c(3) = triple(x1, y1, z1)
+   end subroutine volume_cubic
+
+   !> a bound on the rounding error of V's coefficients [m^3]: the triple
+   !> product of vectors of the segments' and their offset's sizes, each
+   !> known to a few ulps of the coordinates (the largest: coordinate [m]);
+   !> chord_a, chord_b: a0 - a1 and b0 - b1 at the step's start
+   pure real(dp) function volume_noise(x0, x1, y0, y1, z0, z1, chord_a, chord_b, coordinate) result(noise)
+      real(dp), intent(in), dimension(3) :: x0, x1, y0, y1, z0, z1, chord_a, chord_b
+      real(dp), intent(in) :: coordinate
+      real(dp) :: size_x, size_y, size_z
+
+      size_x = max(norm2(x0), norm2(x0 + x1))
+      size_y = max(norm2(y0), norm2(y0 + y1))
+      size_z = max(norm2(z0), norm2(z0 + z1), norm2(chord_a) + norm2(chord_b))
+      noise = noise_of(size_x, size_y, size_z, coordinate)
+   end function volume_noise
+
+   !> volume_noise or more, without square roots: each norm replaced by
+   !> sqrt(3) times the largest component, never less (volume_noise grows
+   !> with every size), with a margin for the rounding of both [m^3]
+   pure real(dp) function volume_noise_bound(x0, x1, y0, y1, z0, z1, chord_a, chord_b, coordinate) result(noise)
+      real(dp), intent(in), dimension(3) :: x0, x1, y0, y1, z0, z1, chord_a, chord_b
+      real(dp), intent(in) :: coordinate
+      real(dp), parameter :: root3 = 1.7320508075688774_dp
+      real(dp) :: size_x, size_y, size_z
+
+      size_x = root3*max(maxval(abs(x0)), maxval(abs(x0 + x1)))
+      size_y = root3*max(maxval(abs(y0)), maxval(abs(y0 + y1)))
+      size_z = root3*max(maxval(abs(z0)), maxval(abs(z0 + z1)), maxval(abs(chord_a)) + maxval(abs(chord_b)))
+      noise = (1.0_dp + 64*epsilon(1.0_dp))*noise_of(size_x, size_y, size_z, coordinate)
+   end function volume_noise_bound
+
+   !> x = a1 - a0, y = b1 - b0, z = b0 - a0 over the step, each x0 + tau x1
+   pure subroutine step_vectors(a0s, a1s, b0s, b1s, a0e, a1e, b0e, b1e, x0, x1, y0, y1, z0, z1)
+      real(dp), intent(in) :: a0s(3), a1s(3), b0s(3), b1s(3), a0e(3), a1e(3), b0e(3), b1e(3)
+      real(dp), intent(out), dimension(3) :: x0, x1, y0, y1, z0, z1
+
       x0 = a1s - a0s
       x1 = (a1e - a0e) - x0
       y0 = b1s - b0s
       y1 = (b1e - b0e) - y0
       z0 = b0s - a0s
       z1 = (b0e - a0e) - z0
-      c(0) = triple(x0, y0, z0)
-      c(1) = triple(x1, y0, z0) + triple(x0, y1, z0) + triple(x0, y0, z1)
-      c(2) = triple(x1, y1, z0) + triple(x1, y0, z1) + triple(x0, y1, z1)
-      c(3) = triple(x1, y1, z1)
-      size_x = max(norm2(x0), norm2(x0 + x1))
-      size_y = max(norm2(y0), norm2(y0 + y1))
-      size_z = max(norm2(z0), norm2(z0 + z1), norm2(a0s - a1s) + norm2(b0s - b1s))
-      ! the triple product of vectors of these sizes, each known to a few
-      ulps_of_coordinates: block
-         real(dp) :: coordinate
-         coordinate = max(maxval(abs(a0s)), maxval(abs(a1s)), maxval(abs(b0s)), maxval(abs(b1s)), &
-            & maxval(abs(a0e)), maxval(abs(a1e)), maxval(abs(b0e)), maxval(abs(b1e)))
-         noise = 64*epsilon(1.0_dp)*(size_x*size_y*size_z + coordinate*(size_x*size_y + size_y*size_z &
-            & + size_x*size_z))
-      end block ulps_of_coordinates
-   end subroutine volume_cubic
+   end subroutine step_vectors
+
+   pure real(dp) function largest_coordinate(a0s, a1s, b0s, b1s, a0e, a1e, b0e, b1e)
+      real(dp), intent(in) :: a0s(3), a1s(3), b0s(3), b1s(3), a0e(3), a1e(3), b0e(3), b1e(3)
+
+      largest_coordinate = max(maxval(abs(a0s)), maxval(abs(a1s)), maxval(abs(b0s)), maxval(abs(b1s)), &
+         & maxval(abs(a0e)), maxval(abs(a1e)), maxval(abs(b0e)), maxval(abs(b1e)))
+   end function largest_coordinate
+
+   pure real(dp) function noise_of(size_x, size_y, size_z, coordinate)
+      real(dp), intent(in) :: size_x, size_y, size_z, coordinate
+
+      noise_of = 64*epsilon(1.0_dp)*(size_x*size_y*size_z + coordinate*(size_x*size_y + size_y*size_z &
+         & + size_x*size_z))
+   end function noise_of
+
+   !> V(tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 stays beyond +-noise on all of
+   !> [0, 1]: its Bernstein coefficients (whose range holds the cubic there)
+   !> are all above noise or all below -noise
+   pure logical function clear_of_zero(c, noise)
+      real(dp), intent(in) :: c(0:3), noise
+      real(dp) :: b(0:3), margin
+
+      b(0) = c(0)
+      b(1) = c(0) + c(1)/3
+      b(2) = c(0) + (2*c(1) + c(2))/3
+      b(3) = c(0) + c(1) + c(2) + c(3)
+      ! margin: the rounding of the Bernstein coefficients and of the full
+      ! test's Horner evaluations, each a few ulps of sum |c_k| on [0, 1]
+      margin = noise + 32*epsilon(1.0_dp)*sum(abs(c))
+      clear_of_zero = minval(b) > margin .or. maxval(b) < -margin
+   end function clear_of_zero
 
    pure real(dp) function cubic(c, x)
       real(dp), intent(in) :: c(0:3), x
