@@ -491,6 +491,7 @@ def run_scipy(pynet, case, method: str, rtol: float, budget_s: float, atol: floa
     y0 = np.concatenate([case.mesh.position.ravel(), case.mesh.velocity.ravel()])
     calls = [0]
     start = time.perf_counter()
+    cpu_start = time.process_time()
 
     def rhs(t, y):
         calls[0] += 1
@@ -502,8 +503,10 @@ def run_scipy(pynet, case, method: str, rtol: float, budget_s: float, atol: floa
         result = solve_ivp(rhs, (0.0, case.output.t_end), y0, method=method, rtol=rtol,
                            atol=rtol if atol is None else atol)
     except TimeoutError:
-        return {"final": None, "wall_s": float("nan"), "rhs_evaluations": calls[0], "completed": False}
+        return {"final": None, "wall_s": float("nan"), "cpu_s": float("nan"), "rhs_evaluations": calls[0],
+                "completed": False}
     return {"final": result.y[:3 * n, -1].reshape(n, 3), "wall_s": time.perf_counter() - start,
+            "cpu_s": time.process_time() - cpu_start,
             "rhs_evaluations": calls[0], "steps": int(result.t.size - 1), "completed": True}
 
 
@@ -523,11 +526,13 @@ def bench_scipy_ratio(pynet, mode: dict) -> dict:
     pynet_runs = []
     settings = [dict(method="verlet", safety=s) for s in (0.9, 0.5, 0.25)]
     settings += [dict(rtol=r, atol=r) for r in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)]
+    # the same method as scipy's: the like-for-like pair at equal error
+    settings += [dict(method="dop853", rtol=r, atol=r) for r in (1e-5, 1e-6, 1e-7)]
     for knobs in settings:
         case = window_case(pynet, mode, t_end, pynet.Solver(**knobs))
         r2, r1 = run_case(pynet, case, 2), run_case(pynet, case, 1)
         pynet_runs.append({"setting": knobs, "wall_core_s_2t": r2["wall_core_s"], "wall_core_s_1t": r1["wall_core_s"],
-                           "rhs_evaluations": r2["rhs_evaluations"],
+                           "cpu_core_s_1t": r1["cpu_core_s"], "rhs_evaluations": r2["rhs_evaluations"],
                            "relative_error": relative_error(r2["final"], reference["final"])})
     pairs = []
     for s in scipy_runs:
@@ -538,11 +543,16 @@ def bench_scipy_ratio(pynet, mode: dict) -> dict:
             pairs.append({"scipy_rtol": s["rtol"], "scipy_error": s["relative_error"], "pynet": None})
             continue
         best = min(ok, key=lambda p: p["wall_core_s_2t"])
+        cheapest = min(ok, key=lambda p: p["cpu_core_s_1t"])
         pairs.append({"scipy_rtol": s["rtol"], "scipy_error": s["relative_error"], "scipy_wall_s": s["wall_s"],
                       "pynet": best["setting"], "pynet_error": best["relative_error"],
                       "pynet_wall_s_2t": best["wall_core_s_2t"], "pynet_wall_s_1t": best["wall_core_s_1t"],
                       "ratio_2t": s["wall_s"] / best["wall_core_s_2t"],
-                      "ratio_1t": s["wall_s"] / best["wall_core_s_1t"]})
+                      "ratio_1t": s["wall_s"] / best["wall_core_s_1t"],
+                      # like with like: process CPU time on both sides, one thread each
+                      "scipy_cpu_s": s["cpu_s"], "pynet_cpu": cheapest["setting"],
+                      "pynet_cpu_error": cheapest["relative_error"], "pynet_cpu_s_1t": cheapest["cpu_core_s_1t"],
+                      "ratio_cpu_1t": s["cpu_s"] / cheapest["cpu_core_s_1t"]})
     return {"t_end_s": t_end, "reference": {"method": "dopri5", "rtol": 1e-10,
                                             "wall_core_s": reference["wall_core_s"]},
             "scipy": scipy_runs, "pynet": pynet_runs, "pairs": pairs, "target_ratio": 50.0}
@@ -616,6 +626,9 @@ def table_rows(rhs: dict, deploy: dict, targets: dict) -> list[dict]:
             add("target/scipy", f"ratio_2t at scipy rtol {pair['scipy_rtol']:g}", pair["ratio_2t"], "x",
                 f"scipy DOP853 wall / pynet {pair['pynet']} wall at error <= {pair['scipy_error']:.2e}")
             add("target/scipy", f"ratio_1t at scipy rtol {pair['scipy_rtol']:g}", pair["ratio_1t"], "x")
+            add("target/scipy", f"ratio_cpu_1t at scipy rtol {pair['scipy_rtol']:g}", pair["ratio_cpu_1t"], "x",
+                f"scipy DOP853 CPU / CPU of pynet {pair['pynet_cpu']} at 1 thread (the cheapest at error <= "
+                f"{pair['scipy_error']:.2e})")
     return rows
 
 
@@ -707,7 +720,8 @@ def format_table(mode_name: str, info: dict, rhs: dict, deploy: dict, targets: d
             else:
                 lines.append(f"  at scipy rtol {pair['scipy_rtol']:g} (error {pair['scipy_error']:.2e}): pynet "
                              f"{pair['pynet']} {pair['pynet_error']:.2e}, ratio {pair['ratio_2t']:.1f}x (2 threads), "
-                             f"{pair['ratio_1t']:.1f}x (1 thread)")
+                             f"{pair['ratio_1t']:.1f}x (1 thread), by process CPU time {pair['ratio_cpu_1t']:.1f}x "
+                             f"(pynet {pair['pynet_cpu']}, 1 thread)")
     return "\n".join(lines)
 
 
