@@ -2,8 +2,9 @@
 !> step, the element pairs (sharing no node) whose chords passed through
 !> each other while the nodes moved linearly from the step's start to its
 !> end. It tells the user of a contact-free run whether contact would have
-!> mattered; it is on by default (&output crossings), so a step must stay
-!> cheap against the right-hand side and allocate nothing.
+!> mattered (&output crossings; off by default until its cost in the
+!> canister's bundle is small: docs/contact.md), so a step must stay cheap
+!> against the right-hand side and allocate nothing.
 !>
 !> Candidates come from a Verlet list of reach 0 built at a step's start
 !> (positions P0) with a skin of several steps' motion: a pair can meet

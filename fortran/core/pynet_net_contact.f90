@@ -113,7 +113,16 @@ contains
 
       call to_columns(self%n_node, y_start, self%start_columns)
       call to_columns(self%n_node, y_end, self%node_columns)
-      crossings = self%crossings%count_step(self%n_node, self%start_columns, self%node_columns, continues=continues)
+      if (self%has_contact) then
+         ! contact's own list holds every pair within its reach (the
+         ! thickness): where it holds over the step, the detector tests it
+         ! and builds no list of its own
+         crossings = self%crossings%count_step(self%n_node, self%start_columns, self%node_columns, &
+            & listed=self%contact%pairs, continues=continues)
+      else
+         crossings = self%crossings%count_step(self%n_node, self%start_columns, self%node_columns, &
+            & continues=continues)
+      end if
    end function count_crossings
 
    !> when in the step each crossing that count_crossings just counted
