@@ -5,6 +5,7 @@ against each other and against the full 0.4 m grid (issues 16 and 18).
     python3 -P studies/equivalent_nets.py run --grid 1.6            # 12 members x 5 modes, ~20 CPU-min here
     python3 -P studies/equivalent_nets.py run --grid 0.8 --modes traction_4 scheme_one_step
     python3 -P studies/equivalent_nets.py report --full results56   # verdicts, tables, JSON
+    python3 -P studies/equivalent_nets.py table                     # docs/fidelity.md's table, from the JSON
 
 Modes: the cases of cases/make_cases.py (traction_3/4/6/8: two-step,
 N = 3/4/6/8 with Table 2's bullets; scheme_one_step: the square net, one
@@ -261,6 +262,51 @@ def _cpu_name() -> str:
     return "unknown"
 
 
+#: the table's rows: index -> (label, unit)
+TABLE_ROWS = {"max_projected_area": ("largest projected area", "m²"), "max_D_h": ("largest D_h", "m"),
+              "max_internal_diameter": ("largest internal diameter", "m"),
+              "max_external_diameter": ("largest external diameter", "m"),
+              "max_deployment_radius": ("largest deployment radius", "m"), "opening_time": ("opening time", "s"),
+              "effective_time": ("effective time", "s"), "effective_distance": ("effective distance", "m"),
+              "force_overall_max": ("largest force per unit width", "N/m"),
+              "force_overall_mean": ("mean force per unit width", "N/m"),
+              "final_energy_attenuation": ("energy attenuation at t_end", "-")}
+
+
+def markdown_table(record: dict, grid: str = "1.6") -> str:
+    """Per mode with a full-grid run: the 0.4 m run's value, the mean of the
+    ensemble on ``grid`` and its gap to the 0.4 m value, for every index;
+    then the CPU of a run on each."""
+    modes = [m for m, e in record["modes"].items() if e.get("full_grid") and grid in e["ensembles"]]
+    lines = ["| index | " + " | ".join(f"{m}: 0.4 m / h = {grid} m mean (gap)" for m in modes) + " |",
+             "|---|" + "---|" * len(modes)]
+    for name, (label, unit) in TABLE_ROWS.items():
+        cells = []
+        for mode in modes:
+            full = record["modes"][mode]["full_grid"]["indexes"].get(name)
+            mean, _ = record["modes"][mode]["ensembles"][grid]["indexes"].get(name, (None, None))
+            if full is None or mean is None:
+                cells.append("-")
+                continue
+            gap = f"{100 * (mean - full) / abs(full):+.0f} %" if full else "-"
+            cells.append(f"{full:.4g} / {mean:.4g} ({gap})")
+        lines.append(f"| {label} [{unit}] | " + " | ".join(cells) + " |")
+    cells = [f"{record['modes'][m]['full_grid']['cpu_time_s']:.0f} / "
+             f"{record['modes'][m]['ensembles'][grid]['cpu_time_s_mean']:.1f}" for m in modes]
+    lines.append("| CPU of one run [s] | " + " | ".join(cells) + " |")
+    members = {record["modes"][m]["ensembles"][grid]["members"] for m in modes}
+    lines.append("")
+    lines.append(f"Each h = {grid} m value is the mean of {'/'.join(str(k) for k in sorted(members))} members; "
+                 f"gap = (mean - 0.4 m) / 0.4 m. From {record['date']}, {record['cpu']}, load "
+                 f"{record['load_average'][0]:.1f}.")
+    return "\n".join(lines)
+
+
+def table(args) -> None:
+    record = json.loads((Path(args.out) / "equivalent_nets.json").read_text())
+    print(markdown_table(record, args.grid))
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -273,10 +319,12 @@ def main():
     runner.add_argument("-q", "--quiet", action="store_true")
     reporter = commands.add_parser("report")
     reporter.add_argument("--full", help="folder of the 0.4 m runs (<mode>.nc)")
-    for sub in (runner, reporter):
+    tabler = commands.add_parser("table", help="docs/fidelity.md's table from the report's JSON")
+    tabler.add_argument("--grid", default="1.6", help="the coarse grid of the table (default 1.6)")
+    for sub in (runner, reporter, tabler):
         sub.add_argument("--out", default=str(HERE / "results" / "equivalent_nets"))
     args = parser.parse_args()
-    run(args) if args.command == "run" else report(args)
+    {"run": run, "report": report, "table": table}[args.command](args)
 
 
 if __name__ == "__main__":
