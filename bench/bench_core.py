@@ -142,8 +142,8 @@ def make_net(pynet, mode: dict, corner_mass: float = 0.0):
 
 def stretched_state(mesh, rng) -> np.ndarray:
     """Flat net stretched by STRETCH about its centre (every tether taut), a
-    little out-of-plane jitter, random velocities; Fortran state layout
-    [positions, velocities, 2 energy quadratures]."""
+    little out-of-plane jitter, random velocities; Session.rhs's node-major layout
+    [positions, velocities, 3 energy quadratures]."""
     centre = mesh.position[mesh.attributes["centre_node"]]
     position = centre + (1.0 + STRETCH) * (mesh.position - centre)
     position[:, 2] += rng.normal(0.0, Z_SIGMA, mesh.n_node)

@@ -228,7 +228,9 @@ class Session:
         return int(n)
 
     def rhs(self, t: float, y: np.ndarray, repeat: int = 1) -> np.ndarray:
-        """The model's right-hand side at (t, y) (state layout: see docs/architecture.md)."""
+        """The model's right-hand side at (t, y). y is node-major: positions
+        (n, 3) in C order, then velocities, then the three quadratures (the
+        core's own state is (n, 3) column-major; docs/architecture.md)."""
         y = np.ascontiguousarray(y, dtype=np.float64)
         dydt, stat, errmsg = _api("api_evaluate_rhs", self.handle, float(t), y, int(repeat))
         _check(stat, errmsg)
