@@ -4,7 +4,8 @@
 Run from the repository root::
 
     python3 -P bench/summary.py            # the table from bench/results/ as it stands
-    python3 -P bench/summary.py --run      # run every benchmark first, one after another (~1 h here)
+    python3 -P bench/summary.py --run      # run every benchmark first, one after another (~30 min here)
+    python3 -P bench/summary.py --markdown # the table as docs/performance.md shows it
 
 Each row is one ratio the speed issue sets a target for, read from the
 newest result file of the benchmark that measures it (every ratio is
@@ -163,10 +164,23 @@ def format_table(rows: list[dict], missing: list[str]) -> str:
     return "\n".join(lines)
 
 
+def markdown_table(rows: list[dict]) -> str:
+    """The table as docs/performance.md shows it."""
+    lines = ["| ratio | this run | target | met | measured (UTC), load |", "|---|---|---|---|---|"]
+    for r in rows:
+        sign = "≤" if r["better"] == "low" else "≥"
+        met = "-" if r["met"] is None else ("yes" if r["met"] else "**no**")
+        value = "-" if r["value"] is None else f"{r['value']:.3g}"
+        load = "" if r["load"] is None else f", {r['load']:.1f}"
+        lines.append(f"| {r['ratio']} | {value} | {sign} {r['target']:g} | {met} | {r['utc']}{load} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--run", action="store_true", help="run every benchmark first (~1 h here)")
+    parser.add_argument("--run", action="store_true", help="run every benchmark first (~30 min here)")
     parser.add_argument("--out", default=str(HERE / "results"), help="results folder (default bench/results/)")
+    parser.add_argument("--markdown", action="store_true", help="print the table as docs/performance.md shows it")
     args = parser.parse_args(argv)
     out = Path(args.out)
     if args.run:
@@ -181,7 +195,7 @@ def main(argv=None) -> int:
         rows += found
         if not found:
             missing.append(name)
-    print(format_table(rows, missing))
+    print(markdown_table(rows) if args.markdown else format_table(rows, missing))
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"summary_{stamp}"
