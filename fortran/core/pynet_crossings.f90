@@ -28,12 +28,20 @@
 !> that a handful of fast nodes cost a few queries a step and a net on the
 !> move as a whole is rebuilt as before.
 !>
-!> Skin: a build costs about as much as 150 steps' test of a sparse list
-!> (bench/contact_cost.py), so the skin, in steps of motion, adapts:
-!> it doubles after a build that listed few pairs and halves after one
-!> that listed many. The count is exact for any skin; only the cost
-!> changes, and the skin follows the states alone, so runs stay
-!> deterministic. A step whose motion exceeds a tenth of the mean chord
+!> Skin: a larger one lists more pairs (more tests a step) and lasts more
+!> steps (fewer builds), so the skin, in steps of motion, adapts to
+!> balance the two: at each build, the work of the builds since the last
+!> one per step (build_tests pair tests an element) against the pair
+!> tests made per step; the skin doubles when the builds cost more than
+!> twice the tests and halves when they cost less than half. (A rule on
+!> the pairs per element alone held the skin at 8 steps on the 56 m
+!> one-step net's equivalent deployment, 0.22 pairs an element, with a
+!> build every 5 steps costing 5 times the tests: 9.5 s of CPU over 4 s
+!> against 7.2 s with this rule. There most builds are forced by movers,
+!> 11,447 of 12,104, and a fixed skin of 32 or 128 steps costs more, 8.6
+!> and 15.3 s: the dense bundle lists too many pairs.) The count is exact for any skin;
+!> only the cost changes, and the skin follows counts, not clocks, so runs
+!> stay deterministic. A step whose motion exceeds a tenth of the mean chord
 !> length (2.5 motions above a quarter chord) gets a list of its own from
 !> the elements' swept boxes instead.
 !>
@@ -71,8 +79,9 @@ module pynet_crossings
    !> a step moving nodes more than swept_lengths/2.5 of the mean chord
    !> length gets a list of its own from the swept boxes
    real(dp), parameter :: swept_lengths = 0.25_dp
-   !> listed pairs per element below which the skin doubles, and above which it halves
-   real(dp), parameter :: sparse_pairs = 0.125_dp, dense_pairs = 0.5_dp
+   !> a build's cost per element, in pair tests (bench/contact_cost.py: a
+   !> build 120-320 ns an element, a pair's test about 60 ns)
+   real(dp), parameter :: build_tests = 4.0_dp
 
    !> a step with more mover elements than this share of the elements
    !> (at least least_mover_limit) rebuilds the list: its queries would cost
@@ -106,6 +115,11 @@ module pynet_crossings
       integer :: n_fractions = 0
       !> mover elements since the last build, summed over the steps
       integer :: mover_work = 0
+      !> the elements taking part (set_active)
+      integer :: n_active = 0
+      !> steps and pairs tested (the list's and the movers' queries) since the last build
+      integer :: steps_since_build = 0
+      real(dp) :: tests_since_build = 0.0_dp
       !> steps whose movers were tested apart, since setup
       integer :: n_mover_steps = 0
       !> the elements at each node: node_element(node_first(i):node_first(i + 1) - 1)
@@ -142,6 +156,9 @@ contains
       self%total = 0
       self%skin_steps = first_skin_steps
       self%mover_work = 0
+      self%steps_since_build = 0
+      self%tests_since_build = 0.0_dp
+      self%n_active = size(element_node, 2)
       self%n_mover_steps = 0
       self%n_fractions = 0
       self%end_tested = .false.
@@ -189,6 +206,7 @@ contains
       logical, intent(in) :: active(:)
 
       call self%pairs%set_active(active)
+      self%n_active = count(active)
    end subroutine set_active
 
    !> the crossings of the step from x_start to x_end; added to the total,
@@ -241,6 +259,8 @@ contains
       ! a list just built holds to the step's end (skin >= 2.5 motions) or is
       ! the step's own, and has no movers
       call test_listed(self, self%pairs, x_start, x_end, self%n_movers > 0)
+      self%steps_since_build = self%steps_since_build + 1
+      self%tests_since_build = self%tests_since_build + self%pairs%n_pairs + query_elements*self%n_movers
       if (self%n_movers > 0) then
          self%mover_work = self%mover_work + self%n_movers
          self%n_mover_steps = self%n_mover_steps + 1
@@ -258,7 +278,7 @@ contains
       real(dp), intent(in) :: x_start(3, n), x_end(3, n)
       !> the list is the step's own (swept boxes)
       logical, intent(out) :: swept
-      real(dp) :: motion, low(3), high(3), d(3), largest, pairs_per_element, mean_length, skin
+      real(dp) :: motion, low(3), high(3), d(3), largest, build_work, test_work, mean_length, skin
       integer :: p, i
 
       ! the step's motion as needs_rebuild measures it (the shared part left out)
@@ -288,16 +308,21 @@ contains
          ! pair; each element's own sweep lists far fewer, for this step
          call self%pairs%build_swept(x_start, x_end, self%element_node)
       else
+         if (self%steps_since_build > 0) then
+            build_work = build_tests*self%n_active/self%steps_since_build
+            test_work = self%tests_since_build/self%steps_since_build
+            if (build_work > 2*test_work) then
+               self%skin_steps = min(most_skin_steps, 2*self%skin_steps)
+            else if (build_work < 0.5_dp*test_work) then
+               self%skin_steps = max(least_skin_steps, 0.5_dp*self%skin_steps)
+            end if
+         end if
          ! at least twice this step's motion, or the list would not hold to its end
          skin = max(min(self%skin_steps*motion, most_skin_lengths*mean_length), 2.5_dp*motion, tiny(1.0_dp))
          call self%pairs%build(x_start, self%element_node, 0.0_dp, skin)
-         pairs_per_element = real(self%pairs%n_pairs, dp)/max(size(self%element_node, 2), 1)
-         if (pairs_per_element < sparse_pairs) then
-            self%skin_steps = min(most_skin_steps, 2*self%skin_steps)
-         else if (pairs_per_element > dense_pairs) then
-            self%skin_steps = max(least_skin_steps, 0.5_dp*self%skin_steps)
-         end if
       end if
+      self%steps_since_build = 0
+      self%tests_since_build = 0.0_dp
    end subroutine rebuild
 
    !> the movers of the step: the nodes more than half the skin from where
