@@ -12,7 +12,7 @@
 !> Dense output: cubic Hermite from the states and derivatives at both ends.
 module pynet_verlet
    use pynet_kinds, only : dp
-   use pynet_threads, only : max_threads
+   use pynet_threads, only : max_threads, team_share
    use pynet_error, only : error_type, fatal_error, code_nonfinite
    use pynet_ode, only : ode_system
    use pynet_integrator, only : controller_type, integrator_type, start_state, hermite_dense, swap
@@ -180,9 +180,15 @@ contains
 
    !> the kick v(t + h) = v + h (a_old + a_new)/2 of the velocities (y holds
    !> the new positions already), and the next step's drift and predicted
-   !> velocity for a step of h_next (as in predict); an orphaned loop: shared
-   !> among an enclosing parallel region's threads (each component on one
-   !> thread: the same numbers for any count), on one thread without one.
+   !> velocity for a step of h_next (as in predict). Inside an enclosing
+   !> parallel region each thread takes its team_share of each of the
+   !> position block's three thirds (the net's x, y and z of every node:
+   !> pynet_net_model's layout), so that it kicks the nodes whose forces it
+   !> computed, their data still in its core's cache; a split of the whole
+   !> block in halves gave a thread the x of every node and the other the z,
+   !> and two threads ran no faster than one. A block not divisible by 3 is
+   !> split whole. On one thread without a region. Each component on one
+   !> thread: the same numbers for any count.
    !> probe turns non-zero (NaN) on a NaN or Inf. The position half of f is
    !> never written nor read (the right-hand side is told it is not wanted):
    !> dense output takes the position rates from the velocities, which they
@@ -193,22 +199,32 @@ contains
       real(dp), intent(inout) :: y(2*n3), ys(2*n3)
       real(dp), intent(in) :: yo(2*n3), f(2*n3), fo(2*n3)
       !> the finiteness probe: 0 on entry, stays 0 exactly when every new
-      !> component is finite (shared by the team: the loop's reduction)
+      !> component is finite (shared by the team)
       real(dp), intent(inout) :: probe
-      integer :: k
+      real(dp) :: own_probe
+      integer :: blocks, length, own_first, own_last, b, i, k
 
+      blocks = merge(3, 1, mod(n3, 3) == 0)
+      length = n3/blocks
+      call team_share(length, own_first, own_last)
       ! x - x is 0 for a finite x and NaN for NaN or Inf: a sum of them is
       ! 0 exactly when every component is finite. Unlike a logical test per
       ! component (which gfortran left scalar, with a branch each), the sum
       ! vectorises; its order does not matter, only whether it is 0.
-      !$omp do simd schedule(static) reduction(+: probe)
-      do k = 1, n3
-         y(n3 + k) = yo(n3 + k) + 0.5_dp*h*(fo(n3 + k) + f(n3 + k))
-         probe = probe + ((y(k) - y(k)) + (y(n3 + k) - y(n3 + k)))
-         ys(k) = y(k) + h_next*(y(n3 + k) + 0.5_dp*h_next*f(n3 + k))
-         ys(n3 + k) = y(n3 + k) + h_next*f(n3 + k)
+      own_probe = 0.0_dp
+      do b = 0, blocks - 1
+         !$omp simd reduction(+: own_probe) private(k)
+         do i = own_first, own_last
+            k = b*length + i
+            y(n3 + k) = yo(n3 + k) + 0.5_dp*h*(fo(n3 + k) + f(n3 + k))
+            own_probe = own_probe + ((y(k) - y(k)) + (y(n3 + k) - y(n3 + k)))
+            ys(k) = y(k) + h_next*(y(n3 + k) + 0.5_dp*h_next*f(n3 + k))
+            ys(n3 + k) = y(n3 + k) + h_next*f(n3 + k)
+         end do
       end do
-      !$omp end do simd
+      ! (the region's end waits for every thread's part)
+      !$omp atomic
+      probe = probe + own_probe
    end subroutine kick
 
    !> cubic Hermite interpolation on [t_old, t] from the states and their
