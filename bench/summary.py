@@ -113,10 +113,9 @@ def bench_core_rows(folder: Path) -> list[dict]:
     if path is None:
         return []
     d = json.loads(path.read_text())
-    info = d.get("info", {})
-    stamp = path.stem.split("_")[-1]
-    common = dict(source=f"bench_core.py ({path.name})", stamp=stamp, cpu=info.get("cpu_model", ""),
-                  load=(info.get("loadavg_start") or info.get("loadavg") or [None])[0])
+    machine = d.get("machine", {})
+    common = dict(source=f"bench_core.py ({path.name})", stamp=d.get("utc", path.stem.split("_")[-1]),
+                  cpu=machine.get("cpu_model", ""), load=(machine.get("loadavg_start") or [None])[0])
     targets = d.get("targets", {})
     rows = []
     verlet = targets.get("verlet")
@@ -138,8 +137,11 @@ def deployment_rows(folder: Path) -> list[dict]:
         return []
     stamp = re.search(r"_(\d{8}T\d{6}Z)_", path.name).group(1)
     rows = []
-    for one in sorted(folder.glob(f"deployment_methods_full_{stamp}_*.json")):
-        r = json.loads(one.read_text())
+    order = ("verlet", "verlet-0.45", "dopri5-1e-4", "dopri5-1e-5", "dop853-1e-4", "rosenbrock-1e-3")
+    runs = [json.loads(one.read_text()) | {"file": one.name}
+            for one in folder.glob(f"deployment_methods_full_{stamp}_*.json")]
+    for r in sorted(runs, key=lambda r: order.index(r["label"]) if r["label"] in order else len(order)):
+        one = Path(r["file"])
         reached = f"whole 3 s" if r["stopped_at"] is None else f"to {r['t_reached']:.2f} s (CPU budget)"
         common = dict(source=f"deployment_methods.py ({one.name})", stamp=stamp, cpu="",
                       load=r["loadavg_end"][0])

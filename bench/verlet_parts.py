@@ -5,6 +5,7 @@ Run from the repository root (needs Linux ``perf``)::
 
     python3 -P bench/verlet_parts.py             # 99 x 99 net, vacuum and ground, 0.3 s each (~30 s)
     python3 -P bench/verlet_parts.py --t-end 0.1
+    python3 -P bench/verlet_parts.py --executable OTHER_BUILD/pynet-run   # the same for another build
 
 bench_core's launch (the net stowed at 0.1 of its size, four bullets) on
 its 99 x 99 net is written as a case and run by ``pynet-run`` at one core
@@ -58,9 +59,8 @@ def write_cases(folder: Path, t_end: float) -> dict:
     return {name: case.write(folder / name, "case") for name, case in cases.items()}
 
 
-def profile(namelist: Path) -> dict:
+def profile(namelist: Path, executable: str) -> dict:
     """perf's self shares by symbol, and the run's CPU, steps and nodes."""
-    executable = shutil.which("pynet-run") or str(Path(sys.executable).with_name("pynet-run"))
     data = namelist.with_name("perf.data")
     env = dict(os.environ, OMP_NUM_THREADS="1")
     subprocess.run(["perf", "record", "-q", "-o", str(data), executable, str(namelist), "--overwrite", "-q"],
@@ -96,15 +96,18 @@ def parts_of(shares: dict, ns_per_node_step: float) -> list[dict]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--t-end", type=float, default=0.3, help="simulated seconds of each run (default 0.3)")
+    parser.add_argument("--executable", help="the pynet-run to profile (default: the installed one), e.g. "
+                                             "another build's, for a before-and-after table")
     parser.add_argument("--out", default=str(HERE / "results"), help="results folder (default bench/results/)")
     args = parser.parse_args(argv)
+    executable = args.executable or shutil.which("pynet-run") or str(Path(sys.executable).with_name("pynet-run"))
     if shutil.which("perf") is None:
         raise SystemExit("verlet_parts: needs Linux perf (apt-get install linux-perf)")
     record = {"utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ"),
-              "load_start": os.getloadavg()[0], "scenes": {}}
+              "executable": executable, "load_start": os.getloadavg()[0], "scenes": {}}
     with tempfile.TemporaryDirectory(prefix="pynet-parts-") as tmp:
         for scene, namelist in write_cases(Path(tmp), args.t_end).items():
-            run = profile(Path(namelist))
+            run = profile(Path(namelist), executable)
             per = run["cpu_s"] / (run["nodes"] * run["steps"]) * 1e9
             record["scenes"][scene] = {**run, "ns_per_node_step": per, "parts": parts_of(run["shares"], per)}
     record["load_end"] = os.getloadavg()[0]
