@@ -54,6 +54,7 @@ program kernel_floor
    m = 2*nx*(nx - 1)
    call run_divide()
    call run_law()
+   call run_air_law()
    call run_gather()
    call run_lattice()
    call run_lattice_fused()
@@ -152,6 +153,66 @@ contains
       if (s < 0.0_dp) print *, s
       call report("law", median_of(trials), repeats)
    end subroutine run_law
+
+   !> the cross-flow air law (paper eqs. 4-5) on contiguous data, as
+   !> pynet_net_kernels' air_block computes it: per element the relative
+   !> wind, its part normal to the element (from the tension law's 1/length,
+   !> given here), two square roots and the force, with its power. What air
+   !> adds to an element at the least: the ground step's own floor is the
+   !> lattice step plus this
+   subroutine run_air_law()
+      real(dp), allocatable :: dx(:), dy(:), dz(:), mx(:), my(:), mz(:), inverse_length(:), q(:)
+      real(dp), allocatable :: fx(:), fy(:), fz(:)
+      real(dp) :: t0, trials(5), s, power
+      integer :: r, trial
+
+      allocate(dx(m), dy(m), dz(m), mx(m), my(m), mz(m), inverse_length(m), q(m), fx(m), fy(m), fz(m))
+      call random_number(dx); call random_number(dy); call random_number(dz)
+      call random_number(mx); call random_number(my); call random_number(mz)
+      dx = 0.4_dp*(1.0_dp + 1e-3_dp*dx)
+      inverse_length = 1.0_dp/sqrt(dx**2 + dy**2 + dz**2)
+      q = 0.5_dp*1.225_dp*1e-3_dp*0.4_dp
+      trials = 0.0_dp
+      s = 0.0_dp
+      do trial = 1, 5
+         t0 = seconds()
+         do r = 1, repeats
+            call air_law(m, dx, dy, dz, mx, my, mz, inverse_length, q, fx, fy, fz, power)
+            s = s + fx(1 + mod(r, m)) + power
+            mx(1) = mx(1) + 1e-300_dp*s
+         end do
+         trials(trial) = seconds() - t0
+      end do
+      ! a use of s the compiler cannot drop; it never prints (|s| is finite)
+      if (.not. abs(s) < huge(s)) print *, s
+      call report("air_law", median_of(trials), repeats)
+   end subroutine run_air_law
+
+   pure subroutine air_law(count, dx, dy, dz, mx, my, mz, inverse_length, q, fx, fy, fz, power)
+      integer, intent(in) :: count
+      real(dp), intent(in) :: dx(count), dy(count), dz(count), mx(count), my(count), mz(count)
+      real(dp), intent(in) :: inverse_length(count), q(count)
+      real(dp), intent(out) :: fx(count), fy(count), fz(count), power
+      real(dp) :: rx, ry, rz, nx_, ny_, nz_, along, speed, normal_speed
+      integer :: e
+
+      power = 0.0_dp
+      do e = 1, count
+         rx = -mx(e)
+         ry = -my(e)
+         rz = -mz(e)
+         along = (rx*dx(e) + ry*dy(e) + rz*dz(e))*inverse_length(e)**2
+         nx_ = rx - along*dx(e)
+         ny_ = ry - along*dy(e)
+         nz_ = rz - along*dz(e)
+         speed = sqrt(rx**2 + ry**2 + rz**2)
+         normal_speed = sqrt(nx_**2 + ny_**2 + nz_**2)
+         fx(e) = q(e)*(0.022_dp*speed*rx + 1.1_dp*normal_speed*nx_)
+         fy(e) = q(e)*(0.022_dp*speed*ry + 1.1_dp*normal_speed*ny_)
+         fz(e) = q(e)*(0.022_dp*speed*rz + 1.1_dp*normal_speed*nz_)
+         power = power + (fx(e)*mx(e) + fy(e)*my(e) + fz(e)*mz(e))
+      end do
+   end subroutine air_law
 
    !> the benchmark net's element data: 0.4 m rest length, 1 mm diameter,
    !> 200 GPa linear stress law (the quartic is still evaluated), damping

@@ -13,6 +13,9 @@ what pynet's general kernel must do, on a square net of the same size:
 
 - ``divide``: 1/sqrt(l^2) per element, the divider alone;
 - ``law``: the tension law of eq. 2 on contiguous, pre-gathered data;
+- ``air_law``: the cross-flow air law of eqs. 4-5 on contiguous data (two
+  square roots an element): the fused lattice step plus it is the ground
+  step's floor, which the table's last lines compare pynet's ground runs with;
 - ``gather_index``, ``gather_runs``: the element pass's gather of both
   ends' positions and velocities from the (3, n) state, through the element
   index in pynet's order, and by index arithmetic on elements sorted into
@@ -70,6 +73,7 @@ TARGET_NODE_STEPS_PER_S = 1e8
 LABELS = {
     "divide": "divider: 1/sqrt(l^2), contiguous",
     "law": "tension law (eq. 2), contiguous",
+    "air_law": "cross-flow air law (eqs. 4-5), contiguous",
     "gather_index": "gather of both ends, by index",
     "gather_runs": "gather of both ends, by runs",
     "gather_runs_soa": "  the same from a SoA (n, 3) state",
@@ -180,7 +184,7 @@ def main(argv=None) -> int:
         row["over_lattice"] = row["ns_per_node_step"] / lattice
         row["over_fused"] = row["ns_per_node_step"] / fused
 
-    head = (f"{'kernel':<38} {'ns/element':>10} {'ns/node-step':>12} {'node-steps/s':>12} {'x lattice':>9} "
+    head = (f"{'kernel':<44} {'ns/element':>10} {'ns/node-step':>12} {'node-steps/s':>12} {'x lattice':>9} "
             f"{'x fused':>8}")
     lines = [f"kernel floor ({mode_name}): {n} nodes, {m} elements, 1 thread | {info['cpu_model']} | "
              f"load {os.getloadavg()[0]:.1f}",
@@ -188,7 +192,7 @@ def main(argv=None) -> int:
              f"target 1e8 node-steps/s per core = {1e9 / TARGET_NODE_STEPS_PER_S:.0f} ns per node-step", "",
              head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r['label']:<38} {r['ns_per_element']:10.2f} {r['ns_per_node_step']:12.2f} "
+        lines.append(f"{r['label']:<44} {r['ns_per_element']:10.2f} {r['ns_per_node_step']:12.2f} "
                      f"{r['node_steps_per_s']:12.3e} {r['over_lattice']:9.2f} {r['over_fused']:8.2f}")
     per = {r["kernel"]: r["ns_per_node_step"] for r in rows}
     lines.append("")
@@ -197,6 +201,11 @@ def main(argv=None) -> int:
                  f"{per['pynet_verlet_ground_air8'] / fused:.2f}x); ground <= 1.25x vacuum: "
                  f"{per['pynet_verlet_ground'] / per['pynet_verlet']:.2f}x "
                  f"({per['pynet_verlet_ground_air8'] / per['pynet_verlet']:.2f}x)")
+    ground_floor = fused + per["air_law"]
+    lines.append(f"the ground step's floor (fused lattice + the air law): {ground_floor:.2f} ns/node-step; pynet's "
+                 f"ground run {per['pynet_verlet_ground'] / ground_floor:.2f}x it, air every {AIR_INTERVAL} steps "
+                 f"{per['pynet_verlet_ground_air8'] / (fused + per['air_law'] / AIR_INTERVAL):.2f}x its own "
+                 f"(fused + air law / {AIR_INTERVAL})")
     lines.append(f"lattice forces against a plain element loop: max rel diff {max(checks):.1e}")
     print("\n".join(lines))
 

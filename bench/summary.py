@@ -58,7 +58,7 @@ def newest(folder: Path, pattern: str) -> Path | None:
 
 def row(ratio, value, target, better, source, stamp, cpu, load, note=""):
     """One table row; better = 'low' (value <= target meets it) or 'high'."""
-    met = None if value is None else (value <= target if better == "low" else value >= target)
+    met = None if value is None or target is None else (value <= target if better == "low" else value >= target)
     return {"ratio": ratio, "value": value, "target": target, "better": better, "met": met, "source": source,
             "utc": stamp, "cpu": cpu, "load": load, "note": note}
 
@@ -73,7 +73,7 @@ def kernel_floor_rows(folder: Path) -> list[dict]:
     machine = d["machine"]
     load = machine.get("loadavg_start", [None])[0]
     common = dict(source=f"kernel_floor.py ({path.name})", stamp=d["utc"], cpu=machine["cpu_model"], load=load)
-    return [
+    rows = [
         row("vacuum Verlet / fused lattice step", per["pynet_verlet"] / fused, 1.3, "low", **common,
             note=f"{per['pynet_verlet']:.2f} against {fused:.2f} ns/node-step"),
         row("ground Verlet / fused lattice step", per["pynet_verlet_ground"] / fused, 1.6, "low", **common,
@@ -85,6 +85,13 @@ def kernel_floor_rows(folder: Path) -> list[dict]:
         row("ground, air every 8 steps / vacuum", per["pynet_verlet_ground_air8"] / per["pynet_verlet"], 1.25,
             "low", **common),
     ]
+    if "air_law" in per:  # the ground step's own floor: the fused lattice step plus the air law
+        rows.append(row("(the air law alone / fused lattice step)", per["air_law"] / fused, None, "low", **common,
+                        note="no target: the floor of what air adds"))
+        rows.append(row("(ground Verlet / (fused lattice step + air law))",
+                        per["pynet_verlet_ground"] / (fused + per["air_law"]), None, "low", **common,
+                        note="no target: the ground run against its own floor"))
+    return rows
 
 
 def moordyn_rows(folder: Path) -> list[dict]:
@@ -160,7 +167,8 @@ def format_table(rows: list[dict], missing: list[str]) -> str:
         met = "-" if r["met"] is None else ("yes" if r["met"] else "no")
         value = "-" if r["value"] is None else f"{r['value']:.3g}"
         load = "" if r["load"] is None else f"{r['load']:.1f}"
-        lines.append(f"{r['ratio']:<78} {value:>9} {sign}{r['target']:<6g} {met:>4}  {r['utc']:<17} {load}")
+        target = "-" if r["target"] is None else f"{sign}{r['target']:g}"
+        lines.append(f"{r['ratio']:<78} {value:>9} {target:<8} {met:>4}  {r['utc']:<17} {load}")
     for name in missing:
         lines.append(f"(no result yet: {name})")
     return "\n".join(lines)
@@ -174,7 +182,8 @@ def markdown_table(rows: list[dict]) -> str:
         met = "-" if r["met"] is None else ("yes" if r["met"] else "**no**")
         value = "-" if r["value"] is None else f"{r['value']:.3g}"
         load = "" if r["load"] is None else f", {r['load']:.1f}"
-        lines.append(f"| {r['ratio']} | {value} | {sign} {r['target']:g} | {met} | {r['utc']}{load} |")
+        target = "-" if r["target"] is None else f"{sign} {r['target']:g}"
+        lines.append(f"| {r['ratio']} | {value} | {target} | {met} | {r['utc']}{load} |")
     return "\n".join(lines)
 
 
