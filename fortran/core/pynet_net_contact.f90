@@ -7,7 +7,7 @@ module pynet_net_contact
    use pynet_kinds, only : dp
    use pynet_contact_law, only : contact_parameters
    use pynet_contact, only : entanglement_type
-   use pynet_net_data, only : net_data, mark_out_of_canister
+   use pynet_net_data, only : net_data, mark_out_of_canister, to_columns
    implicit none
    private
    public :: add_contact, enable_contact, watch_crossings, count_crossings, crossing_fractions, observe_contacts, &
@@ -91,14 +91,6 @@ contains
       self%start_columns = 0.0_dp
    end subroutine allocate_columns
 
-   !> the positions (n, 3) of a state's leading block as columns (3, n)
-   pure subroutine to_columns(n, position, columns)
-      integer, intent(in) :: n
-      real(dp), intent(in) :: position(n, 3)
-      real(dp), intent(out) :: columns(3, n)
-
-      columns = transpose(position)
-   end subroutine to_columns
 
    !> pairs of chords that passed through each other over a step from
    !> y_start to y_end (positions moving linearly)

@@ -22,7 +22,7 @@ module pynet_net_data
    implicit none
    private
    public :: net_data, block_size, share_air, mark_out_of_canister, length_of, node_position, node_velocity, &
-      & set_node_velocity
+      & set_node_velocity, to_columns
 
    !> elements (and nodes) per block in the vectorised loops; also the unit
    !> of the power partial sums, so results do not depend on the thread count
@@ -177,6 +177,16 @@ contains
 
       velocity = [y(3*n + i), y(4*n + i), y(5*n + i)]
    end function node_velocity
+
+   !> a state's (n, 3) block (its positions or velocities) as (3, n)
+   !> columns, the layout of the mesh, the file and the contact code
+   pure subroutine to_columns(n, block, columns)
+      integer, intent(in) :: n
+      real(dp), intent(in) :: block(n, 3)
+      real(dp), intent(out) :: columns(3, n)
+
+      columns = transpose(block)
+   end subroutine to_columns
 
    !> set node i's velocity in the state y of n nodes [m/s]
    pure subroutine set_node_velocity(n, y, i, velocity)

@@ -21,6 +21,7 @@ module pynet_output
    use pynet_kinds, only : dp
    use pynet_error, only : error_type, fatal_error, code_io
    use pynet_net_model, only : net_model, energy_type, entanglement_type
+   use pynet_net_data, only : to_columns
    use pynet_mesh, only : mesh_type
    use pynet_integrator, only : integrator_stats
    use pynet_version, only : pynet_version_string
@@ -626,13 +627,4 @@ contains
       end if
       close(unit, iostat=stat)
    end subroutine set_record_count
-
-   !> a state's (n, 3) block as (3, n) columns
-   pure subroutine to_columns(n, block, columns)
-      integer, intent(in) :: n
-      real(dp), intent(in) :: block(n, 3)
-      real(dp), intent(out) :: columns(3, n)
-
-      columns = transpose(block)
-   end subroutine to_columns
 end module pynet_output
