@@ -92,7 +92,9 @@ MODES = {"full": dict(bench_mode="full", nx=99, repeats=2000, rounds=3, window=0
 
 def build_floor(workdir: Path) -> Path:
     exe = workdir / "kernel_floor"
-    subprocess.run(["gfortran", *FLAGS, str(HERE / "kernel_floor.f90"), "-o", str(exe)], check=True)
+    # -J: the module file goes to the work folder, not the caller's current one
+    subprocess.run(["gfortran", *FLAGS, "-J", str(workdir), str(HERE / "kernel_floor.f90"), "-o", str(exe)],
+                   check=True)
     return exe
 
 
