@@ -40,6 +40,8 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import deployment_methods  # noqa: E402  (its METHODS: the order of the table's rows)
 
 #: the commands --run makes, in order (each writes its own result files)
 COMMANDS = [
@@ -144,15 +146,15 @@ def deployment_rows(folder: Path) -> list[dict]:
         return []
     stamp = re.search(r"_(\d{8}T\d{6}Z)_", path.name).group(1)
     rows = []
-    order = ("verlet", "verlet-0.45", "dopri5-1e-4", "dopri5-1e-5", "dop853-1e-4", "rosenbrock-1e-3")
+    order = list(deployment_methods.METHODS)  # the benchmark's own order of its methods
     runs = [json.loads(one.read_text()) | {"file": one.name}
             for one in folder.glob(f"deployment_methods_full_{stamp}_*.json")]
     for r in sorted(runs, key=lambda r: order.index(r["label"]) if r["label"] in order else len(order)):
-        one = Path(r["file"])
-        reached = f"whole 3 s" if r["stopped_at"] is None else f"to {r['t_reached']:.2f} s (CPU budget)"
-        common = dict(source=f"deployment_methods.py ({one.name})", stamp=stamp, cpu="",
+        reached = (f"whole {r['t_reached']:g} s" if r["stopped_at"] is None
+                   else f"to {r['t_reached']:.2f} s (CPU budget)")
+        common = dict(source=f"deployment_methods.py ({r['file']})", stamp=stamp, cpu="",
                       load=r["loadavg_end"][0])
-        rows.append(row(f"{r['label']}: CPU / (RHS x floor), 10^4 nodes, {reached}", r["ratio_to_floor"], 1.3,
+        rows.append(row(f"{r['label']}: CPU / (RHS x floor), {r['n_node']} nodes, {reached}", r["ratio_to_floor"], 1.3,
                         "low", **common, note=f"{r['cpu_s']:.1f} s CPU, {r['steps_accepted']} steps"))
         rows.append(row(f"{r['label']}: energy budget open at the end", abs(r["closure_end"]), 1e-2, "low",
                         **common))
