@@ -105,47 +105,92 @@ def _curve(dataset, key):
     return value[part] if part else value
 
 
-def index_curves(runs, keys=tuple(CURVES), path=None, columns=3):
+def _seconds(times) -> np.ndarray:
+    """Times as seconds, whether a file decoded them as dates (since the launch), timedeltas or floats."""
+    times = np.asarray(times)
+    if times.dtype.kind == "M":
+        times = times - times[0]
+    return times / np.timedelta64(1, "s") if times.dtype.kind == "m" else times.astype(float)
+
+
+def _band(ax, ensemble, key, colour):
+    """Mean +- sd over ``member`` of ``ensemble[key]``, filled behind the curves; None if it lacks ``key``."""
+    if ensemble is None or key not in ensemble:
+        return None
+    value = ensemble[key]
+    mean, sd = value.mean("member"), value.std("member", ddof=1)
+    return ax.fill_between(_seconds(value.time.values), (mean - sd).values, (mean + sd).values, color=colour,
+                           alpha=0.25, lw=0, zorder=1)
+
+
+def index_curves(runs, keys=tuple(CURVES), path=None, columns=3, bands=None, band_label="mean ± sd over the members"):
     """Index curves of several runs overlaid, one panel per index.
 
     ``runs`` maps a label to a Dataset. Axes carry the index's long name and
-    units. Returns the Figure; saves it when ``path`` is given.
+    units. ``bands`` (optional) maps a run's label to an ensemble's result
+    (dims ``member`` and ``time``, the curves under CURVES' keys, as
+    ``pynet.ensemble`` gives them): its mean +- sd over the members is drawn
+    behind that run's curve, in its colour, for each key it has; the legend
+    names them ``band_label``. Returns the Figure; saves it when ``path`` is
+    given.
     """
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     keys = list(keys)
+    bands = bands or {}
     rows = -(-len(keys) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(4.6 * columns, 3.4 * rows), squeeze=False)
+    banded = False
     for ax, key in zip(axes.ravel(), keys):
         for label, dataset in runs.items():
             value = _curve(dataset, key)
-            ax.plot(dataset.time.values, value.values, label=label, lw=1.2)
+            (line,) = ax.plot(dataset.time.values, value.values, label=label, lw=1.2, zorder=2)
+            banded |= _band(ax, bands.get(label), key, line.get_color()) is not None
         ax.set_title(CURVES[key][1], fontsize=9)
         ax.set_xlabel("time [s]")
         ax.set_ylabel(f"[{value.attrs.get('units', '')}]")
         ax.grid(alpha=0.3)
     for ax in axes.ravel()[len(keys):]:
         ax.set_visible(False)
-    axes.ravel()[0].legend(fontsize=8)
+    first = axes.ravel()[0]
+    handles, labels = first.get_legend_handles_labels()
+    if banded:
+        handles.append(Patch(color="grey", alpha=0.25, lw=0))
+        labels.append(f"bands: {band_label}")
+    first.legend(handles, labels, fontsize=8)
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)
     return fig
 
 
-def effective_bars(runs, fraction=None, path=None):
-    """Figs 16-17: effective time and effective distance of each run, as bars."""
+def effective_bars(runs, fraction=None, path=None, bands=None, band_label="mean ± sd over the members"):
+    """Figs 16-17: effective time and effective distance of each run, as bars.
+
+    ``bands`` (optional, as in index_curves) adds each ensemble's mean +- sd of
+    its members' ``effective_time`` and ``effective_distance`` as an error bar
+    on the run's bar; only at the default fraction, the one the ensembles'
+    summaries use."""
     import matplotlib.pyplot as plt
 
     from .indexes import DEFAULT_EFFECTIVE_FRACTION, effective_deployment
 
     fraction = DEFAULT_EFFECTIVE_FRACTION if fraction is None else fraction
+    bands = (bands or {}) if fraction == DEFAULT_EFFECTIVE_FRACTION else {}
     values = {label: effective_deployment(ds, fraction) for label, ds in runs.items()}
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     labels = list(values)
     for ax, name, title in zip(axes, ("effective_time", "effective_distance"),
                                ("Fig 16: effective time", "Fig 17: effective distance")):
         ax.bar(labels, [float(v[name]) for v in values.values()], color="tab:blue")
+        marked = [(k, bands[label][name]) for k, label in enumerate(labels)
+                  if label in bands and name in bands[label]]
+        if marked:
+            ax.errorbar([k for k, _ in marked], [float(v.mean()) for _, v in marked],
+                        yerr=[float(v.std(ddof=1)) for _, v in marked], fmt="o", color="k", ms=3, capsize=3,
+                        label=band_label)
+            ax.legend(fontsize=7)
         ax.set_title(f"{title} (area >= {fraction:g} x design)", fontsize=9)
         ax.set_ylabel(f"[{values[labels[0]][name].attrs['units']}]")
         ax.grid(alpha=0.3, axis="y")
@@ -155,9 +200,10 @@ def effective_bars(runs, fraction=None, path=None):
     return fig
 
 
-def paper_figures(runs, folder, fraction=None):
+def paper_figures(runs, folder, fraction=None, bands=None, band_label="mean ± sd over the members"):
     """Write the figures of the paper's kind (Figs 9-11, 14-21) for a set of runs
-    into ``folder``; return the list of files."""
+    into ``folder``; return the list of files. ``bands`` and ``band_label``: as
+    in index_curves (ensemble bands behind the runs' curves)."""
     from pathlib import Path
 
     folder = Path(folder)
@@ -169,10 +215,10 @@ def paper_figures(runs, folder, fraction=None):
               "fig21_energy_attenuation": ("energy_attenuation",)}
     for name, keys in groups.items():
         path = folder / f"{name}.png"
-        index_curves(runs, keys, path=path, columns=len(keys))
+        index_curves(runs, keys, path=path, columns=len(keys), bands=bands, band_label=band_label)
         files.append(path)
     path = folder / "fig16_17_effective.png"
-    effective_bars(runs, fraction, path=path)
+    effective_bars(runs, fraction, path=path, bands=bands, band_label=band_label)
     files.append(path)
     import matplotlib.pyplot as plt
 

@@ -554,3 +554,59 @@ def test_plots_write_png_files(real_run, tmp_path):
     assert len(files) == 5
     for path in files:
         assert Path(path).parent == tmp_path / "figures" and _is_png(path), path
+
+
+def test_plots_draw_ensemble_bands_behind_the_runs(real_run):
+    """index_curves' bands: mean +- sd over the members, in the run's colour, behind its curve, only for the
+    runs and keys that have one; the times of an ensemble's file (dates since the launch) as seconds.
+    effective_bars: the members' mean +- sd as an error bar on the run's bar."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PolyCollection
+    from matplotlib.colors import to_rgb
+
+    from pynet import plot
+
+    series = indexes.time_series(real_run)
+    # three members: the run's curves times 0.9, 1 and 1.1, so the band is 0.9 to 1.1 times the curve
+    ensemble = xr.concat([series * factor for factor in (0.9, 1.0, 1.1)], dim="member")
+    launch = np.datetime64("2000-01-01T00:00:00", "ns")
+    ensemble = ensemble.assign_coords(time=launch + (ensemble.time.values * 1e9).round().astype("timedelta64[ns]"))
+    summary = real_run.pynet.summary()
+    for name in ("effective_time", "effective_distance"):
+        ensemble[name] = ("member", float(summary[name]) * np.array([0.9, 1.0, 1.1]))
+    bands = {"banded": ensemble.drop_vars("projected_area")}
+    runs = {"banded": real_run, "plain": real_run}
+    try:
+        fig = plot.index_curves(runs, ("deployment_radius", "projected_area"), columns=2, bands=bands,
+                                band_label="three members")
+        radius_ax, area_ax = fig.axes[:2]
+        fills = [c for c in radius_ax.collections if isinstance(c, PolyCollection)]
+        assert len(fills) == 1  # the banded run's, not the plain run's
+        assert not [c for c in area_ax.collections if isinstance(c, PolyCollection)]  # the ensemble lacks the area
+        banded_line = next(line for line in radius_ax.get_lines() if line.get_label() == "banded")
+        np.testing.assert_allclose(fills[0].get_facecolor()[0][:3], to_rgb(banded_line.get_color()))
+        assert fills[0].get_zorder() < banded_line.get_zorder()
+        vertices = fills[0].get_paths()[0].vertices
+        radius = series.deployment_radius.values
+        t = series.time.values
+        assert vertices[:, 0].min() == pytest.approx(t[0]) and vertices[:, 0].max() == pytest.approx(t[-1])
+        assert vertices[:, 1].max() == pytest.approx(1.1 * radius.max(), rel=1e-12)
+        assert vertices[:, 1].min() == pytest.approx(0.9 * radius.min(), rel=1e-12, abs=1e-12)
+        assert "bands: three members" in [text.get_text() for text in radius_ax.get_legend().get_texts()]
+        # without bands, no fill and no band entry in the legend
+        plain = plot.index_curves(runs, ("deployment_radius",), columns=1)
+        assert not [c for c in plain.axes[0].collections if isinstance(c, PolyCollection)]
+        assert [text.get_text() for text in plain.axes[0].get_legend().get_texts()] == ["banded", "plain"]
+
+        bars = plot.effective_bars(runs, bands=bands, band_label="three members")
+        for ax, name in zip(bars.axes, ("effective_time", "effective_distance")):
+            (errorbar,) = ax.containers[1:]  # after the bars
+            x, y = errorbar.lines[0].get_data()
+            assert list(x) == [0] and y[0] == pytest.approx(float(summary[name]))
+            segment = errorbar.lines[2][0].get_segments()[0]
+            assert segment[:, 1] == pytest.approx(float(summary[name]) * np.array([0.9, 1.1]))
+        # another fraction than the ensembles' summaries: no error bars
+        other = plot.effective_bars(runs, fraction=0.8, bands=bands)
+        assert all(len(ax.containers) == 1 for ax in other.axes)
+    finally:
+        plt.close("all")
