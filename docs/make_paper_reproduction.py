@@ -9,21 +9,63 @@ after `python3 -P cases/make_cases.py`. The studies folder holds what
 studies/equivalent_nets.py, airdrop_schemes.py, launch_parameters.py and
 entanglement_schemes.py wrote (each reads its own ensembles; see their
 docstrings for the commands). Every part that is missing is left out.
+The equivalent-net ensembles are read by studies/equivalent_nets.py's own
+functions (``_ensembles``: forces per unit width, on the net's actual grid).
 
-Each finding of SPEC §5 gets a verdict and a confidence:
-- on the ensembles (12 members per mode on the equivalent net of h = 1.6 m),
-  the share of bootstrap resamples of the members in which the finding
-  holds for the means (as docs/ensembles.md);
-- on the 0.4 m runs (one per mode), the share of draws in which it holds
-  when each mode's value is drawn from a normal of the run's value and the
-  spread the 0.4 m ensemble of the square net measured (its members and the
-  case's own run), taken for every mode: a confidence from a measured
-  spread, not a bootstrap.
-Verdict: "holds" at confidence >= 0.95, "does not hold" at <= 0.05, else
-"undecided".
+Forces are compared per unit width of net (tension / grid, N/m; the
+variance in N²/m²), so that grids compare (docs/fidelity.md); x 0.4 m gives
+the force of one 0.4 m element.
+
+Each finding of SPEC §5 is a conjunction of conditions on (mode, index)
+values: an order (the values strictly increase or decrease along the modes;
+two-step > one-step is an order of two) or a threshold (a diameter over its
+design value >= 0.95). It is judged on two sets of samples:
+- the 0.4 m runs (one per mode): each mode's value is drawn from a normal of
+  the run's value and the spread the 0.4 m ensemble of the square net
+  measured (its 2 members and the case's own run), taken for every mode;
+- the 12-member ensembles on the equivalent net of h = 0.8 m: bootstrap
+  resamples of each mode's members (as docs/ensembles.md), each resample's
+  mean with a grid-bias allowance (below).
+Confidence: the share of 4000 draws in which the finding holds. Verdict:
+"holds" at confidence >= 0.95, "does not hold" at <= 0.05, else "undecided".
+
+Which is the record. The h = 0.8 m ensembles are the record of a finding
+when h = 0.8 m serves every (mode, index) the finding involves: its
+ensemble mean lies within 5 % (SERVED_GAP) of the 0.4 m run's value. That
+threshold splits docs/fidelity.md's table where it splits itself: every
+gap it calls served is 0-4 % (the extents, times, effective distance and
+energy attenuation on every mode, the mean force on the square and the
+hexagon), every one it does not is 6 % or more (the mean force on the
+triangle, -6 %, and the octagon, -23 %; the largest force, +4 to +24 %
+and -35 %; the variance of the force, up to -75 %). Elsewhere the 0.4 m
+runs are the record. The other set is shown as ``also``.
+
+The grid-bias allowance. The 0.8 m net's gap to the 0.4 m run (1-4 %) is
+many times its members' spread, so a bootstrap alone would be
+overconfident. Each (mode, index) on h = 0.8 m gets an allowance: its
+measured gap |mean(0.8 m) - value(0.4 m)|, the grid error the 0.8 m value
+may carry, of either sign. A draw counts 1 if the finding holds for every
+offset of its values within their allowances, 0 if it fails for every
+one, and 1/2 if the offsets decide it (neither verdict can claim that
+draw). So a finding whose decision hinges, in most draws, on a difference
+smaller than the allowances is "undecided" near 0.5, however small the
+members' spread; ``confidence_bootstrap`` gives the members-only value.
+``grid_bias_note`` lists, at the ensemble means, the comparisons the
+allowances can flip (difference against allowance), and says whether the
+verdict hinges on them (it does when the means' own outcome is decided by
+the offsets). The same rule is applied to the 0.8 m ensembles shown as
+``also``, where the allowances are those of indexes h = 0.8 m does not serve.
+
+Each finding records its fidelity, the members per mode, the CPU time of
+the runs it used (the modes involved; for the 0.4 m record with the 2
+members of the spread), and the 0.8 m net's relative gap per mode and index.
+The h = 1.6 m ensembles stay run sets (the launch-parameter and
+entanglement studies run on that net; docs/fidelity.md judges it) and are
+not judged here.
 
 Prints the Markdown tables; writes docs/paper_reproduction.json and the
-figures into docs/figures/paper/.
+figures into docs/figures/paper/ (the 0.4 m runs' curves with the 0.8 m
+ensembles' mean ± sd as bands behind them).
 """
 
 from __future__ import annotations
@@ -49,14 +91,18 @@ ROOT = HERE.parent
 FIGURES = HERE / "figures" / "paper"
 MODES = (3, 4, 6, 8)
 DRAWS = 4000
+#: the equivalent net whose ensembles can be the record, and the largest gap to the 0.4 m runs that serves
+RECORD_GRID, SERVED_GAP = 0.8, 0.05
+#: the study's modes (studies/equivalent_nets.py's names) by label; the two-step run is traction_4
+MODE_OF = {**{f"N = {n}": f"traction_{n}" for n in MODES}, "one-step": "scheme_one_step", "two-step": "traction_4"}
 #: the trends of SPEC §5: index, more traction points make it larger (+1) or smaller (-1), text, format
 TRENDS = (("opening_time", +1, "longer time to the maximum area", "{:.2f} s"),
           ("effective_time", +1, "longer effective time", "{:.2f} s"),
           ("effective_distance", +1, "longer effective distance", "{:.1f} m"),
-          ("force_overall_max", -1, "lower maximum internal force", "{:.1f} N"),
-          ("force_overall_mean", -1, "lower mean internal force", "{:.3f} N"),
-          ("force_overall_variance", -1, "lower variance of internal force", "{:.2f} N²"),
-          ("final_energy_attenuation", +1, "more energy attenuation", "{:.3f}"))
+          ("force_overall_max", -1, "lower maximum internal force", "{:.1f} N/m"),
+          ("force_overall_mean", -1, "lower mean internal force", "{:.4f} N/m"),
+          ("force_overall_variance", -1, "lower variance of internal force", "{:.3f} N²/m²"),
+          ("final_energy_attenuation", +1, "more energy attenuation", "{:.4f}"))
 #: indexes the square net's 0.4 m members (to 10 s) and its 14 s run share (measured_spread)
 POOLED = {"opening_time", "max_projected_area", "effective_time", "effective_distance", "max_D_h",
           "max_internal_diameter", "max_external_diameter", "max_deployment_radius", "design_area"}
@@ -66,9 +112,17 @@ COLUMNS = [("max_projected_area", "max area [m²]", "{:.0f}"), ("design_area", "
            ("max_internal_diameter", "max internal diameter [m]", "{:.1f}"),
            ("max_external_diameter", "max external diameter [m]", "{:.1f}"),
            ("max_deployment_radius", "max deployment radius [m]", "{:.2f}"),
-           ("force_overall_max", "max force [N]", "{:.1f}"), ("force_overall_mean", "mean force [N]", "{:.3f}"),
-           ("force_overall_variance", "force variance [N²]", "{:.2f}"),
-           ("final_energy_attenuation", "energy attenuation at t_end", "{:.3f}")]
+           ("force_overall_max", "max force [N/m]", "{:.1f}"), ("force_overall_mean", "mean force [N/m]", "{:.4f}"),
+           ("force_overall_variance", "force variance [N²/m²]", "{:.3f}"),
+           ("final_energy_attenuation", "energy attenuation at t_end", "{:.4f}")]
+#: the scalar indexes a run set records
+INDEXES = [name for name, _, _ in COLUMNS]
+FULL_FIDELITY = "0.4 m, one run per mode; confidence from the square net's 0.4 m spread ({} runs)"
+ENSEMBLE_FIDELITY = (f"equivalent net h = {RECORD_GRID:g} m, {{}} members per mode, bootstrap with the grid-bias "
+                     f"allowance; {{}}")
+SERVED = (f"h = {RECORD_GRID:g} m serves every mode and index involved (gap to the 0.4 m runs "
+          f"<= {100 * SERVED_GAP:.0f} %)")
+NOT_SERVED = f"h = {RECORD_GRID:g} m does not serve every mode and index involved (record_because)"
 
 
 def _module(path: Path):
@@ -78,8 +132,79 @@ def _module(path: Path):
     return module
 
 
+EQUIVALENT = _module(ROOT / "studies" / "equivalent_nets.py")
+
+
 def verdict_of(confidence: float) -> str:
     return "holds" if confidence >= 0.95 else "does not hold" if confidence <= 0.05 else "undecided"
+
+
+# --------------------------------------------------------------- conditions
+class Order:
+    """The values of ``index`` strictly increase (``sign`` +1) or decrease (-1) along ``labels``."""
+
+    def __init__(self, labels, index, sign):
+        self.labels, self.index, self.sign = list(labels), index, sign
+
+    def keys(self):
+        return [(label, self.index) for label in self.labels]
+
+    def outcome(self, values, allowance):
+        """(holds for every offset within the allowances, holds for some offset)."""
+        x = [self.sign * values[key] for key in self.keys()]
+        g = [allowance.get(key, 0.0) for key in self.keys()]
+        every = all(x[k + 1] - g[k + 1] > x[k] + g[k] for k in range(len(x) - 1))
+        some, y = True, -math.inf  # the lowest strictly increasing choice inside the intervals
+        for xk, gk in zip(x, g):
+            y = xk - gk if xk - gk > y else float(np.nextafter(y, math.inf))
+            if y > xk + gk:
+                some = False
+                break
+        return every, some
+
+    def within(self, values, allowance, fmt):
+        """The consecutive comparisons the allowances can flip: text per pair."""
+        out = []
+        for a, b in zip(self.labels, self.labels[1:]):
+            diff = values[(b, self.index)] - values[(a, self.index)]
+            allow = allowance.get((a, self.index), 0.0) + allowance.get((b, self.index), 0.0)
+            if abs(diff) <= allow:
+                out.append(f"{a} -> {b}: {fmt.format(values[(a, self.index)])} -> "
+                           f"{fmt.format(values[(b, self.index)])} (difference {fmt.format(diff)} against an "
+                           f"allowance of {fmt.format(allow)})")
+        return out
+
+
+class AtLeast:
+    """``value(label, index) / scale >= threshold``."""
+
+    def __init__(self, label, index, scale, threshold):
+        self.label, self.index, self.scale, self.threshold = label, index, scale, threshold
+
+    def keys(self):
+        return [(self.label, self.index)]
+
+    def outcome(self, values, allowance):
+        v, g = values[(self.label, self.index)], allowance.get((self.label, self.index), 0.0)
+        return (v - g) / self.scale >= self.threshold, (v + g) / self.scale >= self.threshold
+
+    def within(self, values, allowance, fmt):
+        v, g = values[(self.label, self.index)], allowance.get((self.label, self.index), 0.0)
+        if abs(v / self.scale - self.threshold) <= g / self.scale:
+            return [f"{self.label} {self.index}: {v / self.scale:.3f} of the design against "
+                    f"{self.threshold:g} (allowance {g / self.scale:.3f})"]
+        return []
+
+
+def score(conditions, values, allowance) -> float:
+    """1 if the conjunction holds for every offset within the allowances, 0 if for none, 1/2 otherwise.
+    The conditions of one finding bear on disjoint (mode, index) values, so each is checked alone."""
+    outcomes = [c.outcome(values, allowance) for c in conditions]
+    if all(every for every, _ in outcomes):
+        return 1.0
+    if not all(some for _, some in outcomes):
+        return 0.0
+    return 0.5
 
 
 # ------------------------------------------------------------------ samples
@@ -89,6 +214,9 @@ class Samples:
     def __init__(self, values: dict, sd: dict | None = None):
         self.values, self.sd = values, sd
 
+    def has(self, keys) -> bool:
+        return all(label in self.values and index in self.values[label] for label, index in keys)
+
     def mean(self, label, name) -> float:
         return float(np.mean(self.values[label][name]))
 
@@ -96,80 +224,141 @@ class Samples:
         v = self.values[label][name]
         return float(np.std(v, ddof=1)) if len(v) > 1 else float(self.sd.get(name, math.nan) if self.sd else math.nan)
 
-    def confidence(self, labels, statistic) -> float:
-        """Share of draws of the labels' means for which ``statistic(dict label -> {index: mean})`` holds."""
+    def means(self, keys) -> dict:
+        return {(label, index): self.mean(label, index) for label, index in keys}
+
+    def confidence(self, conditions, allowance=None) -> dict:
+        """Share of draws of the modes' means in which the conditions hold: bootstrap resamples of the
+        members (ensembles) or normal draws of the measured spread (one run); with ``allowance``
+        ((label, index) -> half-width) a draw the offsets decide counts 1/2 (see the docstring).
+        Returns the confidence, the members-only one (``bootstrap``) and the share of draws the
+        offsets decide (``open``)."""
         rng = np.random.default_rng(0)
-        hits = 0
-        for _ in range(DRAWS):
-            means = {}
-            for label in labels:
-                means[label] = {}
-                for name, v in self.values[label].items():
-                    v = np.asarray(v, float)
-                    if len(v) > 1:
-                        means[label][name] = float(np.mean(rng.choice(v, size=len(v), replace=True)))
-                    else:
-                        sd = self.sd.get(name, 0.0) if self.sd else 0.0
-                        means[label][name] = float(v[0] + (rng.normal(0.0, sd) if sd > 0 else 0.0))
-            hits += bool(statistic(means))
-        return hits / DRAWS
+        keys = sorted({key for c in conditions for key in c.keys()})
+        draws = {}
+        for label, name in keys:
+            v = np.asarray(self.values[label][name], float)
+            if len(v) > 1:
+                draws[(label, name)] = rng.choice(v, size=(DRAWS, len(v)), replace=True).mean(axis=1)
+            else:
+                sd = self.sd.get(name, 0.0) if self.sd else 0.0
+                draws[(label, name)] = v[0] + (rng.normal(0.0, sd, DRAWS) if sd > 0 else np.zeros(DRAWS))
+        scores, plain = np.empty(DRAWS), np.empty(DRAWS)
+        for d in range(DRAWS):
+            values = {key: draws[key][d] for key in keys}
+            scores[d] = score(conditions, values, allowance or {})
+            plain[d] = score(conditions, values, {})
+        return {"confidence": float(scores.mean()), "bootstrap": float(plain.mean()),
+                "open": float(np.mean(scores == 0.5))}
 
 
-def findings(samples: Samples, design: dict, fidelity: str, cpu: float) -> list[dict]:
-    """Every finding of SPEC §5 on one set of samples (labels 'N = n', 'one-step', 'two-step')."""
+def specs(design: dict) -> list[dict]:
+    """Every finding of SPEC §5: its text, conditions, number formats and a function of the samples
+    that writes its numbers (labels 'N = n', 'one-step', 'two-step')."""
     out = []
+    for name, text in (("max_deployment_radius", "deployment radius"), ("max_projected_area", "projected area")):
+        def numbers(s, name=name):
+            return (f"one-step {s.mean('one-step', name):.4g} ± {s.spread('one-step', name):.2g}, "
+                    f"two-step {s.mean('two-step', name):.4g} ± {s.spread('two-step', name):.2g}")
+        out.append({"finding": f"two-step beats one-step on {text} (in orbit, 56 m square net)",
+                    "conditions": [Order(["one-step", "two-step"], name, +1)], "numbers": numbers,
+                    "format": "{:.4g}", "indexes": [name]})
+    modes = [f"N = {n}" for n in MODES]
+    if all(label in design for label in modes):
+        cos = {label: math.cos(math.pi / int(label[4:])) for label in modes}
+        conditions = [c for label in modes for c in
+                      (AtLeast(label, "max_internal_diameter", design[label] * cos[label], 0.95),
+                       AtLeast(label, "max_external_diameter", design[label], 0.95))]
 
-    def add(finding, numbers, confidence, indexes, paper="holds"):
-        out.append({"finding": finding, "numbers": numbers, "confidence": round(confidence, 4),
-                    "verdict": verdict_of(confidence), "paper": paper, "fidelity": fidelity,
-                    "cpu_time_s": round(cpu, 1), "indexes": list(indexes)})
-
-    if "one-step" in samples.values and "two-step" in samples.values:
-        for name, text in (("max_deployment_radius", "deployment radius"), ("max_projected_area", "projected area")):
-            one, two = samples.mean("one-step", name), samples.mean("two-step", name)
-            add(f"two-step beats one-step on {text} (in orbit, 56 m square net)",
-                f"one-step {one:.4g} ± {samples.spread('one-step', name):.2g}, "
-                f"two-step {two:.4g} ± {samples.spread('two-step', name):.2g}",
-                samples.confidence(["one-step", "two-step"], lambda m, n=name: m["two-step"][n] > m["one-step"][n]),
-                [name])
-    modes = [f"N = {n}" for n in MODES if f"N = {n}" in samples.values]
-    if len(modes) == len(MODES):  # a trend needs every mode
-        def reached(m):
-            return all(m[label]["max_internal_diameter"] >= 0.95 * design[label] * math.cos(math.pi / n)
-                       and m[label]["max_external_diameter"] >= 0.95 * design[label]
-                       for label, n in ((f"N = {n}", n) for n in MODES if f"N = {n}" in m))
-        numbers = "; ".join(
-            f"{label}: {samples.mean(label, 'max_internal_diameter') / (design[label] * math.cos(math.pi / int(label[4:]))):.2f}"
-            f" / {samples.mean(label, 'max_external_diameter') / design[label]:.2f}" for label in modes)
-        add("all modes reach the design diameters (max internal / D_d cos(π/N) and max external / D_d ≥ 0.95)",
-            numbers, samples.confidence(modes, reached), ["max_internal_diameter", "max_external_diameter"])
-        for name, sign, text, fmt in TRENDS:
-            if not all(name in samples.values[label] for label in modes):
-                continue
-            numbers = ", ".join(f"{label}: {fmt.format(samples.mean(label, name))}" for label in modes)
-
-            def trend(m, name=name, sign=sign):
-                return bool(np.all(np.sign(np.diff([m[label][name] for label in modes])) == sign))
-            add(f"more traction points: {text}", numbers, samples.confidence(modes, trend), [name])
+        def numbers(s):
+            return "; ".join(f"{label}: {s.mean(label, 'max_internal_diameter') / (design[label] * cos[label]):.3f}"
+                             f" / {s.mean(label, 'max_external_diameter') / design[label]:.3f}" for label in modes)
+        out.append({"finding": "all modes reach the design diameters (max internal / D_d cos(π/N) and max external "
+                               "/ D_d ≥ 0.95)", "conditions": conditions, "numbers": numbers, "format": "{:.3g}",
+                    "indexes": ["max_internal_diameter", "max_external_diameter"]})
+    for name, sign, text, fmt in TRENDS:
+        def numbers(s, name=name, fmt=fmt):
+            return ", ".join(f"{label}: {fmt.format(s.mean(label, name))}" for label in modes)
+        out.append({"finding": f"more traction points: {text}", "conditions": [Order(modes, name, sign)],
+                    "numbers": numbers, "format": fmt, "indexes": [name]})
     return out
 
 
-def of_record(on_full: list[dict], on_coarse: list[dict]) -> list[dict]:
-    """One entry per finding: the 0.4 m runs' verdict, with the equivalent-net ensembles' beside it
-    as ``also``; a finding only the ensembles have is theirs. The ensembles are not the record: their
-    extents are within 1-4 % of the 0.4 m runs', a grid error many times their members' spread, so a
-    bootstrap on them would be overconfident, and the recoil, forces and attenuation they do not
-    serve at all (docs/fidelity.md)."""
-    coarse = {row["finding"]: row for row in on_coarse}
+def judge(spec: dict, samples: Samples, allowance: dict | None, fidelity: str, members: dict, cpu: float) -> dict:
+    """The verdict of one finding on one set of samples."""
+    result = samples.confidence(spec["conditions"], allowance)
+    row = {"numbers": spec["numbers"](samples), "verdict": verdict_of(result["confidence"]),
+           "confidence": round(result["confidence"], 4), "fidelity": fidelity, "members": members,
+           "cpu_time_s": round(cpu, 1)}
+    if allowance is not None:
+        row["confidence_bootstrap"] = round(result["bootstrap"], 4)
+        row["grid_bias_open_share"] = round(result["open"], 4)
+        keys = [key for c in spec["conditions"] for key in c.keys()]
+        means = samples.means(keys)
+        within = [text for c in spec["conditions"] for text in c.within(means, allowance, spec["format"])]
+        if within:
+            hinges = score(spec["conditions"], means, allowance) == 0.5
+            row["grid_bias_note"] = (("the verdict hinges on" if hinges else "within the grid bias, but the verdict "
+                                      "does not hinge on it:") + " " + "; ".join(within))
+    return row
+
+
+def findings(full: Samples, full_runs: dict, spread: dict, ensemble: Samples | None, ensemble_runs: dict,
+             design: dict) -> list[dict]:
+    """One entry per finding: the record (h = 0.8 m where it serves every mode and index involved, else the
+    0.4 m runs), the other as ``also``."""
+    gap = {}  # (label, index) -> mean(0.8 m) - value(0.4 m)
+    if ensemble is not None:
+        for label in full.values:
+            for name in INDEXES:
+                if ensemble.has([(label, name)]) and full.has([(label, name)]):
+                    gap[(label, name)] = ensemble.mean(label, name) - full.mean(label, name)
+    allowance = {key: abs(g) for key, g in gap.items()}
+
+    def served(key):
+        value = abs(full.mean(*key)) if full.has([key]) else 0.0
+        return key in gap and value > 0 and abs(gap[key]) <= SERVED_GAP * value
+
+    def cpu_of(runs, labels):
+        files = {runs[label]["source"]: runs[label]["cpu_time_s"] for label in labels}
+        return sum(files.values())
+
     out = []
-    for row in on_full:
-        entry = dict(row)
-        other = coarse.pop(row["finding"], None)
-        if other is not None:
-            entry["also"] = {key: other[key] for key in ("numbers", "verdict", "confidence", "fidelity")}
-            entry["also"]["note"] = "the equivalent net does not serve this index (docs/fidelity.md)"
+    for spec in specs(design):
+        keys = [key for c in spec["conditions"] for key in c.keys()]
+        labels = list(dict.fromkeys(label for label, _ in keys))
+        entry = {"finding": spec["finding"], "paper": "holds", "indexes": spec["indexes"]}
+        judged = {}
+        if full.has(keys):
+            judged["full"] = judge(spec, full, None, FULL_FIDELITY.format(spread.get("_members", 0)),
+                                   {label: 1 for label in labels},
+                                   cpu_of(full_runs, labels) + spread.get("_cpu_time_s", 0.0))
+        unserved = [key for key in keys if not served(key)]
+        if ensemble is not None and ensemble.has(keys):
+            members = {label: len(ensemble.values[label][spec["indexes"][0]]) for label in labels}
+            judged["ensemble"] = judge(spec, ensemble, allowance, ENSEMBLE_FIDELITY.format(
+                "/".join(str(n) for n in sorted(set(members.values()))), NOT_SERVED if unserved else SERVED),
+                members, cpu_of(ensemble_runs, labels))
+            entry["gap_0.8_to_0.4"] = {label: {name: round(gap[(label, name)] / full.mean(label, name), 4)
+                                               for l, name in keys if l == label and (label, name) in gap}
+                                       for label in labels}
+        if not judged:
+            continue
+        record = "ensemble" if "ensemble" in judged and (not unserved or "full" not in judged) else "full"
+        entry.update(judged[record])
+        if record == "full" and "ensemble" in judged:
+            def gap_of(label, name):
+                return f" ({100 * gap[(label, name)] / full.mean(label, name):+.0f} %)" if (label, name) in gap else ""
+            entry["record_because"] = f"h = {RECORD_GRID:g} m does not serve " + "; ".join(
+                f"{name} on " + ", ".join(f"{label}{gap_of(label, n)}" for label, n in unserved if n == name)
+                for name in dict.fromkeys(n for _, n in unserved))
+        elif record == "ensemble" and unserved:
+            entry["record_because"] = "no 0.4 m run measures the 0.8 m net's gap"
+        other = "full" if record == "ensemble" else "ensemble"
+        if other in judged:
+            entry["also"] = judged[other]
         out.append(entry)
-    return out + [dict(row) for row in coarse.values()]
+    return out
 
 
 def effective_end(ds) -> float:
@@ -184,12 +373,11 @@ def effective_end(ds) -> float:
 
 
 def full_grid_samples(folder: Path, spread: dict) -> tuple[Samples, dict, dict, dict]:
-    """The 0.4 m runs as samples of one value each, with the square net's measured 0.4 m spread."""
+    """The 0.4 m runs as samples of one value each (forces per unit width), with the square net's
+    measured 0.4 m spread."""
     runs, values, design, info = {}, {}, {}, {}
-    for n in MODES:
-        runs[f"N = {n}"] = folder / f"traction_{n}.nc"
-    runs["one-step"] = folder / "scheme_one_step.nc"
-    runs["two-step"] = folder / "traction_4.nc"
+    for label, mode in MODE_OF.items():
+        runs[label] = folder / f"{mode}.nc"
     datasets = {}
     for label, path in runs.items():
         if not path.exists():
@@ -198,56 +386,74 @@ def full_grid_samples(folder: Path, spread: dict) -> tuple[Samples, dict, dict, 
         if ds.attrs.get("status") != "completed":
             continue
         datasets[label] = ds
-        summary = ds.pynet.summary()
-        values[label] = {name: [float(summary[name])] for name in summary.data_vars}
+        grid = float(ds.attrs["grid"])
+        summary = EQUIVALENT._per_width(ds.pynet.summary(), grid)
+        values[label] = {name: [float(summary[name])] for name in INDEXES if name in summary}
         design[label] = float(ds.attrs["design_diameter"])
-        info[label] = {"t_end": float(ds.time[-1]), "cpu_time_s": float(ds.attrs.get("cpu_time_s", math.nan)),
-                       "nodes": int(ds.sizes["node"]), "members": 1, "fidelity": "0.4 m (the paper's grid)",
+        info[label] = {"source": path.name, "t_end": float(ds.time[-1]),
+                       "cpu_time_s": float(ds.attrs.get("cpu_time_s", math.nan)), "nodes": int(ds.sizes["node"]),
+                       "grid": grid, "members": 1, "fidelity": "0.4 m (the paper's grid)",
                        "energy_closure": float(ds.attrs.get("energy_closure", math.nan)),
                        "effective_deployment_ended_s": effective_end(ds),
                        "indexes": {name: v[0] for name, v in values[label].items()}}
     return Samples(values, spread), design, info, datasets
 
 
-def ensemble_samples(folder: Path, grid: float) -> tuple[Samples, dict, dict]:
-    """The equivalent-net ensembles of studies/equivalent_nets.py at ``grid``."""
-    labels = {f"traction_{n}": f"N = {n}" for n in MODES}
-    labels["scheme_one_step"] = "one-step"
+def _ended(result: xr.Dataset) -> np.ndarray:
+    """Per member, effective_end of its projected-area curve (NaN: not ended by t_end)."""
+    times = EQUIVALENT._seconds(result.time.values)
+    out = []
+    for member in range(result.sizes["member"]):
+        area = result.projected_area.isel(member=member).values
+        threshold = pynet.indexes.DEFAULT_EFFECTIVE_FRACTION * float(result.design_area.isel(member=member))
+        above = np.flatnonzero(area >= threshold)
+        out.append(math.nan if len(above) == 0 or above[-1] == len(area) - 1 else float(times[above[-1]]))
+    return np.array(out)
+
+
+def ensemble_samples(ensembles: dict, grid: float) -> tuple[Samples | None, dict, dict]:
+    """The equivalent-net ensembles at ``grid`` (EQUIVALENT._ensembles: forces per unit width)."""
     values, design, info = {}, {}, {}
-    for mode, label in labels.items():
-        path = folder / f"{mode}_h{grid:g}" / "sweep.nc"
-        if not path.exists():
+    for label, mode in MODE_OF.items():
+        if label == "two-step" or (mode, grid) not in ensembles:
             continue
-        with xr.open_dataset(path, decode_times=False, decode_timedelta=False) as result:
-            result = result.load()
-        result = result.where(result.status == "completed", drop=True)
-        names = [n for n, v in result.data_vars.items() if v.dims == ("member",) and v.dtype.kind == "f"]
-        values[label] = {name: result[name].values for name in names}
+        result = ensembles[(mode, grid)]
+        values[label] = {name: result[name].values for name in INDEXES if name in result}
         design[label] = 56.0
-        info[label] = {"t_end": float(result.time[-1]) if "time" in result.dims else math.nan,
-                       "cpu_time_s": float(result.cpu_time_s.sum()), "members": int(result.sizes["member"]),
+        cpu, ended = result.cpu_time_s.values, _ended(result)
+        case = EQUIVALENT.mode_case(mode, grid)
+        info[label] = {"source": EQUIVALENT.folder_of(Path(), mode, grid).name,
+                       "t_end": float(EQUIVALENT._seconds(result.time.values)[-1]),
+                       "opening_time": [float(np.mean(values[label]["opening_time"])),
+                                        float(np.std(values[label]["opening_time"], ddof=1))],
+                       "members": int(result.sizes["member"]),
                        "fidelity": f"equivalent net, h = {grid:g} m (docs/fidelity.md)",
-                       "indexes": {name: [float(np.mean(v)), float(np.std(v, ddof=1))] for name, v in values[label].items()}}
+                       "grid": float(case.mesh.attributes["grid"]), "nodes": int(case.mesh.n_node),
+                       "cpu_time_s": float(cpu.sum()),
+                       "cpu_time_s_per_member": [float(cpu.mean()), float(cpu.std(ddof=1))],
+                       "effective_deployment_ended_s": [float(np.mean(ended)), float(np.std(ended, ddof=1))],
+                       "indexes": {name: [float(np.mean(v)), float(np.std(v, ddof=1))]
+                                   for name, v in values[label].items()}}
     if "N = 4" in values:
-        values["two-step"], design["two-step"] = values["N = 4"], 56.0
-    return Samples(values), design, info
+        values["two-step"], design["two-step"], info["two-step"] = values["N = 4"], 56.0, dict(info["N = 4"])
+    return (Samples(values) if values else None), design, info
 
 
-def measured_spread(folder: Path, full_run: Path) -> dict:
-    """sd of every scalar index over the 0.4 m members of the square net and its own run."""
-    path = folder / "traction_4_h0.4" / "sweep.nc"
-    if not path.exists():
+def measured_spread(ensembles: dict, full_run: Path) -> dict:
+    """sd of every scalar index (forces per unit width) over the 0.4 m members of the square net and
+    its own run."""
+    result = ensembles.get(("traction_4", 0.4))
+    if result is None:
         return {}
-    with xr.open_dataset(path, decode_times=False, decode_timedelta=False) as result:
-        result = result.load()
-    result = result.where(result.status == "completed", drop=True)
     spread = {}
-    own = pynet.open_dataset(full_run).pynet.summary() if full_run.exists() else None
-    t_end = float(result.time[-1]) if "time" in result.dims else math.nan
-    for name, v in result.data_vars.items():
-        if v.dims != ("member",) or v.dtype.kind != "f":
+    own = None
+    if full_run.exists():
+        with pynet.open_dataset(full_run) as ds:
+            own = EQUIVALENT._per_width(ds.pynet.summary(), float(ds.attrs["grid"]))
+    for name in INDEXES:
+        if name not in result:
             continue
-        values = list(v.values)
+        values = list(result[name].values)
         # the case's own run (to 14 s) joins for the indexes its longer window does not change: those
         # set by 10 s (the opening at 5.6 s, the end of effective deployment at 8.6 s), not the
         # averages over the records, the forces' largest (a snap may come later) or t_end values
@@ -255,7 +461,8 @@ def measured_spread(folder: Path, full_run: Path) -> dict:
             values.append(float(own[name]))
         spread[name] = float(np.std(values, ddof=1))
     spread["_members"] = int(result.sizes["member"]) + (own is not None)
-    spread["_t_end"] = t_end
+    spread["_t_end"] = float(EQUIVALENT._seconds(result.time.values)[-1])
+    spread["_cpu_time_s"] = float(result.cpu_time_s.sum())
     return spread
 
 
@@ -268,31 +475,64 @@ def markdown_table(info: dict) -> str:
             value = row["indexes"].get(name)
             if value is None:
                 cells.append("")
-            elif isinstance(value, list):
-                cells.append(f"{fmt.format(value[0])} ± {value[1]:.2g}")
+            elif isinstance(value, list):  # mean, sd; an sd at rounding level (a quantised index) is 0
+                sd = value[1] if value[1] > 1e-9 * abs(value[0]) else 0.0
+                cells.append(f"{fmt.format(value[0])} ± {sd:.2g}")
             else:
                 cells.append(fmt.format(value))
         lines.append(f"| {label} | {row['members']} | " + " | ".join(cells) + f" | {row['cpu_time_s']:.0f} |")
     return "\n".join(lines)
 
 
+def _short(fidelity: str) -> str:
+    return fidelity.split(";")[0].replace("equivalent net ", "").replace(", bootstrap with the grid-bias allowance", "")
+
+
 def findings_table(rows: list[dict]) -> str:
-    lines = ["| finding | numbers | verdict | confidence | fidelity |", "|---|---|---|---|---|"]
+    lines = ["| finding | numbers | verdict | confidence | record | also |", "|---|---|---|---|---|---|"]
+    notes = []
     for row in rows:
+        also = row.get("also")
+        other = (f"{_short(also['fidelity'])}: {also['numbers']}; {also['verdict']} ({also['confidence']:.2f})"
+                 if also else "")
         lines.append(f"| {row['finding']} | {row['numbers']} | {row['verdict']} | {row['confidence']:.2f} | "
-                     f"{row['fidelity']} |")
-    return "\n".join(lines)
+                     f"{_short(row['fidelity'])} | {other} |")
+        for where, entry in (("record", row), ("also", also or {})):
+            if "grid_bias_note" in entry:
+                notes.append(f"- {row['finding']} ({where}, h = {RECORD_GRID:g} m): {entry['grid_bias_note']}")
+    return "\n".join(lines) + ("\n\nGrid bias:\n" + "\n".join(notes) if notes else "")
 
 
-def figures(datasets: dict) -> None:
+def _bands(ensembles: dict, datasets: dict) -> dict:
+    """Per 0.4 m run, its mode's 0.8 m ensemble with the forces per 0.4 m element (per width x the run's
+    grid), the unit of the run's own curves."""
+    bands = {}
+    for label, ds in datasets.items():
+        result = ensembles.get((MODE_OF[label], RECORD_GRID))
+        if result is None:
+            continue
+        grid = float(ds.attrs["grid"])
+        result = result.copy()
+        for name in ("force_max", "force_mean"):
+            result[name] = result[name] * grid
+        result["force_variance"] = result["force_variance"] * grid**2
+        bands[label] = result
+    return bands
+
+
+def figures(datasets: dict, ensembles: dict) -> None:
+    bands = _bands(ensembles, datasets)
+    members = sorted({int(b.sizes["member"]) for b in bands.values()})
+    band_label = (f"h = {RECORD_GRID:g} m, mean ± sd of {'/'.join(map(str, members))} members" if bands else "")
     traction = {label: ds for label, ds in datasets.items() if label.startswith("N =")}
     schemes = {label: datasets[label] for label in ("one-step", "two-step") if label in datasets}
     FIGURES.mkdir(parents=True, exist_ok=True)
     if traction:
-        for path in paper_figures(traction, FIGURES / "traction"):
+        for path in paper_figures(traction, FIGURES / "traction", bands=bands, band_label=band_label):
             print(f"wrote {path}")
     if len(schemes) == 2:
-        index_curves(schemes, ("deployment_radius", "D_h", "projected_area"), path=FIGURES / "fig11_schemes.png")
+        index_curves(schemes, ("deployment_radius", "D_h", "projected_area"), path=FIGURES / "fig11_schemes.png",
+                     bands=bands, band_label=band_label)
     for label, ds in traction.items():
         n = label.split()[-1]
         times = ds.time.values[np.unique(np.linspace(0, ds.sizes["time"] - 1, 6).round().astype(int))]
@@ -312,26 +552,26 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     full, studies = Path(args.full), Path(args.studies)
     equivalent = studies / "equivalent_nets"
-    spread = measured_spread(equivalent, full / "traction_4.nc")
+    ensembles = EQUIVALENT._ensembles(equivalent) if equivalent.is_dir() else {}
+    spread = measured_spread(ensembles, full / "traction_4.nc")
     full_samples, full_design, full_info, datasets = full_grid_samples(full, spread)
-    record = {"date": time.strftime("%Y-%m-%d %H:%M"), "pynet": pynet.__version__,
-              "cpu": _module(ROOT / "studies" / "equivalent_nets.py")._cpu_name(),
+    record = {"date": time.strftime("%Y-%m-%d %H:%M"), "pynet": pynet.__version__, "cpu": EQUIVALENT._cpu_name(),
+              "forces": "per unit width of net: tension / grid [N/m], variance [N²/m²]",
+              "record_rule": {"record_grid": RECORD_GRID, "served_gap": SERVED_GAP,
+                              "rule": "the h = 0.8 m ensembles are a finding's record where their mean is within "
+                                      "served_gap of the 0.4 m run on every mode and index involved, else the "
+                                      "0.4 m runs; on h = 0.8 m each value carries its measured gap as a "
+                                      "grid-bias allowance (docs/make_paper_reproduction.py)"},
               "spread_at_0.4_m": spread, "run_sets": {}, "findings": []}
     for label, row in full_info.items():
         record["run_sets"][f"{label}, 0.4 m"] = row
-    cpu_full = sum(row["cpu_time_s"] for row in full_info.values())
-    on_full = findings(full_samples, full_design,
-                       f"0.4 m, one run per mode; confidence from the square net's 0.4 m spread "
-                       f"({spread.get('_members', 0)} runs)", cpu_full)
-    ens_samples, ens_design, ens_info = ensemble_samples(equivalent, 1.6)
-    for label, row in ens_info.items():
-        record["run_sets"][f"{label}, h = 1.6 m"] = row
-    on_coarse = []
-    if ens_info:
-        cpu_ens = sum(row["cpu_time_s"] for row in ens_info.values())
-        on_coarse = findings(ens_samples, ens_design, "equivalent net h = 1.6 m, 12 members per mode, bootstrap",
-                             cpu_ens)
-    record["findings"] += of_record(on_full, on_coarse)
+    sets = {}
+    for grid in (RECORD_GRID, 1.6):
+        sets[grid] = ensemble_samples(ensembles, grid)
+        for label, row in sets[grid][2].items():
+            record["run_sets"][f"{label}, h = {grid:g} m"] = row
+    ens_samples, _, ens_info = sets[RECORD_GRID]
+    record["findings"] += findings(full_samples, full_info, spread, ens_samples, ens_info, full_design)
     for name, key in (("airdrop_schemes", "airdrop"), ("launch_parameters", "launch_parameters"),
                       ("entanglement_schemes", "entanglement"), ("settings_verdict", "settings")):
         study = _study_json(studies / name / f"{name}.json")
@@ -341,13 +581,14 @@ def main(argv=None) -> None:
         for finding, row in study.get("findings", {}).items():
             record["findings"].append({"finding": finding, **row, "paper": "holds"})
     print("## 0.4 m runs\n\n" + markdown_table(full_info))
-    if ens_info:
-        print("\n## Equivalent nets (h = 1.6 m), 12 members\n\n" + markdown_table(ens_info))
+    for grid, (_, _, info) in sets.items():
+        if info:
+            print(f"\n## Equivalent nets (h = {grid:g} m)\n\n" + markdown_table(info))
     print("\n## Findings\n\n" + findings_table([f for f in record["findings"] if "fidelity" in f]))
     (HERE / "paper_reproduction.json").write_text(json.dumps(record, indent=1, default=float))
     print(f"\nwrote {HERE / 'paper_reproduction.json'}")
     if not args.no_figures:
-        figures(datasets)
+        figures(datasets, ensembles)
 
 
 if __name__ == "__main__":
