@@ -113,6 +113,19 @@ def _seconds(times) -> np.ndarray:
     return times / np.timedelta64(1, "s") if times.dtype.kind == "m" else times.astype(float)
 
 
+def _checked_bands(bands, runs) -> dict:
+    """``bands`` as a dict, after checking that every label is a run's and every entry has members."""
+    bands = dict(bands or {})
+    unknown = sorted(set(bands) - set(runs))
+    if unknown:
+        raise ValueError(f"bands: labels {unknown} are not among the runs' labels {sorted(runs)}")
+    for label, ensemble in bands.items():
+        if "member" not in getattr(ensemble, "dims", ()):
+            raise ValueError(f"bands[{label!r}] must be an ensemble's result with a 'member' dimension "
+                             f"(pynet.ensemble), not {type(ensemble).__name__}")
+    return bands
+
+
 def _band(ax, ensemble, key, colour):
     """Mean +- sd over ``member`` of ``ensemble[key]``, filled behind the curves; None if it lacks ``key``."""
     if ensemble is None or key not in ensemble:
@@ -131,14 +144,15 @@ def index_curves(runs, keys=tuple(CURVES), path=None, columns=3, bands=None, ban
     (dims ``member`` and ``time``, the curves under CURVES' keys, as
     ``pynet.ensemble`` gives them): its mean +- sd over the members is drawn
     behind that run's curve, in its colour, for each key it has; the legend
-    names them ``band_label``. Returns the Figure; saves it when ``path`` is
+    names them ``band_label``. A label that is not a run's, or an entry
+    without a ``member`` dimension, raises ValueError. Returns the Figure; saves it when ``path`` is
     given.
     """
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
     keys = list(keys)
-    bands = bands or {}
+    bands = _checked_bands(bands, runs)
     rows = -(-len(keys) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(4.6 * columns, 3.4 * rows), squeeze=False)
     banded = False
@@ -177,7 +191,7 @@ def effective_bars(runs, fraction=None, path=None, bands=None, band_label="mean 
     from .indexes import DEFAULT_EFFECTIVE_FRACTION, effective_deployment
 
     fraction = DEFAULT_EFFECTIVE_FRACTION if fraction is None else fraction
-    bands = (bands or {}) if fraction == DEFAULT_EFFECTIVE_FRACTION else {}
+    bands = _checked_bands(bands, runs) if fraction == DEFAULT_EFFECTIVE_FRACTION else {}
     values = {label: effective_deployment(ds, fraction) for label, ds in runs.items()}
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     labels = list(values)

@@ -567,13 +567,16 @@ def test_plots_draw_ensemble_bands_behind_the_runs(real_run):
     from pynet import plot
 
     series = indexes.time_series(real_run)
-    # three members: the run's curves times 0.9, 1 and 1.1, so the band is 0.9 to 1.1 times the curve
-    ensemble = xr.concat([series * factor for factor in (0.9, 1.0, 1.1)], dim="member")
+    # three members: the run's curves times 0.9, 1 and 1.4, so the band is (1.1 -+ sd) times the curve, sd the
+    # factors' sample sd: neither their range nor a population sd
+    factors = np.array([0.9, 1.0, 1.4])
+    low, high = factors.mean() - factors.std(ddof=1), factors.mean() + factors.std(ddof=1)
+    ensemble = xr.concat([series * factor for factor in factors], dim="member")
     launch = np.datetime64("2000-01-01T00:00:00", "ns")
     ensemble = ensemble.assign_coords(time=launch + (ensemble.time.values * 1e9).round().astype("timedelta64[ns]"))
     summary = real_run.pynet.summary()
     for name in ("effective_time", "effective_distance"):
-        ensemble[name] = ("member", float(summary[name]) * np.array([0.9, 1.0, 1.1]))
+        ensemble[name] = ("member", float(summary[name]) * factors)
     bands = {"banded": ensemble.drop_vars("projected_area")}
     runs = {"banded": real_run, "plain": real_run}
     try:
@@ -590,8 +593,11 @@ def test_plots_draw_ensemble_bands_behind_the_runs(real_run):
         radius = series.deployment_radius.values
         t = series.time.values
         assert vertices[:, 0].min() == pytest.approx(t[0]) and vertices[:, 0].max() == pytest.approx(t[-1])
-        assert vertices[:, 1].max() == pytest.approx(1.1 * radius.max(), rel=1e-12)
-        assert vertices[:, 1].min() == pytest.approx(0.9 * radius.min(), rel=1e-12, abs=1e-12)
+        # at every time of the run, the band's edges are (1.1 -+ sd) times the curve
+        for time, r in zip(t, radius):
+            at = vertices[np.abs(vertices[:, 0] - time) <= 1e-12 * max(1.0, abs(time)), 1]
+            assert at.min() == pytest.approx(low * r, rel=1e-12, abs=1e-12)
+            assert at.max() == pytest.approx(high * r, rel=1e-12, abs=1e-12)
         assert "bands: three members" in [text.get_text() for text in radius_ax.get_legend().get_texts()]
         # without bands, no fill and no band entry in the legend
         plain = plot.index_curves(runs, ("deployment_radius",), columns=1)
@@ -602,11 +608,16 @@ def test_plots_draw_ensemble_bands_behind_the_runs(real_run):
         for ax, name in zip(bars.axes, ("effective_time", "effective_distance")):
             (errorbar,) = ax.containers[1:]  # after the bars
             x, y = errorbar.lines[0].get_data()
-            assert list(x) == [0] and y[0] == pytest.approx(float(summary[name]))
+            assert list(x) == [0] and y[0] == pytest.approx(float(summary[name]) * factors.mean())
             segment = errorbar.lines[2][0].get_segments()[0]
-            assert segment[:, 1] == pytest.approx(float(summary[name]) * np.array([0.9, 1.1]))
+            assert segment[:, 1] == pytest.approx(float(summary[name]) * np.array([low, high]))
         # another fraction than the ensembles' summaries: no error bars
         other = plot.effective_bars(runs, fraction=0.8, bands=bands)
         assert all(len(ax.containers) == 1 for ax in other.axes)
+        # bad bands name the parameter: a label that is no run's, an entry without members
+        with pytest.raises(ValueError, match=r"bands: labels \['typo'\]"):
+            plot.index_curves(runs, ("deployment_radius",), bands={"typo": ensemble})
+        with pytest.raises(ValueError, match=r"bands\['banded'\].*'member'"):
+            plot.effective_bars(runs, bands={"banded": series})
     finally:
         plt.close("all")
