@@ -21,8 +21,13 @@ values: an order (the values strictly increase or decrease along the modes;
 two-step > one-step is an order of two) or a threshold (a diameter over its
 design value >= 0.95). It is judged on two sets of samples:
 - the 0.4 m runs (one per mode): each mode's value is drawn from a normal of
-  the run's value and the spread the 0.4 m ensemble of the square net
-  measured (its 2 members and the case's own run), taken for every mode;
+  the run's value and a measured sd. For the extents and times (POOLED) it
+  is the square net's 0.4 m spread (its 2 perturbed members, run to 10 s,
+  and the case's own run), taken for every mode. For the forces and the
+  energy attenuation, which depend on the window and are chaotic samples,
+  the 2 members alone measure it; so each mode takes the larger of that and
+  its own h = 0.8 m members' sd (widen_spread; per unit width, so grids
+  compare);
 - the 12-member ensembles on the equivalent net of h = 0.8 m: bootstrap
   resamples of each mode's members (as docs/ensembles.md), each resample's
   mean with a grid-bias allowance (below).
@@ -31,14 +36,18 @@ Confidence: the share of 4000 draws in which the finding holds. Verdict:
 
 Which is the record. The h = 0.8 m ensembles are the record of a finding
 when h = 0.8 m serves every (mode, index) the finding involves: its
-ensemble mean lies within 5 % (SERVED_GAP) of the 0.4 m run's value. That
-threshold splits docs/fidelity.md's table where it splits itself: every
-gap it calls served is 0-4 % (the extents, times, effective distance and
-energy attenuation on every mode, the mean force on the square and the
-hexagon), every one it does not is 6 % or more (the mean force on the
-triangle, -6 %, and the octagon, -23 %; the largest force, +4 to +24 %
-and -35 %; the variance of the force, up to -75 %). Elsewhere the 0.4 m
-runs are the record. The other set is shown as ``also``.
+ensemble mean lies within 5 % (SERVED_GAP) of the 0.4 m run's value, and
+the index is not one h = 0.8 m serves on no mode (NEVER_SERVED: the
+largest force and the force's variance, whose gap to one 0.4 m run lies
+inside that run's own chaotic spread, so that a small gap there proves
+nothing). With that, the rule gives docs/fidelity.md's verdicts: served
+are the extents, times, effective distance and energy attenuation on
+every mode (gaps 0-4 %) and the mean force on the square and the hexagon
+(1-2 %); not served the mean force on the triangle (-6 %) and the octagon
+(-23 %), the largest force and the variance. Elsewhere the 0.4 m runs are
+the record. The other set is shown as ``also``. A finding whose ensemble
+is the record without a 0.4 m run to measure its gap is judged without an
+allowance and says so in its fidelity.
 
 The grid-bias allowance. The 0.8 m net's gap to the 0.4 m run (1-4 %) is
 many times its members' spread, so a bootstrap alone would be
@@ -93,6 +102,10 @@ MODES = (3, 4, 6, 8)
 DRAWS = 4000
 #: the equivalent net whose ensembles can be the record, and the largest gap to the 0.4 m runs that serves
 RECORD_GRID, SERVED_GAP = 0.8, 0.05
+#: indexes h = 0.8 m serves on no mode, whatever one run's gap (docs/fidelity.md): the largest force and
+#: the force's variance are chaotic extremes whose gap to a single 0.4 m run lies within that run's own
+#: spread (the square net's largest force: 0.4 m members 113.8 +- 15.2 N/m), so a small gap proves nothing
+NEVER_SERVED = {"force_overall_max", "force_overall_variance"}
 #: the study's modes (studies/equivalent_nets.py's names) by label; the two-step run is traction_4
 MODE_OF = {**{f"N = {n}": f"traction_{n}" for n in MODES}, "one-step": "scheme_one_step", "two-step": "traction_4"}
 #: the trends of SPEC §5: index, more traction points make it larger (+1) or smaller (-1), text, format
@@ -118,6 +131,9 @@ COLUMNS = [("max_projected_area", "max area [m²]", "{:.0f}"), ("design_area", "
 #: the scalar indexes a run set records
 INDEXES = [name for name, _, _ in COLUMNS]
 FULL_FIDELITY = "0.4 m, one run per mode; confidence from the square net's 0.4 m spread ({} runs)"
+FULL_FIDELITY_UNPOOLED = ("0.4 m, one run per mode; confidence from each mode's sd: the larger of the square "
+                          "net's 0.4 m spread ({} perturbed members, to 10 s) and the mode's h = 0.8 m members' sd "
+                          "(the force and attenuation indexes depend on the window and on the chaotic sample)")
 ENSEMBLE_FIDELITY = (f"equivalent net h = {RECORD_GRID:g} m, {{}} members per mode, bootstrap with the grid-bias "
                      f"allowance; {{}}")
 SERVED = (f"h = {RECORD_GRID:g} m serves every mode and index involved (gap to the 0.4 m runs "
@@ -220,9 +236,16 @@ class Samples:
     def mean(self, label, name) -> float:
         return float(np.mean(self.values[label][name]))
 
+    def assumed_sd(self, label, name, default=0.0) -> float:
+        """The sd assumed for a one-run value: the mode's own where given ((label, name) keys), else
+        the index's."""
+        if not self.sd:
+            return default
+        return float(self.sd.get((label, name), self.sd.get(name, default)))
+
     def spread(self, label, name) -> float:
         v = self.values[label][name]
-        return float(np.std(v, ddof=1)) if len(v) > 1 else float(self.sd.get(name, math.nan) if self.sd else math.nan)
+        return float(np.std(v, ddof=1)) if len(v) > 1 else self.assumed_sd(label, name, math.nan)
 
     def means(self, keys) -> dict:
         return {(label, index): self.mean(label, index) for label, index in keys}
@@ -241,7 +264,7 @@ class Samples:
             if len(v) > 1:
                 draws[(label, name)] = rng.choice(v, size=(DRAWS, len(v)), replace=True).mean(axis=1)
             else:
-                sd = self.sd.get(name, 0.0) if self.sd else 0.0
+                sd = self.assumed_sd(label, name)
                 draws[(label, name)] = v[0] + (rng.normal(0.0, sd, DRAWS) if sd > 0 else np.zeros(DRAWS))
         scores, plain = np.empty(DRAWS), np.empty(DRAWS)
         for d in range(DRAWS):
@@ -317,7 +340,7 @@ def findings(full: Samples, full_runs: dict, spread: dict, ensemble: Samples | N
 
     def served(key):
         value = abs(full.mean(*key)) if full.has([key]) else 0.0
-        return key in gap and value > 0 and abs(gap[key]) <= SERVED_GAP * value
+        return key[1] not in NEVER_SERVED and key in gap and value > 0 and abs(gap[key]) <= SERVED_GAP * value
 
     def cpu_of(runs, labels):
         files = {runs[label]["source"]: runs[label]["cpu_time_s"] for label in labels}
@@ -330,7 +353,10 @@ def findings(full: Samples, full_runs: dict, spread: dict, ensemble: Samples | N
         entry = {"finding": spec["finding"], "paper": "holds", "indexes": spec["indexes"]}
         judged = {}
         if full.has(keys):
-            judged["full"] = judge(spec, full, None, FULL_FIDELITY.format(spread.get("_members", 0)),
+            pooled = all(name in POOLED for _, name in keys)
+            fidelity = (FULL_FIDELITY.format(spread.get("_members", 0)) if pooled
+                        else FULL_FIDELITY_UNPOOLED.format(spread.get("_members_unpooled", 0)))
+            judged["full"] = judge(spec, full, None, fidelity,
                                    {label: 1 for label in labels},
                                    cpu_of(full_runs, labels) + spread.get("_cpu_time_s", 0.0))
         unserved = [key for key in keys if not served(key)]
@@ -354,6 +380,8 @@ def findings(full: Samples, full_runs: dict, spread: dict, ensemble: Samples | N
                 for name in dict.fromkeys(n for _, n in unserved))
         elif record == "ensemble" and unserved:
             entry["record_because"] = "no 0.4 m run measures the 0.8 m net's gap"
+            entry["fidelity"] = entry["fidelity"].replace("bootstrap with the grid-bias allowance",
+                                                          "bootstrap without a grid-bias allowance (none measured)")
         other = "full" if record == "ensemble" else "ensemble"
         if other in judged:
             entry["also"] = judged[other]
@@ -439,6 +467,21 @@ def ensemble_samples(ensembles: dict, grid: float) -> tuple[Samples | None, dict
     return (Samples(values) if values else None), design, info
 
 
+def widen_spread(spread: dict, ensemble: Samples | None) -> dict:
+    """The spread with, for each index outside POOLED (measured on 2 members to 10 s only), each
+    mode's sd raised to its h = 0.8 m members' sd where that is larger: the forces' largest values
+    and variance are chaotic samples whose 0.8 m spread is up to 80x the 2 members' ((label, name) keys)."""
+    out = dict(spread)
+    if ensemble is None:
+        return out
+    for label, indexes in ensemble.values.items():
+        for name, v in indexes.items():
+            if name in POOLED or name.startswith("_") or name not in spread or len(v) < 2:
+                continue
+            out[(label, name)] = max(spread[name], float(np.std(v, ddof=1)))
+    return out
+
+
 def measured_spread(ensembles: dict, full_run: Path) -> dict:
     """sd of every scalar index (forces per unit width) over the 0.4 m members of the square net and
     its own run."""
@@ -461,6 +504,7 @@ def measured_spread(ensembles: dict, full_run: Path) -> dict:
             values.append(float(own[name]))
         spread[name] = float(np.std(values, ddof=1))
     spread["_members"] = int(result.sizes["member"]) + (own is not None)
+    spread["_members_unpooled"] = int(result.sizes["member"])
     spread["_t_end"] = float(EQUIVALENT._seconds(result.time.values)[-1])
     spread["_cpu_time_s"] = float(result.cpu_time_s.sum())
     return spread
@@ -571,6 +615,9 @@ def main(argv=None) -> None:
         for label, row in sets[grid][2].items():
             record["run_sets"][f"{label}, h = {grid:g} m"] = row
     ens_samples, _, ens_info = sets[RECORD_GRID]
+    full_samples.sd = widen_spread(spread, ens_samples)
+    record["assumed_sd_of_0.4_m_runs"] = {f"{label}: {name}": value for key, value in full_samples.sd.items()
+                                          if isinstance(key, tuple) for label, name in [key]}
     record["findings"] += findings(full_samples, full_info, spread, ens_samples, ens_info, full_design)
     for name, key in (("airdrop_schemes", "airdrop"), ("launch_parameters", "launch_parameters"),
                       ("entanglement_schemes", "entanglement"), ("settings_verdict", "settings")):
