@@ -23,10 +23,11 @@ airdrop scene, ejection straight down, one step against two steps with
 its cap), to that study's 2.5 s, with the crossing watch; with
 ``--contact`` as well, with self-contact on (its default law, docs/contact.md)
 instead of the watch, to CONTACT_T_END = 1 s (the opening, where the
-schemes part; contact costs about 150 s of CPU a member per simulated
-second here, 8x the watch): the entanglement indexes of tethers that
-cannot pass through each other (pairs in contact, clusters, lasting
-contacts).
+schemes part): the entanglement indexes of tethers that cannot pass
+through each other (pairs in contact, clusters, lasting contacts). Its
+cost here: 84-908 s of CPU a one-step member for that second (the watch:
+29 s for 2.5 s); the two-step launch's steps collapse near contact
+(docs/contact.md), so that set does not finish.
 
 Findings: the two-step scheme has fewer crossings than the one-step scheme
 (the paper: "the net tethers are effectively segregated ... penetration and
