@@ -389,15 +389,19 @@ def findings(full: Samples, full_runs: dict, spread: dict, ensemble: Samples | N
     return out
 
 
-def effective_end(ds) -> float:
-    """The last record at which the projected area is at least the effective threshold (half the
-    design area), if a later record is below it: when effective deployment ended (NaN: not by t_end)."""
-    area = pynet.indexes.projected_area(ds).values
-    threshold = pynet.indexes.DEFAULT_EFFECTIVE_FRACTION * float(ds.pynet.summary().design_area)
-    above = np.flatnonzero(area >= threshold)
+def _effective_end(times, area, threshold: float) -> float:
+    """The last time at which ``area`` is at least ``threshold``, if a later record is below it:
+    when effective deployment ended (NaN: not by the last record)."""
+    above = np.flatnonzero(np.asarray(area) >= threshold)
     if len(above) == 0 or above[-1] == len(area) - 1:
         return math.nan
-    return float(ds.time.values[above[-1]])
+    return float(times[above[-1]])
+
+
+def effective_end(ds) -> float:
+    """When a run's effective deployment ended: its projected area against half the design area."""
+    threshold = pynet.indexes.DEFAULT_EFFECTIVE_FRACTION * float(ds.pynet.summary().design_area)
+    return _effective_end(ds.time.values, pynet.indexes.projected_area(ds).values, threshold)
 
 
 def full_grid_samples(folder: Path, spread: dict) -> tuple[Samples, dict, dict, dict]:
@@ -428,15 +432,12 @@ def full_grid_samples(folder: Path, spread: dict) -> tuple[Samples, dict, dict, 
 
 
 def _ended(result: xr.Dataset) -> np.ndarray:
-    """Per member, effective_end of its projected-area curve (NaN: not ended by t_end)."""
+    """Per member, when its effective deployment ended (NaN: not by t_end)."""
     times = EQUIVALENT._seconds(result.time.values)
-    out = []
-    for member in range(result.sizes["member"]):
-        area = result.projected_area.isel(member=member).values
-        threshold = pynet.indexes.DEFAULT_EFFECTIVE_FRACTION * float(result.design_area.isel(member=member))
-        above = np.flatnonzero(area >= threshold)
-        out.append(math.nan if len(above) == 0 or above[-1] == len(area) - 1 else float(times[above[-1]]))
-    return np.array(out)
+    return np.array([_effective_end(times, result.projected_area.isel(member=member).values,
+                                    pynet.indexes.DEFAULT_EFFECTIVE_FRACTION
+                                    * float(result.design_area.isel(member=member)))
+                     for member in range(result.sizes["member"])])
 
 
 def ensemble_samples(ensembles: dict, grid: float) -> tuple[Samples | None, dict, dict]:
@@ -557,9 +558,10 @@ def _bands(ensembles: dict, datasets: dict) -> dict:
             continue
         grid = float(ds.attrs["grid"])
         result = result.copy()
-        for name in ("force_max", "force_mean"):
-            result[name] = result[name] * grid
-        result["force_variance"] = result["force_variance"] * grid**2
+        for names, power in ((EQUIVALENT.PER_WIDTH, 1), (EQUIVALENT.PER_WIDTH_SQUARED, 2)):
+            for name in names:
+                if name in result:
+                    result[name] = result[name] * grid**power
         bands[label] = result
     return bands
 

@@ -133,6 +133,10 @@ def run(args) -> None:
             run_one(set_case(mode, grid), out / f"{mode}_h{grid:g}", f"{label} h = {grid:g} m", args)
 
 
+def verdict_of(confidence: float) -> str:
+    return "holds" if confidence >= 0.95 else "does not hold" if confidence <= 0.05 else "undecided"
+
+
 def bootstrap_less(a: np.ndarray, b: np.ndarray, draws: int = 4000) -> float:
     """Share of bootstrap resamples in which a's mean is below b's."""
     rng = np.random.default_rng(0)
@@ -201,7 +205,7 @@ def compare(values: dict, elements: dict, comparisons, grids, context: str, cpu_
         confidences = [v["confidence"] for v in per_grid.values()]
         agree = all(c >= 0.95 for c in confidences) or all(c <= 0.05 for c in confidences)
         confidence = min(confidences) if np.mean(confidences) >= 0.5 else max(confidences)
-        verdict = ("holds" if confidence >= 0.95 else "does not hold" if confidence <= 0.05 else "undecided")
+        verdict = verdict_of(confidence)
         name = f"entanglement: {text} ({context})"
         findings[name] = {
             "numbers": "; ".join(f"h = {g} m: {v[fewer][0]:.4g} ± {v[fewer][1]:.2g} against {v[more][0]:.4g} ± "
@@ -239,7 +243,7 @@ def contact_report(out: Path, sets: dict) -> dict:
             continue
         a, b = results[fewer][index].values, results[more][index].values
         confidence = bootstrap_less(a, b)
-        verdict = "holds" if confidence >= 0.95 else "does not hold" if confidence <= 0.05 else "undecided"
+        verdict = verdict_of(confidence)
         name = f"entanglement: {text} (self-contact on, 14 m airdrop net {AIRDROP_NET}, {AIRDROP_SCENE})"
         findings[name] = {"numbers": f"{a.mean():.3g} ± {a.std(ddof=1):.2g} against {b.mean():.3g} ± {b.std(ddof=1):.2g}",
                           "confidence": confidence, "verdict": verdict,
